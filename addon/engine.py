@@ -1,0 +1,81 @@
+"""KajiyaRenderEngine: the thin RenderEngine that hands the depsgraph to the core and the film back to Blender."""
+import traceback
+
+import bpy
+
+from . import output
+from .export import export_scene
+
+
+class KajiyaRenderEngine(bpy.types.RenderEngine):
+    bl_idname = "KAJIYA"
+    bl_label = "Kajiya"
+    bl_use_preview = False              # material previews stay with EEVEE
+    bl_use_shading_nodes_custom = False  # show Blender's shader nodes (Principled BSDF UI)
+    bl_use_postprocess = True            # keep the compositor and sequencer
+    bl_use_eevee_viewport = True         # Material Preview in the viewport through EEVEE
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+
+    def render(self, depsgraph):
+        b_scene = depsgraph.scene
+        width, height = render_size(b_scene)
+        if width < 1 or height < 1:
+            self._fail(f"Resolution {width}x{height} after percentage: nothing to render")
+            return
+        result = self.begin_result(0, 0, width, height, layer=depsgraph.view_layer.name)
+        try:
+            self._render(depsgraph, b_scene, width, height, result)
+        except Exception as exc:                       # reported, never swallowed silently
+            traceback.print_exc()
+            self._fail(f"Kajiya: {type(exc).__name__}: {exc}")
+        finally:
+            self.end_result(result)
+
+    def _render(self, depsgraph, b_scene, width, height, result):
+        from ..engine_core import render
+
+        self.update_stats("", "Kajiya | Exporting scene")
+        scene, camera, report = export_scene(depsgraph, width, height, test_break=self.test_break)
+        for message in report.warnings:
+            self.report({'WARNING'}, message)
+        if self.test_break():
+            return
+        settings = b_scene.kajiya.to_core(b_scene)
+        window = output.film_window(b_scene, width, height, result)
+        summary = f"{report.n_triangles} triangles, {len(report.warnings)} warnings"
+
+        def on_progress(film, fraction):
+            output.write_combined(result, film, window)
+            self.update_result(result)
+            self.update_progress(min(fraction, 1.0))
+            self.update_stats("", f"Kajiya | Sample {film.samples_min}/{settings.samples} | {summary}")
+
+        film, stats = render(scene, camera, settings, should_stop=self.test_break, on_progress=on_progress)
+        output.write_combined(result, film, window)
+        print(f"Kajiya: {stats.samples_done} spp, {stats.paths} paths in {stats.seconds:.2f} s "
+              f"({stats.paths / max(stats.seconds, 1e-9):.0f} paths/s), {summary}")
+
+    def _fail(self, message):
+        self.report({'ERROR'}, message)
+        self.error_set(message)
+
+
+def render_size(b_scene):
+    r = b_scene.render
+    return (int(r.resolution_x * r.resolution_percentage / 100),
+            int(r.resolution_y * r.resolution_percentage / 100))
+
+
+classes = (KajiyaRenderEngine,)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,35 @@
+"""Depsgraph -> core arrays. One module per datablock kind (mesh, camera, materials, world), as in Cycles' sync.
+
+Nothing here renders; export_scene() returns the core's Scene and Camera plus the warnings collected on the way
+(reported once each by the engine, never raised: a scene with something unsupported still renders).
+"""
+from dataclasses import dataclass, field
+
+from . import camera, materials, mesh, world
+
+
+@dataclass
+class ExportReport:
+    warnings: list = field(default_factory=list)   # one line per problem (one per material at most)
+    n_objects: int = 0
+    n_instances: int = 0
+    n_triangles: int = 0
+
+    def warn(self, message):
+        if message not in self.warnings:
+            self.warnings.append(message)
+
+
+def export_scene(b_depsgraph, width, height, test_break=None):
+    """Export the evaluated depsgraph; returns (core.Scene, core.Camera, ExportReport)."""
+    from ...engine_core import Scene
+
+    report = ExportReport()
+    table = materials.MaterialTable(report)
+    geometry = mesh.export_meshes(b_depsgraph, table, report, test_break=test_break)
+    b_scene = b_depsgraph.scene
+    core_camera = camera.export_camera(b_scene, b_depsgraph, width, height)
+    scene = Scene(positions=geometry.positions, triangles=geometry.triangles,
+                  material_idx=geometry.material_idx, materials=table.to_core(),
+                  world_radiance=world.export_world(b_scene.world, report))
+    return scene, core_camera, report

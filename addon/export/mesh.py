@@ -1,0 +1,82 @@
+"""Meshes from the evaluated depsgraph: every object instance (modifiers, particles, collection instances),
+triangulated by Blender's loop_triangles and read with foreach_get into NumPy (no Python loop per vertex or face).
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+GEOMETRY_TYPES = {'MESH', 'CURVE', 'SURFACE', 'FONT', 'META'}
+
+
+@dataclass
+class MeshArrays:
+    positions: np.ndarray      # (V, 3) float64 world space
+    triangles: np.ndarray      # (T, 3) int64
+    material_idx: np.ndarray   # (T,) int64 rows of the MaterialTable
+
+
+@dataclass
+class _ObjectMesh:
+    co: np.ndarray             # (V, 3) float32 object space
+    tri: np.ndarray            # (T, 3) int32
+    slot: np.ndarray           # (T,) int32 material slot
+    slot_rows: np.ndarray      # (S,) int64 MaterialTable row per slot
+
+
+def _read_mesh(b_obj, table):
+    """Triangulated copy of an evaluated object's geometry, or None if it has no faces."""
+    b_mesh = b_obj.to_mesh()
+    if b_mesh is None:
+        return None
+    try:
+        b_mesh.calc_loop_triangles()
+        nv, nt = len(b_mesh.vertices), len(b_mesh.loop_triangles)
+        if nt == 0:
+            return None
+        co = np.empty(nv * 3, np.float32)
+        b_mesh.vertices.foreach_get("co", co)
+        tri = np.empty(nt * 3, np.int32)
+        b_mesh.loop_triangles.foreach_get("vertices", tri)
+        slot = np.empty(nt, np.int32)
+        b_mesh.loop_triangles.foreach_get("material_index", slot)
+        slots = [s.material for s in b_obj.material_slots] or [None]
+        slot_rows = np.array([table.row(m) for m in slots], np.int64)
+        return _ObjectMesh(co.reshape(-1, 3), tri.reshape(-1, 3), slot, slot_rows)
+    finally:
+        b_obj.to_mesh_clear()
+
+
+def export_meshes(b_depsgraph, table, report, test_break=None):
+    """All visible geometry of the depsgraph in world space (float64)."""
+    cache = {}          # instanced objects share one read: key = original object name
+    positions, triangles, material_idx = [], [], []
+    n_vertices = 0
+    for inst in b_depsgraph.object_instances:
+        b_obj = inst.object
+        if b_obj.type not in GEOMETRY_TYPES:
+            continue
+        if not inst.is_instance and not inst.show_self:
+            continue
+        if test_break is not None and test_break():
+            break
+        key = (b_obj.original.name, b_obj.original.library)
+        if inst.is_instance and key in cache:
+            data = cache[key]
+        else:
+            data = _read_mesh(b_obj, table)
+            if inst.is_instance:
+                cache[key] = data
+            report.n_objects += 1
+        if data is None:
+            continue
+        report.n_instances += 1
+        m = np.array(inst.matrix_world, np.float64)
+        positions.append(data.co.astype(np.float64) @ m[:3, :3].T + m[:3, 3])
+        triangles.append(data.tri.astype(np.int64) + n_vertices)
+        material_idx.append(data.slot_rows[np.clip(data.slot, 0, len(data.slot_rows) - 1)])
+        n_vertices += len(data.co)
+    if not positions:
+        return MeshArrays(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64))
+    geometry = MeshArrays(np.concatenate(positions), np.concatenate(triangles), np.concatenate(material_idx))
+    report.n_triangles = len(geometry.triangles)
+    return geometry

@@ -1,0 +1,71 @@
+"""Ray queries through Embree (embreex): closest hit and occlusion on (N, 3) float32 ray arrays.
+
+Geometry is rebased to camera-relative coordinates in float64 before the float32 cast, so scenes far from the origin
+keep their precision where the camera looks. Degenerate and non-finite triangles are dropped before the build;
+``tri_idx`` maps Embree's primitive ids back to the scene's triangles. Embree's ``run()`` releases the GIL, so two
+threads can trace at once.
+"""
+import numpy as np
+from embreex import rtcore as rtc
+from embreex import rtcore_scene as rtcs
+from embreex.mesh_construction import TriangleMesh
+
+from .records import Hits
+
+
+class Accel:
+    """An Embree BVH over the scene's valid triangles, in the frame ``world - origin``."""
+
+    def __init__(self, positions, triangles, origin):
+        self.origin = np.asarray(origin, np.float64)          # (3,) world position of the frame's origin
+        tri = np.asarray(positions, np.float64)[triangles] - self.origin  # (T, 3, 3) float64
+        finite = np.all(np.isfinite(tri), axis=(1, 2))
+        tri = np.where(finite[:, None, None], tri, 0.0)
+        cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        area2 = np.linalg.norm(cross, axis=1)
+        valid = finite & (area2 > 0.0)
+        self.tri_idx = np.flatnonzero(valid)                   # (T',) int64, scene triangle of each Embree prim
+        self.vertices = np.ascontiguousarray(tri[valid], np.float32)  # (T', 3, 3) float32, rebased
+        # Normals from the float32 vertices Embree sees, so the side of a surface is judged consistently.
+        v = self.vertices.astype(np.float64)
+        n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+        length = np.linalg.norm(n, axis=1, keepdims=True)
+        self.normals = n / np.where(length > 0.0, length, 1.0)  # (T', 3) float64 unit geometric normals
+        self.n_dropped = int(len(tri) - len(self.tri_idx))
+        self._scene = None
+        if len(self.tri_idx):
+            self._scene = rtcs.EmbreeScene(rtc.EmbreeDevice(), robust=True)
+            TriangleMesh(self._scene, self.vertices)
+            # Commit now: run() commits lazily and two threads must not race to do it.
+            self._scene.run(np.zeros((1, 3), np.float32), np.array([[0, 0, 1]], np.float32))
+
+    def intersect(self, o, d, t_max=None):
+        """Closest hit of rays o + t d, t in (0, t_max]; o, d (N, 3) float32 in the rebased frame.
+
+        Returns Hits with prim = -1 on a miss. ``t_max`` may be a scalar or (N,) array (default: infinity).
+        """
+        n = len(o)
+        if self._scene is None or n == 0:
+            return Hits.misses(n)
+        far = _t_far(n, t_max)
+        r = self._scene.run(np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32),
+                            dists=far, output=1)
+        return Hits(t=r["tfar"], prim=r["primID"].astype(np.int64), u=r["u"], v=r["v"])
+
+    def occluded(self, o, d, t_max):
+        """True where anything blocks o + t d for t in (0, t_max); (N,) bool."""
+        n = len(o)
+        if self._scene is None or n == 0:
+            return np.zeros(n, bool)
+        far = _t_far(n, t_max)
+        r = self._scene.run(np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32),
+                            dists=far, query="OCCLUDED")
+        return r != -1
+
+
+def _t_far(n, t_max):
+    if t_max is None:
+        return np.full(n, 3.0e38, np.float32)
+    far = np.empty(n, np.float32)
+    far[:] = np.minimum(t_max, 3.0e38)   # a fresh array: Embree writes the hit distance into it
+    return far

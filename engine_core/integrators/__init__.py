@@ -1,0 +1,1 @@
+"""Kajiya's estimator (integrators/path.py) and the wave loop that drives it (integrators/render.py)."""

@@ -1,0 +1,37 @@
+"""Records of arrays whose first axis is the ray count N (never one object per ray)."""
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Hits:
+    """Result of a closest-hit query."""
+    t: np.ndarray     # (N,) float32, ray parameter of the hit (meters when |d| = 1); undefined on a miss
+    prim: np.ndarray  # (N,) int64, Embree primitive id, -1 on a miss
+    u: np.ndarray     # (N,) float32, barycentric weight of vertex 1
+    v: np.ndarray     # (N,) float32, barycentric weight of vertex 2
+
+    @staticmethod
+    def misses(n):
+        return Hits(t=np.full(n, np.inf, np.float32), prim=np.full(n, -1, np.int64),
+                    u=np.zeros(n, np.float32), v=np.zeros(n, np.float32))
+
+    @property
+    def hit(self):
+        return self.prim >= 0
+
+    def take(self, idx):
+        """The rows ``idx`` (a mask or index array) as a new Hits."""
+        return Hits(t=self.t[idx], prim=self.prim[idx], u=self.u[idx], v=self.v[idx])
+
+
+@dataclass
+class SurfaceInteraction:
+    """A path vertex on a surface, in the accelerator's rebased frame."""
+    p: np.ndarray         # (N, 3) float64, hit point from barycentrics
+    p_error: np.ndarray   # (N, 3) float64, conservative bound on |p - p_exact| per component
+    ng: np.ndarray        # (N, 3) float64, unit geometric normal turned toward wo (surfaces are two-sided)
+    wo: np.ndarray        # (N, 3) float64, unit direction toward the previous vertex
+    material: np.ndarray  # (N,) int64, material row
+    prim: np.ndarray      # (N,) int64, scene triangle index

@@ -1,0 +1,119 @@
+"""The render loop: splits (pixel, sample) pairs into waves, traces them on a thread pool, accumulates the film.
+
+Waves hold about ``wave_size`` paths each: a range of pixels for one sample, or (for small images) a block of
+samples over all pixels. Waves are accumulated in submission order, so the image is the same bit for bit whatever
+the thread count. Memory stays bounded: at most ``2 * threads`` waves are in flight.
+"""
+import time
+from concurrent.futures import ThreadPoolExecutor, wait, FIRST_COMPLETED
+from dataclasses import dataclass
+
+import numpy as np
+
+from .accel import Accel
+from .camera import film_jitter, generate_rays
+from .film import Film
+from .integrators.path import PathSettings, SceneData, radiance
+from .sampling import rng
+
+
+@dataclass
+class RenderSettings:
+    samples: int = 64          # samples per pixel
+    max_bounces: int = 8       # Cycles' meaning: paths of up to max_bounces + 1 reflections
+    seed: int = 0
+    time_limit: float = 0.0    # seconds, 0 = none
+    threads: int = 2
+    wave_size: int = 1 << 16   # paths per wave
+
+
+@dataclass
+class RenderStats:
+    samples_done: int = 0      # samples every pixel has
+    paths: int = 0             # camera paths traced
+    seconds: float = 0.0
+    cancelled: bool = False
+    triangles_dropped: int = 0  # degenerate or non-finite triangles left out of the BVH
+
+
+def prepare(scene, camera):
+    """Build the accelerator (camera-relative) and the arrays the estimator reads."""
+    accel = Accel(scene.positions, scene.triangles, origin=camera.position)
+    return SceneData(accel=accel, material_idx=scene.material_idx, albedo=scene.materials.albedo,
+                     emission=scene.materials.emission, world_radiance=scene.world_radiance)
+
+
+def waves(n_pixels, n_samples, wave_size):
+    """Yield (pixel_start, pixel_stop, sample_start, sample_stop) covering every pair once, sample-major."""
+    if n_pixels >= wave_size:
+        for s in range(n_samples):
+            for p in range(0, n_pixels, wave_size):
+                yield p, min(p + wave_size, n_pixels), s, s + 1
+    else:
+        per = max(1, wave_size // max(n_pixels, 1))
+        for s in range(0, n_samples, per):
+            yield 0, n_pixels, s, min(s + per, n_samples)
+
+
+def trace_wave(data, camera, settings, p0, p1, s0, s1):
+    """Trace samples [s0, s1) of pixels [p0, p1); returns per-pixel (sum L, sum L², n) float64."""
+    n_pix, n_smp = p1 - p0, s1 - s0
+    pixel = np.tile(np.arange(p0, p1, dtype=np.int64), n_smp)
+    sample = np.repeat(np.arange(s0, s1, dtype=np.uint64), n_pix)
+    keys = rng.path_keys(settings.seed, pixel, sample)
+    o, d, t_max = generate_rays(camera, pixel, film_jitter(keys), data.accel.origin)
+    L = radiance(data, o, d, t_max, keys, PathSettings(max_bounces=settings.max_bounces))
+    L = L.reshape(n_smp, n_pix, 3)
+    return L.sum(axis=0), (L * L).sum(axis=0), n_smp
+
+
+def render(scene, camera, settings, should_stop=None, on_progress=None, progress_interval=1.0):
+    """Render ``scene`` through ``camera``; returns (Film, RenderStats).
+
+    should_stop(): polled about every 0.1 s; when it returns True the render returns within one wave, with each
+    pixel normalised by its own sample count. on_progress(film, fraction): called from this thread about every
+    ``progress_interval`` seconds and once at the end.
+    """
+    start = time.perf_counter()
+    data = prepare(scene, camera)
+    film = Film(camera.width, camera.height)
+    stats = RenderStats(triangles_dropped=data.accel.n_dropped)
+    n_pixels = camera.width * camera.height
+    total = n_pixels * settings.samples
+    work = waves(n_pixels, settings.samples, settings.wave_size)
+    last_report = start
+    pending = []                     # futures in submission order
+    with ThreadPoolExecutor(max_workers=max(1, settings.threads), thread_name_prefix="kajiya") as pool:
+        exhausted = False
+        while True:
+            stop = should_stop is not None and should_stop()
+            out_of_time = settings.time_limit > 0 and time.perf_counter() - start >= settings.time_limit
+            if stop or out_of_time:
+                stats.cancelled = bool(stop)
+                for f, _ in pending:
+                    f.cancel()
+                pending = [(f, w) for f, w in pending if not f.cancelled()]
+                exhausted = True
+            while not exhausted and len(pending) < 2 * max(1, settings.threads):
+                w = next(work, None)
+                if w is None:
+                    exhausted = True
+                    break
+                pending.append((pool.submit(trace_wave, data, camera, settings, *w), w))
+            if not pending:
+                break
+            wait([pending[0][0]], timeout=0.1, return_when=FIRST_COMPLETED)
+            while pending and pending[0][0].done():   # accumulate strictly in submission order
+                f, (p0, p1, s0, s1) = pending.pop(0)
+                L_sum, L_sq, n = f.result()
+                film.add(slice(p0, p1), L_sum, L_sq, n)
+                stats.paths += (p1 - p0) * n
+            now = time.perf_counter()
+            if on_progress is not None and now - last_report >= progress_interval:
+                last_report = now
+                on_progress(film, stats.paths / max(total, 1))
+    stats.samples_done = film.samples_min
+    stats.seconds = time.perf_counter() - start
+    if on_progress is not None:
+        on_progress(film, stats.paths / max(total, 1))
+    return film, stats

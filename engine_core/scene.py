@@ -1,0 +1,59 @@
+"""The scene as plain arrays: what the add-on's exporter hands to the core.
+
+World space is Blender's (meters, right-handed, z up). Radiance is in Blender's units: an emitter of strength 1 and
+color 1 seen directly gives a pixel value of 1 (W·sr⁻¹·m⁻² per unit of Blender's "strength").
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Materials:
+    """One row per material; a triangle refers to a row by index."""
+    albedo: np.ndarray      # (M, 3) float64, Lambertian reflectance rho in [0, 1]
+    emission: np.ndarray    # (M, 3) float64, emitted radiance Le (two-sided), >= 0
+    names: list = field(default_factory=list)  # (M,) str, for stats and warnings
+
+    def __post_init__(self):
+        self.albedo = np.clip(np.nan_to_num(np.asarray(self.albedo, np.float64).reshape(-1, 3)), 0.0, 1.0)
+        self.emission = np.maximum(np.nan_to_num(np.asarray(self.emission, np.float64).reshape(-1, 3),
+                                                 posinf=0.0), 0.0)
+
+
+@dataclass
+class Camera:
+    """A pinhole camera; the image plane sits at z = -1 in camera space (Blender's camera looks down -z)."""
+    world_from_camera: np.ndarray  # (4, 4) float64, rigid transform (scale removed)
+    frame: tuple                   # (x_min, x_max, y_min, y_max) of the image plane at z = -1, camera space
+    width: int                     # pixels
+    height: int                    # pixels
+    clip_start: float = 0.0        # meters along the view axis
+    clip_end: float = np.inf       # meters along the view axis
+
+    @property
+    def position(self):
+        return np.asarray(self.world_from_camera, np.float64)[:3, 3]
+
+
+@dataclass
+class Scene:
+    """Triangles in world space plus materials and a constant world."""
+    positions: np.ndarray      # (V, 3) float64, world-space vertex positions, meters
+    triangles: np.ndarray      # (T, 3) int, vertex indices
+    material_idx: np.ndarray   # (T,) int, row of ``materials`` per triangle
+    materials: Materials
+    world_radiance: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (3,) float64 background radiance
+
+    def __post_init__(self):
+        self.positions = np.asarray(self.positions, np.float64).reshape(-1, 3)
+        self.triangles = np.asarray(self.triangles, np.int64).reshape(-1, 3)
+        self.material_idx = np.asarray(self.material_idx, np.int64).reshape(-1)
+        self.world_radiance = np.maximum(np.nan_to_num(np.asarray(self.world_radiance, np.float64).reshape(3)), 0.0)
+        if len(self.material_idx) != len(self.triangles):
+            raise ValueError(f"material_idx has {len(self.material_idx)} rows for {len(self.triangles)} triangles")
+        if len(self.triangles) and (self.triangles.min() < 0 or self.triangles.max() >= len(self.positions)):
+            raise ValueError("triangle vertex index out of range")
+        n_mat = len(self.materials.albedo)
+        if len(self.material_idx) and (self.material_idx.min() < 0 or self.material_idx.max() >= n_mat):
+            raise ValueError("material index out of range")
