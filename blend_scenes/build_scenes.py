@@ -201,6 +201,8 @@ def save(name, sidecar):
     """Save blend_scenes/<name>.blend and its sidecar, keeping measured Cycles values already in the sidecar."""
     blend_path = os.path.join(HERE, name + ".blend")
     json_path = os.path.join(HERE, name + ".json")
+    if os.path.exists(blend_path):
+        os.remove(blend_path)  # no .blend1 backup next to the committed file
     bpy.ops.wm.save_as_mainfile(filepath=blend_path, compress=True)
     if os.path.exists(json_path):
         with open(json_path) as f:
@@ -247,7 +249,7 @@ def build_cornell_box():
         "emitter": {"object": "Light", "radiance": [c * light_strength for c in light_color], "area_m2": 0.25,
                     "normal": [0, 0, -1], "two_sided": True,
                     "note": "Cycles' Emission is two-sided: the back of the quad also emits toward the ceiling"},
-        "expected": {},
+        "expected": {"emitter_pixels_rgb": [c * light_strength for c in light_color]},  # camera sees the front
         "reference": "tests/refs/cornell_box_cycles.exr",
         "cycles": {**cycles, "seeds": [1, 2, 3, 4]},
     })
@@ -335,7 +337,7 @@ def build_closed_box():
     series = [0, 1, 2, 4, 12]
     # Cycles' max_bounces = N keeps paths of up to N + 1 reflections (checked by make_cycles_refs.py):
     # L = sum_{k=0}^{N+1} Le rho^k = Le (1 - rho^(N+2)) / (1 - rho).
-    per_n = {str(n): radiance * (1 - albedo ** (n + 2)) / (1 - albedo) for n in series}
+    per_n = {str(n): round(radiance * (1 - albedo ** (n + 2)) / (1 - albedo), 12) for n in series}
     save(name, {
         "name": name,
         "description": "Camera inside a closed cube (size 2, faces pointing inward), every face Diffuse 0.8 + "
@@ -349,7 +351,7 @@ def build_closed_box():
             "convention": "Cycles: max_bounces = N keeps paths of up to N+1 reflections",
             "formula": "Le * (1 - rho^(N+2)) / (1 - rho)",
             "per_max_bounces": per_n,
-            "infinite_bounces": radiance / (1 - albedo),
+            "infinite_bounces": round(radiance / (1 - albedo), 12),
         },
         "reference": None,
         "cycles": {**cycles, "max_bounces_series": [0, 1, 2, 4]},

@@ -6,6 +6,7 @@ means each sample lands uniformly in its own pixel and the pixel value is the pl
 import numpy as np
 
 from .sampling import rng
+from .vec import dot, normalize
 
 
 def generate_rays(camera, pixel, u_film, origin):
@@ -22,10 +23,10 @@ def generate_rays(camera, pixel, u_film, origin):
     x = x0 + (x1 - x0) * (col / camera.width)
     y = y1 - (y1 - y0) * (row / camera.height)
     local = np.stack([x, y, -np.ones_like(x)], axis=-1)
-    cos_axis = 1.0 / np.linalg.norm(local, axis=1)            # cosine between the ray and the view axis
+    cos_axis = 1.0 / np.sqrt(dot(local, local))            # cosine between the ray and the view axis
     m = np.asarray(camera.world_from_camera, np.float64)
     d = (local @ m[:3, :3].T) * cos_axis[:, None]
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    d = normalize(d)
     t_min = camera.clip_start / cos_axis
     t_max = np.minimum(camera.clip_end / cos_axis - t_min, 3.0e38)
     o = (m[:3, 3] - np.asarray(origin, np.float64)) + d * t_min[:, None]

@@ -7,9 +7,10 @@ interpolation), and the origin pushed along the geometric normal past that bound
 import numpy as np
 
 from .records import SurfaceInteraction
+from .vec import dot
 
 _EPS32 = 2.0 ** -24                         # float32 unit roundoff (vertices are float32)
-_GAMMA7 = 7 * _EPS32 / (1 - 7 * _EPS32)
+GAMMA7 = 7 * _EPS32 / (1 - 7 * _EPS32)
 _SAFETY = 16.0                              # measured: 0 false self-hits at scales 1e-4..1e6 with this factor
 _REL_FLOOR = 8 * _EPS32                     # at least 8 float32 ulps of the point's magnitude
 
@@ -20,16 +21,16 @@ def surface_interaction(accel, hits, d, material_idx):
     d: (N, 3) ray directions (unit); material_idx: (T,) material row per scene triangle.
     """
     prim = hits.prim
-    verts = accel.vertices[prim].astype(np.float64)       # (N, 3, 3)
-    b1 = hits.u.astype(np.float64)
-    b2 = hits.v.astype(np.float64)
+    verts = accel.vertices[prim]                          # (N, 3, 3) float32
+    b1 = hits.u.astype(np.float64)[:, None]
+    b2 = hits.v.astype(np.float64)[:, None]
     b0 = 1.0 - b1 - b2
-    w = np.stack([b0, b1, b2], axis=-1)[:, :, None]        # (N, 3, 1)
-    p = np.sum(w * verts, axis=1)
-    p_error = _GAMMA7 * np.sum(np.abs(w * verts), axis=1)
+    t0, t1, t2 = b0 * verts[:, 0], b1 * verts[:, 1], b2 * verts[:, 2]
+    p = t0 + t1 + t2
+    p_error = GAMMA7 * (np.abs(t0) + np.abs(t1) + np.abs(t2))
     wo = -np.asarray(d, np.float64)
     ng = accel.normals[prim]
-    ng = np.where(np.sum(ng * wo, axis=1, keepdims=True) < 0.0, -ng, ng)
+    ng = np.where((dot(ng, wo) < 0.0)[:, None], -ng, ng)
     tri = accel.tri_idx[prim]
     return SurfaceInteraction(p=p, p_error=p_error, ng=ng, wo=wo, material=material_idx[tri], prim=tri)
 
@@ -40,7 +41,7 @@ def offset_origin(p, p_error, ng, w):
     The offset distance is SAFETY * (|ng| . p_error), floored at a few ulps of |p|; it scales with the hit
     point's magnitude, so it works at any scene scale.
     """
-    dist = _SAFETY * np.sum(np.abs(ng) * p_error, axis=1)
-    dist = np.maximum(dist, _REL_FLOOR * np.max(np.abs(p), axis=1))
-    side = np.where(np.sum(ng * w, axis=1) < 0.0, -1.0, 1.0)
+    dist = _SAFETY * dot(np.abs(ng), p_error)
+    dist = np.maximum(dist, _REL_FLOOR * np.abs(p).max(axis=1))
+    side = np.where(dot(ng, w) < 0.0, -1.0, 1.0)
     return (p + (side * dist)[:, None] * ng).astype(np.float32)

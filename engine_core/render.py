@@ -14,13 +14,15 @@ from .accel import Accel
 from .camera import film_jitter, generate_rays
 from .film import Film
 from .integrators.path import PathSettings, SceneData, radiance
+from .lights import mesh_emitters
 from .sampling import rng
 
 
 @dataclass
 class RenderSettings:
     samples: int = 64          # samples per pixel
-    max_bounces: int = 8       # Cycles' meaning: paths of up to max_bounces + 1 reflections
+    max_bounces: int = 12      # Cycles' meaning: paths of up to max_bounces + 1 reflections
+    use_nee: bool = True       # next-event estimation with MIS (False: BSDF sampling only)
     seed: int = 0
     time_limit: float = 0.0    # seconds, 0 = none
     threads: int = 2
@@ -39,7 +41,8 @@ class RenderStats:
 def prepare(scene, camera):
     """Build the accelerator (camera-relative) and the arrays the estimator reads."""
     accel = Accel(scene.positions, scene.triangles, origin=camera.position)
-    return SceneData(accel=accel, material_idx=scene.material_idx, albedo=scene.materials.albedo,
+    emitters = mesh_emitters.build(accel, scene.material_idx, scene.materials.emission)
+    return SceneData(accel=accel, emitters=emitters, material_idx=scene.material_idx, albedo=scene.materials.albedo,
                      emission=scene.materials.emission, world_radiance=scene.world_radiance)
 
 
@@ -62,7 +65,7 @@ def trace_wave(data, camera, settings, p0, p1, s0, s1):
     sample = np.repeat(np.arange(s0, s1, dtype=np.uint64), n_pix)
     keys = rng.path_keys(settings.seed, pixel, sample)
     o, d, t_max = generate_rays(camera, pixel, film_jitter(keys), data.accel.origin)
-    L = radiance(data, o, d, t_max, keys, PathSettings(max_bounces=settings.max_bounces))
+    L = radiance(data, o, d, t_max, keys, PathSettings(max_bounces=settings.max_bounces, use_nee=settings.use_nee))
     L = L.reshape(n_smp, n_pix, 3)
     return L.sum(axis=0), (L * L).sum(axis=0), n_smp
 

@@ -5,19 +5,20 @@ transmission reduce to it.
 """
 import numpy as np
 
+from ..vec import dot, normalize
 from ..sampling.warps import INV_PI, cosine_hemisphere_pdf, sample_cosine_hemisphere, to_world
 
 
 def eval_f(albedo, n, wo, wi):
     """f(wo, wi) in sr⁻¹, (N, 3): rho / pi when wo and wi are on the same side of n, else 0."""
-    same = (np.sum(n * wo, axis=1) * np.sum(n * wi, axis=1)) > 0.0
+    same = (dot(n, wo) * dot(n, wi)) > 0.0
     return albedo * (INV_PI * same)[:, None]
 
 
 def pdf(n, wo, wi):
     """Solid-angle pdf of ``sample``: |cos theta_i| / pi on wo's side, 0 elsewhere; (N,)."""
-    cos_o = np.sum(n * wo, axis=1)
-    cos_i = np.sum(n * wi, axis=1)
+    cos_o = dot(n, wo)
+    cos_i = dot(n, wi)
     return np.where(cos_o * cos_i > 0.0, cosine_hemisphere_pdf(np.abs(cos_i)), 0.0)
 
 
@@ -27,6 +28,5 @@ def sample(albedo, n, u):
     weight = f |cos theta_i| / pdf = rho exactly: the estimator's m_i for a diffuse vertex.
     """
     local = sample_cosine_hemisphere(u)
-    wi = to_world(local, n)
-    wi /= np.linalg.norm(wi, axis=1, keepdims=True)
+    wi = normalize(to_world(local, n))
     return wi, np.array(albedo, np.float64, copy=True), cosine_hemisphere_pdf(local[:, 2])

@@ -6,16 +6,18 @@ I = g sum_i (M g)^i eps: term i is light that reflected i times. A path of lengt
     x_l = (prod_{i=0}^{l} m_i) a / p(omega),    p(omega) = p(omega_0) prod_i p(omega_i, omega_{i+1}),
 
 and one path contributes to every term at once: at each vertex the emission a = Le seen there is weighted by the
-running product ``beta`` = prod f |cos| / p of the reflections so far. Symbols in this file:
+running product ``beta`` = prod f |cos| / p of the reflections so far. Each term is estimated by two strategies,
+p(omega_i, omega_{i+1}) from the BSDF (the ray hits an emitter) and from the emitters (next-event estimation: a
+point y on an emitter and a shadow ray), combined by multiple importance sampling with the power heuristic.
 
-    beta       running product of m_i / p(omega_i, omega_{i+1}) = f |cos theta_i| / pdf (Russian roulette folded in)
-    depth      number of reflections so far = the Neumann term index of the emission picked up at this vertex
-    Le         emission eps (radiance, W sr⁻¹ m⁻²) of the surface or of the world where the ray escapes
-    visibility an Embree closest-hit query: g(x, x') is the first surface along the ray
+    beta       running product of f |cos theta_i| / pdf (Russian roulette folded in)
+    depth      number of reflections so far = the Neumann term index of emission picked up at this vertex
+    Le         emission eps (radiance, W sr⁻¹ m⁻²) of the surface, or of the world where the ray escapes
+    visibility an Embree query: g(x, x') is the first surface along the ray, V(x, y) a shadow ray
 
 Bounces follow Cycles: ``max_bounces = N`` keeps paths of up to N + 1 reflections, so emission is gathered at
-vertices 0 .. N + 1 (term indices 0 .. N + 1). Russian roulette after ``rr_depth`` reflections survives with
-q = min(1, max_rgb(beta)) and divides beta by q, so the estimator stays unbiased.
+vertices 0 .. N + 1 (terms 0 .. N + 1) and next-event estimation runs at vertices 0 .. N. Russian roulette after
+``rr_depth`` reflections survives with q = min(1, max_rgb(beta)) and divides beta by q: unbiased.
 """
 from dataclasses import dataclass
 
@@ -23,28 +25,39 @@ import numpy as np
 
 from .. import geometry
 from ..bsdfs import diffuse
+from ..lights import mesh_emitters
 from ..sampling import rng
+from ..vec import dot, max_rgb
 
-# Sample dimensions: 0, 1 are the film jitter; reflection k uses DIM_BOUNCE + DIMS_PER_BOUNCE * k + offset.
+# Sample dimensions: 0, 1 are the film jitter; vertex k uses DIM_BOUNCE + DIMS_PER_BOUNCE * k + offset.
 DIM_BOUNCE = 2
-DIMS_PER_BOUNCE = 4
-DIM_BSDF, DIM_RR = 0, 3
+DIMS_PER_BOUNCE = 6
+DIM_BSDF, DIM_RR, DIM_LIGHT_SELECT, DIM_LIGHT_POINT = 0, 2, 3, 4
 
 
 @dataclass
 class PathSettings:
-    max_bounces: int = 8   # Cycles' meaning: up to max_bounces + 1 reflections
-    rr_depth: int = 3      # reflections before Russian roulette may end a path
+    max_bounces: int = 12     # Cycles' meaning: up to max_bounces + 1 reflections
+    rr_depth: int = 3         # reflections before Russian roulette may end a path
+    use_nee: bool = True      # next-event estimation + MIS; False = BSDF sampling only
 
 
 @dataclass
 class SceneData:
     """What the estimator reads: the accelerator plus per-triangle and per-material arrays."""
-    accel: object              # accel.Accel
-    material_idx: np.ndarray   # (T,) int64 material row per scene triangle
-    albedo: np.ndarray         # (M, 3) float64
-    emission: np.ndarray       # (M, 3) float64
-    world_radiance: np.ndarray  # (3,) float64
+    accel: object                # accel.Accel
+    emitters: object             # mesh_emitters.EmitterTable
+    material_idx: np.ndarray     # (T,) int64 material row per scene triangle
+    albedo: np.ndarray           # (M, 3) float64
+    emission: np.ndarray         # (M, 3) float64
+    world_radiance: np.ndarray   # (3,) float64
+
+
+def power_heuristic(pdf_a, pdf_b):
+    """MIS weight of strategy a against b (Veach's power heuristic, beta = 2); 0 where both pdfs are 0."""
+    a2, b2 = pdf_a * pdf_a, pdf_b * pdf_b
+    total = a2 + b2
+    return np.where(total > 0.0, a2 / np.where(total > 0.0, total, 1.0), 0.0)
 
 
 def radiance(scene, o, d, t_max, keys, settings):
@@ -54,32 +67,76 @@ def radiance(scene, o, d, t_max, keys, settings):
     """
     L = np.zeros((len(o), 3))
     beta = np.ones((len(o), 3))
-    path = np.arange(len(o))                      # row of L each live ray adds to
+    path = np.arange(len(o))                       # row of L each live ray adds to
+    pdf_prev = np.zeros(len(o))                    # solid-angle pdf of the BSDF sample that made the ray
+    use_nee = settings.use_nee and not scene.emitters.empty
     for depth in range(settings.max_bounces + 2):
         hits = scene.accel.intersect(o, d, t_max)
         hit = hits.hit
-        # Rays that escape see the world: term `depth` of the series picks up eps = L_world.
+        # Escaped rays see the world (no world light sampling yet: the BSDF strategy has weight 1).
         L[path[~hit]] += beta[~hit] * scene.world_radiance
-        path, beta, d, keys, hits = path[hit], beta[hit], d[hit], keys[hit], hits.take(hit)
+        path, beta, d, keys, pdf_prev = path[hit], beta[hit], d[hit], keys[hit], pdf_prev[hit]
+        hits = hits.take(hit)
         if len(path) == 0:
             break
         si = geometry.surface_interaction(scene.accel, hits, d, scene.material_idx)
-        L[path] += beta * scene.emission[si.material]          # a = Le at vertex `depth`
+        # Emission found by the BSDF strategy: a = Le at vertex `depth`, MIS-weighted against NEE.
+        Le = scene.emission[si.material]
+        if use_nee and depth > 0:
+            pdf_light = mesh_emitters.solid_angle_pdf(scene.emitters.pdf_area[hits.prim],
+                                                      hits.t.astype(np.float64) ** 2, si.ng, si.wo)
+            Le = Le * power_heuristic(pdf_prev, pdf_light)[:, None]
+        L[path] += beta * Le
         if depth == settings.max_bounces + 1:
             break
-        # Reflect: sample omega_{i+1} from the BSDF; m_i / p = f |cos| / pdf = rho for a Lambertian vertex.
         dim = DIM_BOUNCE + DIMS_PER_BOUNCE * depth
-        wi, weight, _pdf = diffuse.sample(scene.albedo[si.material], si.ng, rng.uniform2(keys, dim + DIM_BSDF))
+        albedo = scene.albedo[si.material]
+        if use_nee:
+            L[path] += beta * direct_light(scene, si, albedo, keys, dim)
+        # Reflect: sample omega_{i+1} from the BSDF; m_i / p = f |cos| / pdf = rho for a Lambertian vertex.
+        wi, weight, pdf_prev = diffuse.sample(albedo, si.ng, rng.uniform2(keys, dim + DIM_BSDF))
         beta = beta * weight
-        alive = np.max(beta, axis=1) > 0.0
+        alive = max_rgb(beta) > 0.0
         if depth + 1 >= settings.rr_depth:
-            q = np.minimum(np.max(beta, axis=1), 1.0)          # survival probability
+            q = np.minimum(max_rgb(beta), 1.0)          # survival probability
             alive &= rng.uniform(keys, dim + DIM_RR) < q
             beta = beta / np.where(alive, q, 1.0)[:, None]
-        path, beta, keys, wi = path[alive], beta[alive], keys[alive], wi[alive]
+        path, beta, keys, wi, pdf_prev = path[alive], beta[alive], keys[alive], wi[alive], pdf_prev[alive]
         o = geometry.offset_origin(si.p[alive], si.p_error[alive], si.ng[alive], wi)
         d = wi.astype(np.float32)
         t_max = None
         if len(path) == 0:
             break
     return L
+
+
+def direct_light(scene, si, albedo, keys, dim):
+    """Next-event estimate at each vertex: f |cos theta_x| Le V / p(w), MIS-weighted; (N, 3) float64.
+
+    One emitter point per vertex, drawn by mesh_emitters.sample; the shadow ray is offset at both ends.
+    """
+    u_select = rng.uniform(keys, dim + DIM_LIGHT_SELECT)
+    u_point = rng.uniform2(keys, dim + DIM_LIGHT_POINT)
+    prim, y, n_y, pdf_area = mesh_emitters.sample(scene.emitters, scene.accel, u_select, u_point)
+    to_light = y - si.p
+    dist2 = dot(to_light, to_light)
+    wi = to_light / np.sqrt(np.where(dist2 > 0.0, dist2, 1.0))[:, None]
+    cos_x = dot(si.ng, wi)
+    pdf_light = mesh_emitters.solid_angle_pdf(pdf_area, dist2, n_y, wi)
+    ok = (cos_x > 0.0) & (pdf_light > 0.0)          # light on the side the surface is seen from
+    contrib = np.zeros((len(y), 3))
+    if not ok.any():
+        return contrib
+    idx = np.flatnonzero(ok)
+    wi_ok = wi[idx]
+    o = geometry.offset_origin(si.p[idx], si.p_error[idx], si.ng[idx], wi_ok)
+    target = geometry.offset_origin(y[idx], np.abs(y[idx]) * geometry.GAMMA7, n_y[idx], -wi_ok)
+    seg = target.astype(np.float64) - o
+    blocked = scene.accel.occluded(o, seg.astype(np.float32), 1.0)
+    idx, wi_ok = idx[~blocked], wi_ok[~blocked]
+    f = diffuse.eval_f(albedo[idx], si.ng[idx], si.wo[idx], wi_ok)
+    pdf_bsdf = diffuse.pdf(si.ng[idx], si.wo[idx], wi_ok)
+    Le = scene.emission[scene.material_idx[scene.accel.tri_idx[prim[idx]]]]
+    w = power_heuristic(pdf_light[idx], pdf_bsdf)
+    contrib[idx] = f * (cos_x[idx] * w / pdf_light[idx])[:, None] * Le
+    return contrib

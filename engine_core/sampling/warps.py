@@ -26,7 +26,7 @@ def sample_cosine_hemisphere(u):
     pdf(w) = cos(theta) / pi per steradian (cosine_hemisphere_pdf).
     """
     d = sample_concentric_disk(u)
-    z = np.sqrt(np.maximum(0.0, 1.0 - np.sum(d * d, axis=-1)))
+    z = np.sqrt(np.maximum(0.0, 1.0 - d[:, 0] * d[:, 0] - d[:, 1] * d[:, 1]))
     return np.concatenate([d, z[:, None]], axis=-1)
 
 
