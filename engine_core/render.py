@@ -23,6 +23,7 @@ class RenderSettings:
     samples: int = 64          # samples per pixel
     max_bounces: int = 12      # Cycles' meaning: paths of up to max_bounces + 1 reflections
     use_nee: bool = True       # next-event estimation with MIS (False: BSDF sampling only)
+    rr_depth: int = 3          # reflections before Russian roulette may end a path
     seed: int = 0
     time_limit: float = 0.0    # seconds, 0 = none
     threads: int = 2
@@ -65,7 +66,8 @@ def trace_wave(data, camera, settings, p0, p1, s0, s1):
     sample = np.repeat(np.arange(s0, s1, dtype=np.uint64), n_pix)
     keys = rng.path_keys(settings.seed, pixel, sample)
     o, d, t_max = generate_rays(camera, pixel, film_jitter(keys), data.accel.origin)
-    L = radiance(data, o, d, t_max, keys, PathSettings(max_bounces=settings.max_bounces, use_nee=settings.use_nee))
+    L = radiance(data, o, d, t_max, keys, PathSettings(max_bounces=settings.max_bounces, rr_depth=settings.rr_depth,
+                                                          use_nee=settings.use_nee))
     L = L.reshape(n_smp, n_pix, 3)
     return L.sum(axis=0), (L * L).sum(axis=0), n_smp
 

@@ -60,6 +60,16 @@ def power_heuristic(pdf_a, pdf_b):
     return np.where(total > 0.0, a2 / np.where(total > 0.0, total, 1.0), 0.0)
 
 
+def russian_roulette(beta, u):
+    """Continue a path with probability q = min(1, max_rgb(beta)) and divide its throughput by q: E[beta'] = beta.
+
+    Returns (survive (N,) bool, beta' (N, 3)); u: (N,) uniform.
+    """
+    q = np.minimum(max_rgb(beta), 1.0)
+    survive = u < q
+    return survive, beta / np.where(survive, q, 1.0)[:, None]
+
+
 def radiance(scene, o, d, t_max, keys, settings):
     """Estimate the radiance arriving along each camera ray: L (N, 3) float64, W sr⁻¹ m⁻².
 
@@ -98,9 +108,8 @@ def radiance(scene, o, d, t_max, keys, settings):
         beta = beta * weight
         alive = max_rgb(beta) > 0.0
         if depth + 1 >= settings.rr_depth:
-            q = np.minimum(max_rgb(beta), 1.0)          # survival probability
-            alive &= rng.uniform(keys, dim + DIM_RR) < q
-            beta = beta / np.where(alive, q, 1.0)[:, None]
+            survive, beta = russian_roulette(beta, rng.uniform(keys, dim + DIM_RR))
+            alive &= survive
         path, beta, keys, wi, pdf_prev = path[alive], beta[alive], keys[alive], wi[alive], pdf_prev[alive]
         o = geometry.offset_origin(si.p[alive], si.p_error[alive], si.ng[alive], wi)
         d = wi.astype(np.float32)

@@ -1,0 +1,54 @@
+"""Small analytic scenes as plain arrays, for core tests (no bpy)."""
+import numpy as np
+
+from engine_core import Camera, Materials, Scene
+
+
+def uv_sphere(radius=1.0, center=(0.0, 0.0, 0.0), n_u=48, n_v=24):
+    """(V, 3) positions and (T, 3) triangles of a UV sphere (pole triangles are degenerate and get dropped)."""
+    theta = np.linspace(0.0, np.pi, n_v + 1)
+    phi = np.linspace(0.0, 2.0 * np.pi, n_u + 1)
+    th, ph = np.meshgrid(theta, phi, indexing="ij")
+    v = np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], -1).reshape(-1, 3)
+    idx = np.arange((n_v + 1) * (n_u + 1)).reshape(n_v + 1, n_u + 1)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    tri = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    return v * radius + np.asarray(center), tri
+
+
+def cube(half=1.0):
+    """(8, 3) positions and (12, 3) triangles of an axis-aligned cube centered at the origin."""
+    v = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float64) * half
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    tri = [t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))]
+    return v, np.array(tri)
+
+
+def look_at_camera(eye, target, up=(0.0, 0.0, 1.0), half_width=0.4, size=(32, 32)):
+    """A Camera at ``eye`` looking at ``target`` with image-plane half extent ``half_width`` at z = -1."""
+    eye, target, up = (np.asarray(x, np.float64) for x in (eye, target, up))
+    back = eye - target
+    back /= np.linalg.norm(back)
+    right = np.cross(up, back)
+    if np.linalg.norm(right) < 1e-9:
+        right = np.cross((0.0, 1.0, 0.0), back)
+    right /= np.linalg.norm(right)
+    true_up = np.cross(back, right)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = right, true_up, back, eye
+    w, h = size
+    hh = half_width * h / w
+    return Camera(world_from_camera=m, frame=(-half_width, half_width, -hh, hh), width=w, height=h)
+
+
+def furnace_scene(albedo=0.8, world=1.0):
+    v, t = uv_sphere()
+    mats = Materials(albedo=[[albedo] * 3], emission=[[0.0] * 3])
+    return Scene(v, t, np.zeros(len(t), int), mats, world_radiance=[world] * 3)
+
+
+def closed_box_scene(albedo=0.8, emission=0.2):
+    """A closed cube, every face Lambertian ``albedo`` and emitting ``emission``; the camera goes inside."""
+    v, t = cube(1.0)
+    mats = Materials(albedo=[[albedo] * 3], emission=[[emission] * 3])
+    return Scene(v, t, np.zeros(len(t), int), mats, world_radiance=[0.0] * 3)

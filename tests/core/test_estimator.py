@@ -1,0 +1,98 @@
+"""Kajiya's estimator on analytic scenes: furnace, the closed-box Neumann series, Russian roulette, strategies."""
+import numpy as np
+import pytest
+
+from engine_core import RenderSettings, render
+from engine_core.integrators import path as path_integrator
+
+from analytic_scenes import closed_box_scene, furnace_scene, look_at_camera
+
+FURNACE_CAMERA = dict(eye=(0, -4, 0), target=(0, 0, 0), half_width=0.3, size=(32, 32))
+
+
+def _render(scene, camera, **kw):
+    film, stats = render(scene, camera, RenderSettings(**kw))
+    return film, stats
+
+
+def _sphere_mask(camera, radius=0.99, reduce=np.all):
+    """Pixels whose corners (reduce=np.all: all, np.any: any) see a sphere of ``radius`` at the origin."""
+    from engine_core.camera import generate_rays
+    w, h = camera.width, camera.height
+    pix = np.repeat(np.arange(w * h), 4)
+    corners = np.tile(np.array([[0, 0], [1, 0], [0, 1], [1, 1]], np.float64) * 0.999 + 0.0005, (w * h, 1))
+    o, d, _ = generate_rays(camera, pix, corners, np.zeros(3))
+    o, d = o.astype(np.float64), d.astype(np.float64)
+    b = np.sum(o * d, axis=1)
+    disc = b * b - (np.sum(o * o, axis=1) - radius ** 2)
+    return reduce((disc > 0).reshape(-1, 4), axis=1).reshape(h, w)
+
+
+@pytest.mark.parametrize("use_nee", [False, True])
+def test_open_furnace_is_exact(use_nee):
+    """Lambertian albedo 0.8 under a uniform world of radiance 1: L = 0.8 exactly on the sphere, 1 elsewhere."""
+    camera = look_at_camera(**FURNACE_CAMERA)
+    film, _ = _render(furnace_scene(0.8), camera, samples=4, use_nee=use_nee)
+    img = film.mean()
+    mask = _sphere_mask(camera)
+    assert mask.sum() > 100
+    assert np.abs(img[mask] - 0.8).max() < 1e-6
+    background = ~_sphere_mask(camera, radius=1.02, reduce=np.any)
+    assert background.sum() > 100
+    assert np.array_equal(img[background], np.ones_like(img[background]))
+
+
+@pytest.mark.parametrize("max_bounces", [0, 1, 2, 4, 12])
+def test_closed_box_depth_series_exact(max_bounces):
+    """Camera inside a closed box, rho = 0.8, Le = 0.2, BSDF sampling, no roulette: each pixel is exactly the
+    truncated Neumann series  sum_{i=0}^{N+1} Le rho^i = 1 - 0.8^(N+2)  (Cycles: N bounces = N+1 reflections;
+    Cycles gives 0.36, 0.488, 0.5904, 0.73786 for N = 0, 1, 2, 4 in blend_scenes/closed_box.json)."""
+    camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(16, 16))
+    film, _ = _render(closed_box_scene(), camera, samples=1, max_bounces=max_bounces, use_nee=False,
+                      rr_depth=1 << 30)
+    expected = 1.0 - 0.8 ** (max_bounces + 2)
+    assert np.abs(film.mean() - expected).max() < 1e-12
+
+
+def test_closed_box_off_by_one_is_detected():
+    # negative control: the series truncated one term early differs by Le rho^(N+1)
+    camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(8, 8))
+    film, _ = _render(closed_box_scene(), camera, samples=1, max_bounces=2, use_nee=False, rr_depth=1 << 30)
+    assert np.abs(film.mean() - (1.0 - 0.8 ** 3)).min() > 0.05
+
+
+@pytest.mark.parametrize("rho", [0.5, 0.9, 0.99])
+def test_russian_roulette_unbiased(rho):
+    """Closed box with Le = 1 - rho: L = 1 for infinitely many bounces; roulette must keep the mean at 1."""
+    camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(16, 16))
+    n_bounces = 2000 if rho == 0.99 else 400                 # truncation bias rho^(N+2) below 2e-9
+    film, _ = _render(closed_box_scene(rho, 1.0 - rho), camera, samples=64, max_bounces=n_bounces,
+                      use_nee=False, rr_depth=1)
+    samples = film.count.sum()
+    var = film.sum_sq.sum(axis=0) / samples - (film.sum.sum(axis=0) / samples) ** 2
+    mean = film.sum.sum(axis=0) / samples
+    assert np.all(np.abs(mean - 1.0) < 4 * np.sqrt(var / samples) + 1e-9), (mean, np.sqrt(var / samples))
+
+
+def test_russian_roulette_without_compensation_is_biased(monkeypatch):
+    # negative control: dropping the 1/q division makes the same test fail
+    def uncompensated(beta, u):
+        return u < np.minimum(path_integrator.max_rgb(beta), 1.0), beta
+    monkeypatch.setattr(path_integrator, "russian_roulette", uncompensated)
+    camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(16, 16))
+    film, _ = _render(closed_box_scene(0.9, 0.1), camera, samples=64, max_bounces=400, use_nee=False, rr_depth=1)
+    samples = film.count.sum()
+    mean = film.sum.sum(axis=0) / samples
+    var = film.sum_sq.sum(axis=0) / samples - mean ** 2
+    assert np.all(np.abs(mean - 1.0) > 4 * np.sqrt(var / samples))
+
+
+def test_nee_and_bsdf_sampling_agree_on_closed_box():
+    """The two strategies estimate the same terms: NEE+MIS mean equals the exact series within noise."""
+    camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(16, 16))
+    film, _ = _render(closed_box_scene(), camera, samples=64, max_bounces=4, use_nee=True, rr_depth=1 << 30)
+    expected = 1.0 - 0.8 ** 6
+    n = film.count.sum()
+    mean = film.sum.sum(axis=0) / n
+    se = np.sqrt((film.sum_sq.sum(axis=0) / n - mean ** 2) / n)
+    assert np.all(np.abs(mean - expected) < 4 * se + 1e-12), (mean, expected, se)

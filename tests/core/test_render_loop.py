@@ -1,0 +1,94 @@
+"""The render loop: determinism, thread independence, cancellation, time limit, float64 film."""
+import time
+
+import numpy as np
+
+from engine_core import RenderSettings, render
+from engine_core.film import Film
+
+from analytic_scenes import closed_box_scene, furnace_scene, look_at_camera
+
+
+def _cornellish():
+    """A closed box lit by its own emission, seen from inside: every pixel noisy under NEE + MIS."""
+    return closed_box_scene(0.7, 0.3), look_at_camera(eye=(0.2, -0.3, 0.1), target=(0, 1, 0), half_width=0.9,
+                                                      size=(48, 40))
+
+
+def test_same_seed_same_image_bit_for_bit():
+    scene, camera = _cornellish()
+    a, _ = render(scene, camera, RenderSettings(samples=8, seed=3, wave_size=1 << 12))
+    b, _ = render(scene, camera, RenderSettings(samples=8, seed=3, wave_size=1 << 12))
+    assert np.array_equal(a.sum, b.sum) and np.array_equal(a.sum_sq, b.sum_sq)
+    c, _ = render(scene, camera, RenderSettings(samples=8, seed=4, wave_size=1 << 12))
+    assert not np.array_equal(a.sum, c.sum)        # the test can fail: another seed changes the noise
+
+
+def test_image_independent_of_thread_count():
+    scene, camera = _cornellish()
+    one, _ = render(scene, camera, RenderSettings(samples=6, seed=1, threads=1, wave_size=1 << 11))
+    two, _ = render(scene, camera, RenderSettings(samples=6, seed=1, threads=2, wave_size=1 << 11))
+    assert np.array_equal(one.sum, two.sum)
+
+
+def test_sample_values_independent_of_wave_size():
+    """A path's estimate depends only on its (seed, pixel, sample) key, not on the wave it was traced in."""
+    scene, camera = _cornellish()
+    small, _ = render(scene, camera, RenderSettings(samples=1, seed=2, wave_size=97))
+    large, _ = render(scene, camera, RenderSettings(samples=1, seed=2, wave_size=1 << 16))
+    assert np.allclose(small.sum, large.sum, rtol=1e-12, atol=1e-15)
+
+
+def test_cancel_returns_within_a_wave_and_normalises_per_pixel():
+    scene, camera = _cornellish()
+    calls = []
+
+    def should_stop():
+        calls.append(time.perf_counter())
+        return len(calls) > 3
+
+    start = time.perf_counter()
+    film, stats = render(scene, camera, RenderSettings(samples=100000, wave_size=1 << 10, threads=2),
+                         should_stop=should_stop)
+    assert stats.cancelled
+    assert time.perf_counter() - calls[-1] < 1.0
+    assert 0 < film.count.sum() < 100000 * camera.width * camera.height
+    img = film.mean()
+    assert np.all(np.isfinite(img)) and img[film.count.reshape(img.shape[:2]) > 0].min() > 0
+    # pixels may hold different sample counts; each is normalised by its own count
+    assert np.all(img <= 1.0 / (1 - 0.7) * 3)
+    assert time.perf_counter() - start < 30
+
+
+def test_time_limit_stops_the_render():
+    scene, camera = _cornellish()
+    start = time.perf_counter()
+    film, stats = render(scene, camera, RenderSettings(samples=1 << 20, time_limit=0.5, wave_size=1 << 10))
+    assert time.perf_counter() - start < 5.0
+    assert not stats.cancelled and 0 < stats.paths < (1 << 20) * camera.width * camera.height
+
+
+def test_progress_reports_arrive():
+    scene, camera = furnace_scene(), look_at_camera(eye=(0, -4, 0), target=(0, 0, 0), size=(16, 16))
+    seen = []
+    render(scene, camera, RenderSettings(samples=4), on_progress=lambda film, f: seen.append(f),
+           progress_interval=0.0)
+    assert seen and seen[-1] == 1.0
+
+
+def test_film_accumulates_in_float64():
+    film = Film(1, 1)
+    for _ in range(64):
+        film.add(slice(0, 1), np.full((1, 3), 0.1 * (1 << 19)), np.zeros((1, 3)), 1 << 19)
+    # 2^25 samples of 0.1: float32 would stall at 0.0625 per sample
+    assert abs(film.mean()[0, 0, 0] - 0.1) < 1e-12
+
+
+def test_std_error_of_constant_is_zero_and_of_known_variance_is_right():
+    film = Film(2, 1)
+    x = np.array([0.0, 1.0] * 50)                        # mean 0.5, sample variance 0.2525..
+    film.add(slice(1, 2), np.full((1, 3), x.sum()), np.full((1, 3), (x * x).sum()), len(x))
+    film.add(slice(0, 1), np.full((1, 3), 0.3 * 100), np.full((1, 3), 0.09 * 100), 100)
+    se = film.std_error()
+    assert np.allclose(se[0, 0], 0.0, atol=1e-9)
+    assert np.allclose(se[0, 1], np.sqrt(x.var(ddof=1) / len(x)))
