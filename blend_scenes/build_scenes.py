@@ -173,6 +173,16 @@ def quad(center, u, v):
     return [c - u - v, c + u - v, c + u + v, c - u + v], [(0, 1, 2, 3)]
 
 
+def ceiling_with_hole(z, half, hole_half):
+    """A square ceiling [-half, half]^2 at height z with a centered square hole; faces point down (-Z)."""
+    outer = [(-half, -half), (half, -half), (half, half), (-half, half)]
+    inner = [(-hole_half, -hole_half), (hole_half, -hole_half), (hole_half, hole_half), (-hole_half, hole_half)]
+    verts = [(x, y, z) for x, y in outer + inner]
+    # ring of four quads between the outer (0..3) and inner (4..7) loops, wound clockwise seen from below
+    faces = [(i, 4 + i, 4 + (i + 1) % 4, (i + 1) % 4) for i in range(4)]
+    return verts, faces
+
+
 def box(size, inward=False):
     """Axis-aligned box centered at the origin; faces point outward (or inward for a room)."""
     half = np.asarray(size, float) / 2
@@ -218,7 +228,12 @@ def save(name, sidecar):
 # --- Scenes ---
 
 def build_cornell_box():
-    """Classic Cornell box, 2 m room, open front at y = -1, emissive quad 1 cm below the ceiling."""
+    """Classic Cornell box, 2 m room, open front at y = -1, an emissive quad filling a hole in the ceiling.
+
+    The light sits flush in an opening (as in the original Cornell box) rather than just below the ceiling: a quad
+    hanging 1 cm below would light the ceiling above it through its back face (mesh emission is two-sided), and
+    that bright patch, seen only through the 1 cm slit, makes rare fireflies that no per-pixel test can average.
+    """
     name, resolution = "cornell_box", (256, 256)
     cycles = cycles_settings(samples=256, max_bounces=8)
     scene = new_scene(resolution, cycles)
@@ -229,11 +244,11 @@ def build_cornell_box():
 
     # Room x in [-1, 1], y in [-1, 1], z in [0, 2]; every wall faces the inside.
     mesh_object(scene, "Floor", *quad((0, 0, 0), (1, 0, 0), (0, 1, 0)), white)
-    mesh_object(scene, "Ceiling", *quad((0, 0, 2), (0, 1, 0), (1, 0, 0)), white)
+    mesh_object(scene, "Ceiling", *ceiling_with_hole(2.0, 1.0, 0.25), white)
     mesh_object(scene, "BackWall", *quad((0, 1, 1), (1, 0, 0), (0, 0, 1)), white)
     mesh_object(scene, "LeftWall", *quad((-1, 0, 1), (0, 1, 0), (0, 0, 1)), red)
     mesh_object(scene, "RightWall", *quad((1, 0, 1), (0, 0, 1), (0, 1, 0)), green)
-    mesh_object(scene, "Light", *quad((0, 0, 1.99), (0, 0.25, 0), (0.25, 0, 0)), light)  # 0.5 x 0.5 m, faces -Z
+    mesh_object(scene, "Light", *quad((0, 0, 2.0), (0, 0.25, 0), (0.25, 0, 0)), light)  # 0.5 x 0.5 m, faces -Z
     mesh_object(scene, "ShortBox", *box((0.6, 0.6, 0.6)), white, location=(0.33, -0.25, 0.3), rotation_z_deg=-18.0)
     mesh_object(scene, "TallBox", *box((0.6, 0.6, 1.2)), white, location=(-0.33, 0.3, 0.6), rotation_z_deg=17.0)
     camera = camera_looking_plus_y(scene, (0.0, -3.9, 1.0), 39.3)
@@ -248,7 +263,7 @@ def build_cornell_box():
         "camera": camera,
         "emitter": {"object": "Light", "radiance": [c * light_strength for c in light_color], "area_m2": 0.25,
                     "normal": [0, 0, -1], "two_sided": True,
-                    "note": "Cycles' Emission is two-sided: the back of the quad also emits toward the ceiling"},
+                    "note": "Cycles' Emission is two-sided: the back of the quad emits up, out of the room"},
         "expected": {"emitter_pixels_rgb": [c * light_strength for c in light_color]},  # camera sees the front
         "reference": "tests/refs/cornell_box_cycles.exr",
         "cycles": {**cycles, "seeds": [1, 2, 3, 4]},

@@ -5,6 +5,9 @@ keep their precision where the camera looks. Degenerate and non-finite triangles
 ``tri_idx`` maps Embree's primitive ids back to the scene's triangles. Embree's ``run()`` releases the GIL, so two
 threads can trace at once.
 """
+import threading
+import time
+
 import numpy as np
 from embreex import rtcore as rtc
 from embreex import rtcore_scene as rtcs
@@ -32,6 +35,9 @@ class Accel:
         length = np.linalg.norm(n, axis=1, keepdims=True)
         self.normals = n / np.where(length > 0.0, length, 1.0)  # (T', 3) float64 unit geometric normals
         self.n_dropped = int(len(tri) - len(self.tri_idx))
+        self.rays = 0                 # rays traced so far (closest-hit and shadow)
+        self.seconds = 0.0            # thread-seconds spent inside Embree's run()
+        self._lock = threading.Lock()
         self._scene = None
         if len(self.tri_idx):
             self._scene = rtcs.EmbreeScene(rtc.EmbreeDevice(), robust=True)
@@ -48,8 +54,10 @@ class Accel:
         if self._scene is None or n == 0:
             return Hits.misses(n)
         far = _t_far(n, t_max)
-        r = self._scene.run(np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32),
-                            dists=far, output=1)
+        o, d = np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32)
+        start = time.perf_counter()
+        r = self._scene.run(o, d, dists=far, output=1)
+        self._count(n, start)
         return Hits(t=r["tfar"], prim=r["primID"].astype(np.int64), u=r["u"], v=r["v"])
 
     def occluded(self, o, d, t_max):
@@ -58,9 +66,17 @@ class Accel:
         if self._scene is None or n == 0:
             return np.zeros(n, bool)
         far = _t_far(n, t_max)
-        r = self._scene.run(np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32),
-                            dists=far, query="OCCLUDED")
+        o, d = np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32)
+        start = time.perf_counter()
+        r = self._scene.run(o, d, dists=far, query="OCCLUDED")
+        self._count(n, start)
         return r != -1
+
+    def _count(self, n, start):
+        elapsed = time.perf_counter() - start
+        with self._lock:
+            self.rays += n
+            self.seconds += elapsed
 
 
 def _t_far(n, t_max):

@@ -37,6 +37,8 @@ class RenderStats:
     seconds: float = 0.0
     cancelled: bool = False
     triangles_dropped: int = 0  # degenerate or non-finite triangles left out of the BVH
+    rays: int = 0              # Embree queries (closest hit + shadow)
+    embree_seconds: float = 0.0  # thread-seconds inside Embree's run()
 
 
 def prepare(scene, camera):
@@ -118,6 +120,7 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
                 last_report = now
                 on_progress(film, stats.paths / max(total, 1))
     stats.samples_done = film.samples_min
+    stats.rays, stats.embree_seconds = data.accel.rays, data.accel.seconds
     stats.seconds = time.perf_counter() - start
     if on_progress is not None:
         on_progress(film, stats.paths / max(total, 1))

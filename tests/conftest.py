@@ -11,6 +11,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 SCENES = REPO / "blend_scenes"
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "tools"))
+sys.path.insert(0, str(REPO / "tests"))
 sys.path.insert(0, str(REPO / "tests" / "core"))
 
 
@@ -31,28 +32,3 @@ def open_scene(kajiya):
         with open(SCENES / f"{name}.json") as fh:
             return bpy.context.scene, json.load(fh)
     return _open
-
-
-def read_exr(path):
-    """(H, W, C) float64 array of an EXR's first part, rows top to bottom; channels RGB(A) in order."""
-    import OpenEXR
-    with OpenEXR.File(str(path)) as f:
-        channels = f.channels()
-        for name in ("RGBA", "RGB"):
-            if name in channels:
-                return np.asarray(channels[name].pixels, np.float64)
-        return np.stack([np.asarray(channels[c].pixels, np.float64) for c in "RGB"], axis=-1)
-
-
-def render_to_exr(scene, path):
-    """Render ``scene`` with its engine through bpy.ops.render.render and return the EXR it wrote (H, W, C)."""
-    import bpy
-    settings = scene.render.image_settings
-    settings.file_format = 'OPEN_EXR'
-    settings.color_depth = '32'
-    scene.render.filepath = str(path)
-    scene.render.use_file_extension = False
-    bpy.ops.render.render(write_still=True)
-    # Exceptions inside render() are printed and swallowed by Blender: the file is the proof.
-    assert pathlib.Path(path).exists(), "the render wrote no image"
-    return read_exr(path)

@@ -1,0 +1,63 @@
+"""Registering the add-on: the engine, its settings, its panels, and a clean unregister."""
+import bpy
+
+
+def _engines():
+    """Render engines Blender accepts: each assignment to scene.render.engine is checked against the live enum."""
+    accepted = set()
+    scene = bpy.context.scene
+    old = scene.render.engine
+    for name in ("KAJIYA", "CYCLES", "BLENDER_EEVEE"):
+        try:
+            scene.render.engine = name
+            accepted.add(name)
+        except TypeError:
+            pass
+    scene.render.engine = old
+    return accepted
+
+
+def _panels_with(engine):
+    return {p.__name__ for p in bpy.types.Panel.__subclasses__()
+            if p.is_registered and engine in getattr(p, "COMPAT_ENGINES", ())}
+
+
+def test_engine_registered(kajiya):
+    assert {"KAJIYA", "CYCLES"} <= _engines()
+    cls = next(c for c in bpy.types.RenderEngine.__subclasses__() if getattr(c, "bl_idname", None) == "KAJIYA")
+    assert cls.bl_label == "Kajiya"
+    assert cls.bl_use_shading_nodes_custom is False
+    assert cls.bl_use_postprocess is True and cls.bl_use_eevee_viewport is True
+    bpy.context.scene.render.engine = 'KAJIYA'
+    assert bpy.context.scene.render.engine == 'KAJIYA'
+
+
+def test_settings_mirror_cycles(kajiya):
+    s = bpy.context.scene.kajiya
+    assert s.samples == 64 and s.seed == 0 and s.time_limit == 0.0
+    assert s.max_bounces == bpy.context.scene.cycles.max_bounces     # same default meaning as Cycles
+    core = s.to_core(bpy.context.scene)
+    assert core.samples == 64 and core.threads >= 1
+
+
+def test_panels_opened_to_kajiya(kajiya):
+    panels = _panels_with("KAJIYA")
+    for name in ("KAJIYA_RENDER_PT_sampling", "KAJIYA_RENDER_PT_light_paths", "DATA_PT_camera", "DATA_PT_light",
+                 "EEVEE_MATERIAL_PT_surface", "EEVEE_MATERIAL_PT_context_material", "EEVEE_WORLD_PT_surface",
+                 "RENDER_PT_format", "RENDER_PT_color_management"):
+        assert name in panels, name
+    flagged = {p.__name__ for p in bpy.types.Panel.__subclasses__()
+               if p.is_registered and 'BLENDER_RENDER' in getattr(p, "COMPAT_ENGINES", ())}
+    assert len(flagged) > 200
+    assert flagged <= panels
+
+
+def test_unregister_then_register_again(kajiya):
+    kajiya.unregister()
+    try:
+        assert "KAJIYA" not in _engines()
+        assert not hasattr(bpy.types.Scene, "kajiya")
+        assert not _panels_with("KAJIYA")
+    finally:
+        kajiya.register()
+    assert "KAJIYA" in _engines() and hasattr(bpy.types.Scene, "kajiya")
