@@ -29,6 +29,8 @@ import bmesh  # only importable after bpy
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tools"))
+import addon_loader  # noqa: E402  (the repository as the Kajiya extension, so the files open with Kajiya selected)
 
 WHITE = (0.73, 0.73, 0.73)
 RED = (0.63, 0.065, 0.05)
@@ -94,6 +96,10 @@ def new_scene(resolution, cycles):
     scene.view_settings.gamma = 1.0
     for key, value in cycles.items():
         setattr(scene.cycles, key, value)
+    # Saved with Kajiya selected and Cycles' bounce limit, so both engines render the same light paths.
+    addon_loader.register()
+    scene.render.engine = 'KAJIYA'
+    scene.kajiya.max_bounces = cycles["max_bounces"]
     return scene
 
 
