@@ -5,7 +5,6 @@ means each sample lands uniformly in its own pixel and the pixel value is the pl
 """
 import numpy as np
 
-from .sampling import rng
 from .vec import dot, normalize
 
 
@@ -33,6 +32,6 @@ def generate_rays(camera, pixel, u_film, origin):
     return o.astype(np.float32), d.astype(np.float32), t_max.astype(np.float32)
 
 
-def film_jitter(keys):
+def film_jitter(sampler, keys):
     """Dimensions 0 and 1 of every path: the position inside the pixel (box filter)."""
-    return rng.uniform2(keys, 0)
+    return sampler.get2d(keys, 0)

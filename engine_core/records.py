@@ -35,3 +35,7 @@ class SurfaceInteraction:
     wo: np.ndarray        # (N, 3) float64, unit direction toward the previous vertex
     material: np.ndarray  # (N,) int64, material row
     prim: np.ndarray      # (N,) int64, scene triangle index
+
+    def take(self, idx):
+        return SurfaceInteraction(p=self.p[idx], p_error=self.p_error[idx], ng=self.ng[idx], wo=self.wo[idx],
+                                  material=self.material[idx], prim=self.prim[idx])

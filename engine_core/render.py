@@ -15,7 +15,7 @@ from .camera import film_jitter, generate_rays
 from .film import Film
 from .integrators.path import PathSettings, SceneData, radiance
 from .lights import mesh_emitters
-from .sampling import rng
+from .sampling.sampler import Sampler
 
 
 @dataclass
@@ -24,6 +24,8 @@ class RenderSettings:
     max_bounces: int = 12      # Cycles' meaning: paths of up to max_bounces + 1 reflections
     use_nee: bool = True       # next-event estimation with MIS (False: BSDF sampling only)
     rr_depth: int = 3          # reflections before Russian roulette may end a path
+    estimator: str = "PATH"    # PATH (Kajiya), DIRECT (terms i <= 1) or WHITTED (delta chains + direct light)
+    stratified: bool = True    # Owen-scrambled Sobol for the leading dimensions; False: independent hashing
     seed: int = 0
     time_limit: float = 0.0    # seconds, 0 = none
     threads: int = 2
@@ -66,10 +68,12 @@ def trace_wave(data, camera, settings, p0, p1, s0, s1):
     n_pix, n_smp = p1 - p0, s1 - s0
     pixel = np.tile(np.arange(p0, p1, dtype=np.int64), n_smp)
     sample = np.repeat(np.arange(s0, s1, dtype=np.uint64), n_pix)
-    keys = rng.path_keys(settings.seed, pixel, sample)
-    o, d, t_max = generate_rays(camera, pixel, film_jitter(keys), data.accel.origin)
-    L = radiance(data, o, d, t_max, keys, PathSettings(max_bounces=settings.max_bounces, rr_depth=settings.rr_depth,
-                                                          use_nee=settings.use_nee))
+    sampler = Sampler(stratified=settings.stratified)
+    keys = sampler.keys(settings.seed, pixel, sample)
+    o, d, t_max = generate_rays(camera, pixel, film_jitter(sampler, keys), data.accel.origin)
+    path_settings = PathSettings(max_bounces=settings.max_bounces, rr_depth=settings.rr_depth,
+                                 use_nee=settings.use_nee, estimator=settings.estimator, sampler=sampler)
+    L = radiance(data, o, d, t_max, keys, path_settings)
     L = L.reshape(n_smp, n_pix, 3)
     return L.sum(axis=0), (L * L).sum(axis=0), n_smp
 

@@ -18,6 +18,12 @@ point y on an emitter and a shadow ray), combined by multiple importance samplin
 Bounces follow Cycles: ``max_bounces = N`` keeps paths of up to N + 1 reflections, so emission is gathered at
 vertices 0 .. N + 1 (terms 0 .. N + 1) and next-event estimation runs at vertices 0 .. N. Russian roulette after
 ``rr_depth`` reflections survives with q = min(1, max_rgb(beta)) and divides beta by q: unbiased.
+
+Estimators (``estimator``), each a truncation of the same series, so each one's bias is measurable:
+    PATH     Kajiya's full path tracing: every term up to max_bounces + 1.
+    DIRECT   terms i <= 1: emission seen directly plus light reflected once (max_bounces = 0).
+    WHITTED  chains of delta (mirror, smooth glass) reflections from the camera, ended at the first non-delta
+             vertex by its direct light: the seed's I = g eps + g sum_i [M0 g]^i eps0, eps0 = direct light.
 """
 from dataclasses import dataclass
 
@@ -26,8 +32,10 @@ import numpy as np
 from .. import geometry
 from ..bsdfs import diffuse
 from ..lights import mesh_emitters
-from ..sampling import rng
+from ..sampling.sampler import Sampler
 from ..vec import dot, max_rgb
+
+ESTIMATORS = ("PATH", "DIRECT", "WHITTED")
 
 # Sample dimensions: 0, 1 are the film jitter; vertex k uses DIM_BOUNCE + DIMS_PER_BOUNCE * k + offset.
 DIM_BOUNCE = 2
@@ -40,6 +48,8 @@ class PathSettings:
     max_bounces: int = 12     # Cycles' meaning: up to max_bounces + 1 reflections
     rr_depth: int = 3         # reflections before Russian roulette may end a path
     use_nee: bool = True      # next-event estimation + MIS; False = BSDF sampling only
+    estimator: str = "PATH"   # PATH, DIRECT or WHITTED (see the module docstring)
+    sampler: Sampler = None   # None: stratified Sobol (Sampler())
 
 
 @dataclass
@@ -73,19 +83,26 @@ def russian_roulette(beta, u):
 def radiance(scene, o, d, t_max, keys, settings):
     """Estimate the radiance arriving along each camera ray: L (N, 3) float64, W sr⁻¹ m⁻².
 
-    o, d: (N, 3) float32 rays in the accelerator frame; t_max: (N,) float32 far clip; keys: (N,) uint32 path keys.
+    o, d: (N, 3) float32 rays in the accelerator frame; t_max: (N,) float32 far clip; keys: SampleKeys per ray.
     """
+    if settings.estimator not in ESTIMATORS:
+        raise ValueError(f"unknown estimator {settings.estimator!r}: expected one of {ESTIMATORS}")
+    sampler = settings.sampler or Sampler()
+    max_bounces = 0 if settings.estimator == "DIRECT" else settings.max_bounces
+    whitted = settings.estimator == "WHITTED"
     L = np.zeros((len(o), 3))
     beta = np.ones((len(o), 3))
     path = np.arange(len(o))                       # row of L each live ray adds to
     pdf_prev = np.zeros(len(o))                    # solid-angle pdf of the BSDF sample that made the ray
+    final = np.zeros(len(o), bool)                 # WHITTED: the ray left a rough vertex; gather emission, stop
     use_nee = settings.use_nee and not scene.emitters.empty
-    for depth in range(settings.max_bounces + 2):
+    for depth in range(max_bounces + 2):
         hits = scene.accel.intersect(o, d, t_max)
         hit = hits.hit
         # Escaped rays see the world (no world light sampling yet: the BSDF strategy has weight 1).
         L[path[~hit]] += beta[~hit] * scene.world_radiance
-        path, beta, d, keys, pdf_prev = path[hit], beta[hit], d[hit], keys[hit], pdf_prev[hit]
+        path, beta, d, keys, pdf_prev, final = (path[hit], beta[hit], d[hit], keys.take(hit), pdf_prev[hit],
+                                                final[hit])
         hits = hits.take(hit)
         if len(path) == 0:
             break
@@ -97,20 +114,29 @@ def radiance(scene, o, d, t_max, keys, settings):
                                                       hits.t.astype(np.float64) ** 2, si.ng, si.wo)
             Le = Le * power_heuristic(pdf_prev, pdf_light)[:, None]
         L[path] += beta * Le
-        if depth == settings.max_bounces + 1:
+        if depth == max_bounces + 1:
             break
+        if whitted and final.any():
+            keep = ~final
+            path, beta, keys, pdf_prev, final = path[keep], beta[keep], keys.take(keep), pdf_prev[keep], final[keep]
+            si = si.take(keep)
+            if len(path) == 0:
+                break
         dim = DIM_BOUNCE + DIMS_PER_BOUNCE * depth
         albedo = scene.albedo[si.material]
         if use_nee:
-            L[path] += beta * direct_light(scene, si, albedo, keys, dim)
+            L[path] += beta * direct_light(scene, si, albedo, sampler, keys, dim)
         # Reflect: sample omega_{i+1} from the BSDF; m_i / p = f |cos| / pdf = rho for a Lambertian vertex.
-        wi, weight, pdf_prev = diffuse.sample(albedo, si.ng, rng.uniform2(keys, dim + DIM_BSDF))
+        wi, weight, pdf_prev = diffuse.sample(albedo, si.ng, sampler.get2d(keys, dim + DIM_BSDF))
+        is_delta = np.zeros(len(path), bool)                   # no delta lobes yet: every vertex is rough
+        final = final | ~is_delta
         beta = beta * weight
         alive = max_rgb(beta) > 0.0
         if depth + 1 >= settings.rr_depth:
-            survive, beta = russian_roulette(beta, rng.uniform(keys, dim + DIM_RR))
+            survive, beta = russian_roulette(beta, sampler.get1d(keys, dim + DIM_RR))
             alive &= survive
-        path, beta, keys, wi, pdf_prev = path[alive], beta[alive], keys[alive], wi[alive], pdf_prev[alive]
+        path, beta, keys, wi, pdf_prev, final = (path[alive], beta[alive], keys.take(alive), wi[alive],
+                                                 pdf_prev[alive], final[alive])
         o = geometry.offset_origin(si.p[alive], si.p_error[alive], si.ng[alive], wi)
         d = wi.astype(np.float32)
         t_max = None
@@ -119,13 +145,13 @@ def radiance(scene, o, d, t_max, keys, settings):
     return L
 
 
-def direct_light(scene, si, albedo, keys, dim):
+def direct_light(scene, si, albedo, sampler, keys, dim):
     """Next-event estimate at each vertex: f |cos theta_x| Le V / p(w), MIS-weighted; (N, 3) float64.
 
     One emitter point per vertex, drawn by mesh_emitters.sample; the shadow ray is offset at both ends.
     """
-    u_select = rng.uniform(keys, dim + DIM_LIGHT_SELECT)
-    u_point = rng.uniform2(keys, dim + DIM_LIGHT_POINT)
+    u_select = sampler.get1d(keys, dim + DIM_LIGHT_SELECT)
+    u_point = sampler.get2d(keys, dim + DIM_LIGHT_POINT)
     prim, y, n_y, pdf_area = mesh_emitters.sample(scene.emitters, scene.accel, u_select, u_point)
     to_light = y - si.p
     dist2 = dot(to_light, to_light)

@@ -96,3 +96,31 @@ def test_nee_and_bsdf_sampling_agree_on_closed_box():
     mean = film.sum.sum(axis=0) / n
     se = np.sqrt((film.sum_sq.sum(axis=0) / n - mean ** 2) / n)
     assert np.all(np.abs(mean - expected) < 4 * se + 1e-12), (mean, expected, se)
+
+
+@pytest.mark.parametrize("estimator", ["DIRECT", "WHITTED"])
+def test_truncated_estimators_on_closed_box(estimator):
+    """DIRECT keeps terms i <= 1 (Le + Le rho = 0.36 here); WHITTED equals it when no delta lobes exist."""
+    camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(16, 16))
+    film, _ = _render(closed_box_scene(), camera, samples=1, max_bounces=12, use_nee=False, estimator=estimator)
+    assert np.abs(film.mean() - 0.36).max() < 1e-12
+    with_nee, _ = _render(closed_box_scene(), camera, samples=64, max_bounces=12, estimator=estimator)
+    n = with_nee.count.sum()
+    mean = with_nee.sum.sum(axis=0) / n
+    se = np.sqrt((with_nee.sum_sq.sum(axis=0) / n - mean ** 2) / n)
+    assert np.all(np.abs(mean - 0.36) < 4 * se + 1e-12), (mean, se)
+
+
+def test_whitted_is_bit_identical_to_direct_without_delta_lobes():
+    camera = look_at_camera(eye=(0.1, 0, 0.2), target=(0, 1, 0), half_width=0.9, size=(16, 16))
+    a, _ = _render(closed_box_scene(0.7, 0.3), camera, samples=8, estimator="DIRECT")
+    b, _ = _render(closed_box_scene(0.7, 0.3), camera, samples=8, estimator="WHITTED")
+    c, _ = _render(closed_box_scene(0.7, 0.3), camera, samples=8, estimator="PATH")
+    assert np.array_equal(a.sum, b.sum)
+    assert c.mean().mean() > a.mean().mean() * 1.5          # PATH adds the higher terms
+
+
+def test_unknown_estimator_is_a_clear_error():
+    camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), size=(4, 4))
+    with pytest.raises(ValueError, match="unknown estimator"):
+        _render(closed_box_scene(), camera, samples=1, estimator="BIDIR")

@@ -1,0 +1,47 @@
+"""The sampler behind every random decision of a path: (seed, pixel, sample, dimension) -> u in [0, 1).
+
+Two modes share one interface. ``stratified`` (default) draws Owen-scrambled Sobol points (sobol.py) for the
+dimensions that matter most, the film position and the first two vertices' BSDF, light and roulette choices; deeper
+dimensions, whose variance is averaged over many paths, use the independent hash (rng.py), which is cheaper.
+``independent`` uses the hash for every dimension. Either way the value is a pure function of its key.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import rng, sobol
+
+
+@dataclass
+class SampleKeys:
+    """Per-path keys, compacted together with the path."""
+    pixel_key: np.ndarray   # (N,) uint32 hash of (seed, pixel, sample >> 32)
+    index: np.ndarray       # (N,) uint32 sample index within the pixel (low 32 bits)
+    path_key: np.ndarray    # (N,) uint32 hash of (seed, pixel, sample) for independent dimensions
+
+    def take(self, idx):
+        return SampleKeys(self.pixel_key[idx], self.index[idx], self.path_key[idx])
+
+
+class Sampler:
+    def __init__(self, stratified=True, stratified_dims=14):
+        self.stratified = bool(stratified)
+        self.stratified_dims = int(stratified_dims) if stratified else 0   # dims [0, n) come from Sobol
+
+    def keys(self, seed, pixel, sample):
+        sample = np.asarray(sample, np.uint64)
+        hi = (sample >> np.uint64(32)).astype(np.uint32)
+        pixel_key = rng.pcg(rng.pcg(np.uint32(seed & 0xFFFFFFFF) ^ np.uint32(0x2545F491))
+                            ^ np.asarray(pixel, np.uint32)) ^ rng.pcg(hi)
+        return SampleKeys(pixel_key, (sample & np.uint64(0xFFFFFFFF)).astype(np.uint32),
+                          rng.path_keys(seed, pixel, sample))
+
+    def get1d(self, keys, dim):
+        if dim < self.stratified_dims:
+            return sobol.sample_1d(keys.pixel_key, keys.index, dim)
+        return rng.uniform(keys.path_key, dim)
+
+    def get2d(self, keys, dim):
+        if dim + 1 < self.stratified_dims:
+            return sobol.sample_2d(keys.pixel_key, keys.index, dim)
+        return rng.uniform2(keys.path_key, dim)

@@ -1,0 +1,23 @@
+"""The seed's "one sample per cell", measured: stratified sampling beats independent sampling at equal spp."""
+import bpy
+import numpy as np
+
+from kajiya_testing import REPO
+
+
+def test_stratified_beats_independent_on_cornell_box(kajiya):
+    import OpenEXR
+    from kajiya.addon.export import export_scene
+    from kajiya.engine_core import RenderSettings, render
+
+    with OpenEXR.File(str(REPO / "tests" / "refs" / "cornell_box_cycles.exr")) as f:
+        ref = np.asarray(f.channels()["RGB"].pixels, np.float64)
+        ref_var = np.mean(np.asarray(f.channels()["stderr"].pixels, np.float64) ** 2)
+    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / "cornell_box.blend"))
+    scene, camera, _ = export_scene(bpy.context.evaluated_depsgraph_get(), 256, 256)
+    mse = {}
+    for stratified in (False, True):
+        film, _ = render(scene, camera, RenderSettings(samples=16, max_bounces=8, seed=1, stratified=stratified))
+        mse[stratified] = np.mean((film.mean() - ref) ** 2) - ref_var   # the reference's own noise removed
+    # measured: 0.0040 (independent) vs 0.00067 (stratified), a 6x lower MSE at 16 spp
+    assert mse[True] < 0.5 * mse[False], mse
