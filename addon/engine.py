@@ -44,7 +44,9 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
             return
         settings = b_scene.kajiya.to_core(b_scene)
         window = output.film_window(b_scene, width, height, result)
-        summary = f"{report.n_triangles} triangles, {len(report.warnings)} warnings"
+        summary = f"{scene.describe()} | {report.n_triangles} triangles"
+        if report.warnings:
+            summary += f" | {len(report.warnings)} warnings"
 
         def on_progress(film, fraction):
             output.write_combined(result, film, window)

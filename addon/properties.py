@@ -4,7 +4,7 @@ Names and meanings mirror Cycles' (scene.cycles.samples, max_bounces, seed, time
 carry over.
 """
 import bpy
-from bpy.props import FloatProperty, IntProperty, PointerProperty
+from bpy.props import EnumProperty, FloatProperty, IntProperty, PointerProperty
 
 
 class KajiyaRenderSettings(bpy.types.PropertyGroup):
@@ -23,12 +23,31 @@ class KajiyaRenderSettings(bpy.types.PropertyGroup):
         description="Stop rendering after this many seconds (0 means no limit); each pixel is normalised by its "
                     "own sample count")
 
+    light_samples: IntProperty(
+        name="Light Samples", default=1, min=1, max=64,
+        description="Shadow rays toward emitters at every path vertex (splitting): less noise from lights, "
+                    "more time per sample")
+    estimator: EnumProperty(
+        name="Estimator", default='PATH',
+        items=(('PATH', "Path Tracing", "Kajiya's estimator: every bounce, unbiased"),
+               ('DIRECT', "Direct Light", "Emission plus light reflected once (the first two terms of the "
+                                          "Neumann series): fast, biased dark"),
+               ('WHITTED', "Whitted", "Mirror and glass chains plus direct light at the first rough surface")),
+        description="Which terms of the rendering equation's Neumann series are estimated")
+    sampling_pattern: EnumProperty(
+        name="Pattern", default='SOBOL_BURLEY',
+        items=(('SOBOL_BURLEY', "Sobol-Burley", "Owen-scrambled Sobol: one sample per stratum, less noise"),
+               ('INDEPENDENT', "Independent", "Independent random numbers (for comparison)")),
+        description="Random number pattern (as Cycles' Pattern)")
+
     def to_core(self, b_scene):
         """The core's RenderSettings for this scene (threads from Blender's Performance panel)."""
         from ..engine_core import RenderSettings
         threads = b_scene.render.threads if b_scene.render.threads_mode == 'FIXED' else 0
         return RenderSettings(samples=self.samples, max_bounces=self.max_bounces, seed=self.seed,
-                              time_limit=self.time_limit, threads=threads or _cpu_count())
+                              time_limit=self.time_limit, threads=threads or _cpu_count(),
+                              light_samples=self.light_samples, estimator=self.estimator,
+                              stratified=self.sampling_pattern == 'SOBOL_BURLEY')
 
 
 def _cpu_count():

@@ -35,6 +35,8 @@ class KAJIYA_RENDER_PT_sampling(KajiyaButtonsPanel, bpy.types.Panel):
         col.prop(settings, "samples")
         col.prop(settings, "time_limit")
         layout.prop(settings, "seed")
+        layout.prop(settings, "sampling_pattern")
+        layout.prop(settings, "light_samples")
 
 
 class KAJIYA_RENDER_PT_light_paths(KajiyaButtonsPanel, bpy.types.Panel):
@@ -44,6 +46,7 @@ class KAJIYA_RENDER_PT_light_paths(KajiyaButtonsPanel, bpy.types.Panel):
         layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
+        layout.prop(context.scene.kajiya, "estimator")
         layout.prop(context.scene.kajiya, "max_bounces", text="Total")
 
 

@@ -26,6 +26,8 @@ class RenderSettings:
     rr_depth: int = 3          # reflections before Russian roulette may end a path
     estimator: str = "PATH"    # PATH (Kajiya), DIRECT (terms i <= 1) or WHITTED (delta chains + direct light)
     stratified: bool = True    # Owen-scrambled Sobol for the leading dimensions; False: independent hashing
+    light_samples: int = 1     # shadow rays per vertex
+    prune: bool = True         # run only the stages the scene needs (same image bit for bit: a test)
     seed: int = 0
     time_limit: float = 0.0    # seconds, 0 = none
     threads: int = 2
@@ -72,7 +74,8 @@ def trace_wave(data, camera, settings, p0, p1, s0, s1):
     keys = sampler.keys(settings.seed, pixel, sample)
     o, d, t_max = generate_rays(camera, pixel, film_jitter(sampler, keys), data.accel.origin)
     path_settings = PathSettings(max_bounces=settings.max_bounces, rr_depth=settings.rr_depth,
-                                 use_nee=settings.use_nee, estimator=settings.estimator, sampler=sampler)
+                                 use_nee=settings.use_nee, estimator=settings.estimator, sampler=sampler,
+                                 light_samples=max(1, settings.light_samples), prune=settings.prune)
     L = radiance(data, o, d, t_max, keys, path_settings)
     L = L.reshape(n_smp, n_pix, 3)
     return L.sum(axis=0), (L * L).sum(axis=0), n_smp

@@ -57,3 +57,24 @@ class Scene:
         n_mat = len(self.materials.albedo)
         if len(self.material_idx) and (self.material_idx.min() < 0 or self.material_idx.max() >= n_mat):
             raise ValueError("material index out of range")
+
+    def features(self):
+        """What the scene needs modelled: counts of the materials and emitters its triangles use."""
+        used = np.unique(self.material_idx) if len(self.material_idx) else np.zeros(0, np.int64)
+        albedo, emission = self.materials.albedo[used], self.materials.emission[used]
+        emissive_tri = np.isin(self.material_idx, used[emission.max(axis=1) > 0]) if len(used) else np.zeros(0)
+        return {
+            "diffuse": int(np.sum(albedo.max(axis=1) > 0)) if len(used) else 0,
+            "emissive": int(np.sum(emission.max(axis=1) > 0)) if len(used) else 0,
+            "emitter_triangles": int(np.sum(emissive_tri)),
+            "world": bool(self.world_radiance.max() > 0),
+        }
+
+    def describe(self):
+        """The stats line's account of what is modelled, e.g. "5 diffuse, 1 emissive (2 triangles), world"."""
+        f = self.features()
+        parts = [f"{f['diffuse']} diffuse"]
+        if f["emissive"]:
+            parts.append(f"{f['emissive']} emissive ({f['emitter_triangles']} triangles)")
+        parts.append("world" if f["world"] else "no world light")
+        return ", ".join(parts)

@@ -41,6 +41,7 @@ ESTIMATORS = ("PATH", "DIRECT", "WHITTED")
 DIM_BOUNCE = 2
 DIMS_PER_BOUNCE = 6
 DIM_BSDF, DIM_RR, DIM_LIGHT_SELECT, DIM_LIGHT_POINT = 0, 2, 3, 4
+DIM_SPLIT_BASE = 1 << 20     # extra light samples (light_samples > 1) draw from dimensions past every path's own
 
 
 @dataclass
@@ -49,6 +50,8 @@ class PathSettings:
     rr_depth: int = 3         # reflections before Russian roulette may end a path
     use_nee: bool = True      # next-event estimation + MIS; False = BSDF sampling only
     estimator: str = "PATH"   # PATH, DIRECT or WHITTED (see the module docstring)
+    light_samples: int = 1    # shadow rays per vertex (next-event estimation splitting)
+    prune: bool = True        # skip stages the scene cannot use (NEE without emitters, ...)
     sampler: Sampler = None   # None: stratified Sobol (Sampler())
 
 
@@ -95,7 +98,7 @@ def radiance(scene, o, d, t_max, keys, settings):
     path = np.arange(len(o))                       # row of L each live ray adds to
     pdf_prev = np.zeros(len(o))                    # solid-angle pdf of the BSDF sample that made the ray
     final = np.zeros(len(o), bool)                 # WHITTED: the ray left a rough vertex; gather emission, stop
-    use_nee = settings.use_nee and not scene.emitters.empty
+    use_nee = settings.use_nee and not (settings.prune and scene.emitters.empty)
     for depth in range(max_bounces + 2):
         hits = scene.accel.intersect(o, d, t_max)
         hit = hits.hit
@@ -109,10 +112,10 @@ def radiance(scene, o, d, t_max, keys, settings):
         si = geometry.surface_interaction(scene.accel, hits, d, scene.material_idx)
         # Emission found by the BSDF strategy: a = Le at vertex `depth`, MIS-weighted against NEE.
         Le = scene.emission[si.material]
-        if use_nee and depth > 0:
+        if use_nee and depth > 0 and not scene.emitters.empty:
             pdf_light = mesh_emitters.solid_angle_pdf(scene.emitters.pdf_area[hits.prim],
                                                       hits.t.astype(np.float64) ** 2, si.ng, si.wo)
-            Le = Le * power_heuristic(pdf_prev, pdf_light)[:, None]
+            Le = Le * power_heuristic(pdf_prev, settings.light_samples * pdf_light)[:, None]
         L[path] += beta * Le
         if depth == max_bounces + 1:
             break
@@ -125,7 +128,7 @@ def radiance(scene, o, d, t_max, keys, settings):
         dim = DIM_BOUNCE + DIMS_PER_BOUNCE * depth
         albedo = scene.albedo[si.material]
         if use_nee:
-            L[path] += beta * direct_light(scene, si, albedo, sampler, keys, dim)
+            L[path] += beta * direct_light(scene, si, albedo, sampler, keys, dim, settings.light_samples)
         # Reflect: sample omega_{i+1} from the BSDF; m_i / p = f |cos| / pdf = rho for a Lambertian vertex.
         wi, weight, pdf_prev = diffuse.sample(albedo, si.ng, sampler.get2d(keys, dim + DIM_BSDF))
         is_delta = np.zeros(len(path), bool)                   # no delta lobes yet: every vertex is rough
@@ -145,13 +148,25 @@ def radiance(scene, o, d, t_max, keys, settings):
     return L
 
 
-def direct_light(scene, si, albedo, sampler, keys, dim):
-    """Next-event estimate at each vertex: f |cos theta_x| Le V / p(w), MIS-weighted; (N, 3) float64.
+def direct_light(scene, si, albedo, sampler, keys, dim, n_samples=1):
+    """Next-event estimate at each vertex: (1/M) sum_j f |cos theta_x| Le V / p(w_j), MIS-weighted; (N, 3).
 
-    One emitter point per vertex, drawn by mesh_emitters.sample; the shadow ray is offset at both ends.
+    M = ``n_samples`` emitter points per vertex (the seed's splitting of p(omega)), each drawn by
+    mesh_emitters.sample and tested by a shadow ray offset at both ends. The MIS weights count the M light
+    samples against the one BSDF sample: w_light = (M p_l)^2 / ((M p_l)^2 + p_b^2).
     """
-    u_select = sampler.get1d(keys, dim + DIM_LIGHT_SELECT)
-    u_point = sampler.get2d(keys, dim + DIM_LIGHT_POINT)
+    contrib = np.zeros((len(si.p), 3))
+    if scene.emitters.empty:
+        return contrib
+    for j in range(n_samples):
+        base = dim if j == 0 else DIM_SPLIT_BASE + DIMS_PER_BOUNCE * (dim * 64 + j)
+        u_select = sampler.get1d(keys, base + DIM_LIGHT_SELECT)
+        u_point = sampler.get2d(keys, base + DIM_LIGHT_POINT)
+        contrib += _one_light_sample(scene, si, albedo, u_select, u_point, n_samples)
+    return contrib / n_samples
+
+
+def _one_light_sample(scene, si, albedo, u_select, u_point, n_samples):
     prim, y, n_y, pdf_area = mesh_emitters.sample(scene.emitters, scene.accel, u_select, u_point)
     to_light = y - si.p
     dist2 = dot(to_light, to_light)
@@ -172,6 +187,6 @@ def direct_light(scene, si, albedo, sampler, keys, dim):
     f = diffuse.eval_f(albedo[idx], si.ng[idx], si.wo[idx], wi_ok)
     pdf_bsdf = diffuse.pdf(si.ng[idx], si.wo[idx], wi_ok)
     Le = scene.emission[scene.material_idx[scene.accel.tri_idx[prim[idx]]]]
-    w = power_heuristic(pdf_light[idx], pdf_bsdf)
+    w = power_heuristic(n_samples * pdf_light[idx], pdf_bsdf)
     contrib[idx] = f * (cos_x[idx] * w / pdf_light[idx])[:, None] * Le
     return contrib

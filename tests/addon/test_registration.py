@@ -61,3 +61,14 @@ def test_unregister_then_register_again(kajiya):
     finally:
         kajiya.register()
     assert "KAJIYA" in _engines() and hasattr(bpy.types.Scene, "kajiya")
+
+
+def test_settings_reach_the_core(kajiya):
+    s = bpy.context.scene.kajiya
+    s.estimator, s.sampling_pattern, s.light_samples, s.max_bounces = 'WHITTED', 'INDEPENDENT', 3, 5
+    try:
+        core = s.to_core(bpy.context.scene)
+        assert (core.estimator, core.stratified, core.light_samples, core.max_bounces) == ('WHITTED', False, 3, 5)
+    finally:
+        for prop in ("estimator", "sampling_pattern", "light_samples", "max_bounces"):
+            s.property_unset(prop)

@@ -52,3 +52,13 @@ def closed_box_scene(albedo=0.8, emission=0.2):
     v, t = cube(1.0)
     mats = Materials(albedo=[[albedo] * 3], emission=[[emission] * 3])
     return Scene(v, t, np.zeros(len(t), int), mats, world_radiance=[0.0] * 3)
+
+
+def floor_and_light_scene(albedo=0.8, radiance=10.0, light_half=0.1, height=1.0):
+    """A 4x4 m Lambertian floor at z = 0 under a small emissive square at ``height``, facing down; black world."""
+    v = np.array([[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0],
+                  [-light_half, -light_half, height], [light_half, -light_half, height],
+                  [light_half, light_half, height], [-light_half, light_half, height]], np.float64)
+    t = np.array([[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6]])
+    mats = Materials(albedo=[[albedo] * 3, [0.0] * 3], emission=[[0.0] * 3, [radiance] * 3])
+    return Scene(v, t, np.array([0, 0, 1, 1]), mats, world_radiance=[0.0] * 3)

@@ -5,7 +5,7 @@ import pytest
 from engine_core import RenderSettings, render
 from engine_core.integrators import path as path_integrator
 
-from analytic_scenes import closed_box_scene, furnace_scene, look_at_camera
+from analytic_scenes import closed_box_scene, floor_and_light_scene, furnace_scene, look_at_camera
 
 FURNACE_CAMERA = dict(eye=(0, -4, 0), target=(0, 0, 0), half_width=0.3, size=(32, 32))
 
@@ -124,3 +124,33 @@ def test_unknown_estimator_is_a_clear_error():
     camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), size=(4, 4))
     with pytest.raises(ValueError, match="unknown estimator"):
         _render(closed_box_scene(), camera, samples=1, estimator="BIDIR")
+
+
+def test_light_samples_split_reduces_variance_without_bias():
+    """A light close over a floor: 4 shadow rays per vertex lower each pixel's variance and keep the image mean."""
+    camera = look_at_camera(eye=(0, -1.5, 0.25), target=(0, 0, 0), half_width=0.5, size=(16, 16))
+    stats = {}
+    for m in (1, 4):
+        film, _ = _render(floor_and_light_scene(light_half=0.6, height=0.3), camera, samples=32, max_bounces=1,
+                          light_samples=m, stratified=False)
+        var_px = film.std_error() ** 2                        # variance of each pixel's mean
+        stats[m] = (film.mean().mean(axis=(0, 1)), var_px.sum(axis=(0, 1)) / var_px[..., 0].size ** 2,
+                    var_px.mean())
+    (m1, v1, px1), (m4, v4, px4) = stats[1], stats[4]
+    assert np.all(np.abs(m1 - m4) < 4 * np.sqrt(v1 + v4)), (m1, m4)
+    # measured: 0.76x; only the light-sampling share of the variance splits (the BSDF sample's MIS share stays)
+    assert px4 < 0.85 * px1, (px1, px4)
+
+
+def test_pruning_keeps_the_image_bit_for_bit():
+    """The furnace has no emitters: skipping next-event estimation must not change a single bit."""
+    camera = look_at_camera(**FURNACE_CAMERA)
+    scene = furnace_scene(0.5)
+    pruned, _ = _render(scene, camera, samples=4, prune=True)
+    full, _ = _render(scene, camera, samples=4, prune=False)
+    assert np.array_equal(pruned.sum, full.sum) and np.array_equal(pruned.sum_sq, full.sum_sq)
+
+
+def test_scene_describes_what_is_modelled():
+    assert furnace_scene().describe() == "1 diffuse, world"
+    assert closed_box_scene().describe() == "1 diffuse, 1 emissive (12 triangles), no world light"

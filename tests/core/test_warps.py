@@ -1,50 +1,8 @@
 """Cosine-weighted hemisphere sampling: chi-square against its pdf, pdf normalisation, disk map."""
 import numpy as np
 
+from chi2 import chi2_directions, chi2_quantile
 from engine_core.sampling import rng, warps
-
-ALPHA = 2.5e-4      # Šidák-corrected per-test level (see TESTING.md)
-
-
-def chi2_directions(wi, pdf_fn, n_theta=21, n_phi=41, n_quad=8):
-    """Pearson chi-square of directions (N, 3) about +z against pdf_fn(w) (per sr), cells pooled below 5."""
-    n = len(wi)
-    theta = np.arccos(np.clip(wi[:, 2], -1, 1))
-    phi = np.mod(np.arctan2(wi[:, 1], wi[:, 0]), 2 * np.pi)
-    it = np.minimum((theta / np.pi * n_theta).astype(int), n_theta - 1)
-    ip = np.minimum((phi / (2 * np.pi) * n_phi).astype(int), n_phi - 1)
-    observed = np.bincount(it * n_phi + ip, minlength=n_theta * n_phi).astype(float)
-    # expected counts: integrate pdf over each cell with a midpoint rule in (cos theta, phi)
-    t_edges = np.linspace(0, np.pi, n_theta + 1)
-    p_edges = np.linspace(0, 2 * np.pi, n_phi + 1)
-    expected = np.zeros(n_theta * n_phi)
-    q = (np.arange(n_quad) + 0.5) / n_quad
-    for i in range(n_theta):
-        for j in range(n_phi):
-            th = t_edges[i] + (t_edges[i + 1] - t_edges[i]) * q
-            ph = p_edges[j] + (p_edges[j + 1] - p_edges[j]) * q
-            TH, PH = np.meshgrid(th, ph, indexing="ij")
-            w = np.stack([np.sin(TH) * np.cos(PH), np.sin(TH) * np.sin(PH), np.cos(TH)], -1).reshape(-1, 3)
-            dA = np.sin(TH).ravel() * (t_edges[1] - t_edges[0]) * (p_edges[1] - p_edges[0]) / n_quad ** 2
-            expected[i * n_phi + j] = n * np.sum(pdf_fn(w) * dA)
-    order = np.argsort(expected)
-    obs, exp = observed[order], expected[order]
-    # pool small cells into one
-    small = exp < 5
-    obs = np.append(obs[~small], obs[small].sum())
-    exp = np.append(exp[~small], exp[small].sum())
-    keep = exp > 0
-    if np.any(obs[~keep] > 0):
-        return np.inf, 1
-    stat = np.sum((obs[keep] - exp[keep]) ** 2 / exp[keep])
-    return stat, keep.sum() - 1
-
-
-def chi2_quantile(dof, alpha=ALPHA):
-    """Upper quantile of chi-square(dof) by the Wilson-Hilferty approximation."""
-    from statistics import NormalDist
-    z = NormalDist().inv_cdf(1 - alpha)
-    return dof * (1 - 2 / (9 * dof) + z * np.sqrt(2 / (9 * dof))) ** 3
 
 
 def _u(n, dim=0, seed=0):
