@@ -7,7 +7,7 @@ interpolation), and the origin pushed along the geometric normal past that bound
 import numpy as np
 
 from .records import SurfaceInteraction
-from .vec import dot
+from .vec import dot, normalize
 
 _EPS32 = 2.0 ** -24                         # float32 unit roundoff (vertices are float32)
 GAMMA7 = 7 * _EPS32 / (1 - 7 * _EPS32)
@@ -15,10 +15,12 @@ _SAFETY = 16.0                              # measured: 0 false self-hits at sca
 _REL_FLOOR = 8 * _EPS32                     # at least 8 float32 ulps of the point's magnitude
 
 
-def surface_interaction(accel, hits, d, material_idx):
+def surface_interaction(accel, hits, d, material_idx, corner_normals=None):
     """Expand hit rows (all must be hits) into a SurfaceInteraction.
 
-    d: (N, 3) ray directions (unit); material_idx: (T,) material row per scene triangle.
+    d: (N, 3) ray directions (unit); material_idx: (T,) material row per scene triangle; corner_normals:
+    (T', 3, 3) per accelerator primitive or None (flat shading). The shading normal is the barycentric
+    interpolation of the corner normals, normalised and turned to the side of the (wo-facing) geometric normal.
     """
     prim = hits.prim
     verts = accel.vertices[prim]                          # (N, 3, 3) float32
@@ -31,8 +33,15 @@ def surface_interaction(accel, hits, d, material_idx):
     wo = -np.asarray(d, np.float64)
     ng = accel.normals[prim]
     ng = np.where((dot(ng, wo) < 0.0)[:, None], -ng, ng)
+    if corner_normals is None:
+        ns = ng
+    else:
+        cn = corner_normals[prim]
+        ns = normalize(b0 * cn[:, 0] + b1 * cn[:, 1] + b2 * cn[:, 2])
+        ns = np.where((dot(ns, ng) < 0.0)[:, None], -ns, ns)
+        ns = np.where((dot(ns, ns) > 0.0)[:, None], ns, ng)        # degenerate interpolation: fall back to ng
     tri = accel.tri_idx[prim]
-    return SurfaceInteraction(p=p, p_error=p_error, ng=ng, wo=wo, material=material_idx[tri], prim=tri)
+    return SurfaceInteraction(p=p, p_error=p_error, ng=ng, ns=ns, wo=wo, material=material_idx[tri], prim=tri)
 
 
 def offset_origin(p, p_error, ng, w):

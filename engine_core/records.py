@@ -32,10 +32,12 @@ class SurfaceInteraction:
     p: np.ndarray         # (N, 3) float64, hit point from barycentrics
     p_error: np.ndarray   # (N, 3) float64, conservative bound on |p - p_exact| per component
     ng: np.ndarray        # (N, 3) float64, unit geometric normal turned toward wo (surfaces are two-sided)
+    ns: np.ndarray        # (N, 3) float64, unit shading normal (interpolated corner normals), on ng's side
     wo: np.ndarray        # (N, 3) float64, unit direction toward the previous vertex
     material: np.ndarray  # (N,) int64, material row
     prim: np.ndarray      # (N,) int64, scene triangle index
 
     def take(self, idx):
-        return SurfaceInteraction(p=self.p[idx], p_error=self.p_error[idx], ng=self.ng[idx], wo=self.wo[idx],
+        return SurfaceInteraction(p=self.p[idx], p_error=self.p_error[idx], ng=self.ng[idx], ns=self.ns[idx],
+                                  wo=self.wo[idx],
                                   material=self.material[idx], prim=self.prim[idx])

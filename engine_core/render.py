@@ -49,7 +49,9 @@ def prepare(scene, camera):
     """Build the accelerator (camera-relative) and the arrays the estimator reads."""
     accel = Accel(scene.positions, scene.triangles, origin=camera.position)
     emitters = mesh_emitters.build(accel, scene.material_idx, scene.materials.emission)
+    normals = None if scene.normals is None else scene.normals[accel.tri_idx]
     return SceneData(accel=accel, emitters=emitters, material_idx=scene.material_idx, albedo=scene.materials.albedo,
+                     corner_normals=normals,
                      emission=scene.materials.emission, world_radiance=scene.world_radiance)
 
 

@@ -30,6 +30,6 @@ def export_scene(b_depsgraph, width, height, test_break=None):
     b_scene = b_depsgraph.scene
     core_camera = camera.export_camera(b_scene, b_depsgraph, width, height)
     scene = Scene(positions=geometry.positions, triangles=geometry.triangles,
-                  material_idx=geometry.material_idx, materials=table.to_core(),
+                  material_idx=geometry.material_idx, materials=table.to_core(), normals=geometry.normals,
                   world_radiance=world.export_world(b_scene.world, report))
     return scene, core_camera, report

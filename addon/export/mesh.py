@@ -13,6 +13,7 @@ class MeshArrays:
     positions: np.ndarray      # (V, 3) float64 world space
     triangles: np.ndarray      # (T, 3) int64
     material_idx: np.ndarray   # (T,) int64 rows of the MaterialTable
+    normals: np.ndarray        # (T, 3, 3) float64 world-space corner normals (Blender's, with flat/smooth/sharp)
 
 
 @dataclass
@@ -21,6 +22,7 @@ class _ObjectMesh:
     tri: np.ndarray            # (T, 3) int32
     slot: np.ndarray           # (T,) int32 material slot
     slot_rows: np.ndarray      # (S,) int64 MaterialTable row per slot
+    normals: np.ndarray        # (T, 3, 3) float32 object-space corner normals
 
 
 def _read_mesh(b_obj, table):
@@ -39,9 +41,14 @@ def _read_mesh(b_obj, table):
         b_mesh.loop_triangles.foreach_get("vertices", tri)
         slot = np.empty(nt, np.int32)
         b_mesh.loop_triangles.foreach_get("material_index", slot)
+        loops = np.empty(nt * 3, np.int32)
+        b_mesh.loop_triangles.foreach_get("loops", loops)
+        corner = np.empty(len(b_mesh.loops) * 3, np.float32)
+        b_mesh.corner_normals.foreach_get("vector", corner)   # flat faces give their face normal
+        normals = corner.reshape(-1, 3)[loops].reshape(-1, 3, 3)
         slots = [s.material for s in b_obj.material_slots] or [None]
         slot_rows = np.array([table.row(m) for m in slots], np.int64)
-        return _ObjectMesh(co.reshape(-1, 3), tri.reshape(-1, 3), slot, slot_rows)
+        return _ObjectMesh(co.reshape(-1, 3), tri.reshape(-1, 3), slot, slot_rows, normals)
     finally:
         b_obj.to_mesh_clear()
 
@@ -49,7 +56,7 @@ def _read_mesh(b_obj, table):
 def export_meshes(b_depsgraph, table, report, test_break=None):
     """All visible geometry of the depsgraph in world space (float64)."""
     cache = {}          # instanced objects share one read: key = original object name
-    positions, triangles, material_idx = [], [], []
+    positions, triangles, material_idx, normals = [], [], [], []
     n_vertices = 0
     for inst in b_depsgraph.object_instances:
         b_obj = inst.object
@@ -72,11 +79,24 @@ def export_meshes(b_depsgraph, table, report, test_break=None):
         report.n_instances += 1
         m = np.array(inst.matrix_world, np.float64)
         positions.append(data.co.astype(np.float64) @ m[:3, :3].T + m[:3, 3])
+        normals.append(_transform_normals(data.normals, m[:3, :3]))
         triangles.append(data.tri.astype(np.int64) + n_vertices)
         material_idx.append(data.slot_rows[np.clip(data.slot, 0, len(data.slot_rows) - 1)])
         n_vertices += len(data.co)
     if not positions:
-        return MeshArrays(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64))
-    geometry = MeshArrays(np.concatenate(positions), np.concatenate(triangles), np.concatenate(material_idx))
+        return MeshArrays(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64), np.zeros((0, 3, 3)))
+    geometry = MeshArrays(np.concatenate(positions), np.concatenate(triangles), np.concatenate(material_idx),
+                          np.concatenate(normals))
     report.n_triangles = len(geometry.triangles)
     return geometry
+
+
+def _transform_normals(normals, linear):
+    """Object-space unit normals (T, 3, 3) to world space by the inverse transpose of ``linear``; unit length."""
+    try:
+        normal_matrix = np.linalg.inv(linear).T
+    except np.linalg.LinAlgError:              # a zero scale: the geometry is flat anyway
+        normal_matrix = np.eye(3)
+    n = normals.astype(np.float64) @ normal_matrix.T
+    length = np.linalg.norm(n, axis=-1, keepdims=True)
+    return n / np.where(length > 0.0, length, 1.0)

@@ -64,6 +64,7 @@ class SceneData:
     albedo: np.ndarray           # (M, 3) float64
     emission: np.ndarray         # (M, 3) float64
     world_radiance: np.ndarray   # (3,) float64
+    corner_normals: np.ndarray = None  # (T', 3, 3) per accelerator primitive, or None (flat shading)
 
 
 def power_heuristic(pdf_a, pdf_b):
@@ -109,7 +110,7 @@ def radiance(scene, o, d, t_max, keys, settings):
         hits = hits.take(hit)
         if len(path) == 0:
             break
-        si = geometry.surface_interaction(scene.accel, hits, d, scene.material_idx)
+        si = geometry.surface_interaction(scene.accel, hits, d, scene.material_idx, scene.corner_normals)
         # Emission found by the BSDF strategy: a = Le at vertex `depth`, MIS-weighted against NEE.
         Le = scene.emission[si.material]
         if use_nee and depth > 0 and not scene.emitters.empty:
@@ -130,11 +131,12 @@ def radiance(scene, o, d, t_max, keys, settings):
         if use_nee:
             L[path] += beta * direct_light(scene, si, albedo, sampler, keys, dim, settings.light_samples)
         # Reflect: sample omega_{i+1} from the BSDF; m_i / p = f |cos| / pdf = rho for a Lambertian vertex.
-        wi, weight, pdf_prev = diffuse.sample(albedo, si.ng, sampler.get2d(keys, dim + DIM_BSDF))
+        wi, weight, pdf_prev = diffuse.sample(albedo, si.ns, sampler.get2d(keys, dim + DIM_BSDF))
         is_delta = np.zeros(len(path), bool)                   # no delta lobes yet: every vertex is rough
         final = final | ~is_delta
         beta = beta * weight
-        alive = max_rgb(beta) > 0.0
+        # A direction below the geometric surface would leak light through it: the path ends there.
+        alive = (max_rgb(beta) > 0.0) & (dot(wi, si.ng) > 0.0)
         if depth + 1 >= settings.rr_depth:
             survive, beta = russian_roulette(beta, sampler.get1d(keys, dim + DIM_RR))
             alive &= survive
@@ -171,9 +173,10 @@ def _one_light_sample(scene, si, albedo, u_select, u_point, n_samples):
     to_light = y - si.p
     dist2 = dot(to_light, to_light)
     wi = to_light / np.sqrt(np.where(dist2 > 0.0, dist2, 1.0))[:, None]
-    cos_x = dot(si.ng, wi)
+    cos_x = dot(si.ns, wi)
     pdf_light = mesh_emitters.solid_angle_pdf(pdf_area, dist2, n_y, wi)
-    ok = (cos_x > 0.0) & (pdf_light > 0.0)          # light on the side the surface is seen from
+    # the light must be above both the shading and the geometric surface (no light through the surface)
+    ok = (cos_x > 0.0) & (dot(si.ng, wi) > 0.0) & (pdf_light > 0.0)
     contrib = np.zeros((len(y), 3))
     if not ok.any():
         return contrib
@@ -184,8 +187,8 @@ def _one_light_sample(scene, si, albedo, u_select, u_point, n_samples):
     seg = target.astype(np.float64) - o
     blocked = scene.accel.occluded(o, seg.astype(np.float32), 1.0)
     idx, wi_ok = idx[~blocked], wi_ok[~blocked]
-    f = diffuse.eval_f(albedo[idx], si.ng[idx], si.wo[idx], wi_ok)
-    pdf_bsdf = diffuse.pdf(si.ng[idx], si.wo[idx], wi_ok)
+    f = diffuse.eval_f(albedo[idx], si.ns[idx], si.wo[idx], wi_ok)
+    pdf_bsdf = diffuse.pdf(si.ns[idx], si.wo[idx], wi_ok)
     Le = scene.emission[scene.material_idx[scene.accel.tri_idx[prim[idx]]]]
     w = power_heuristic(n_samples * pdf_light[idx], pdf_bsdf)
     contrib[idx] = f * (cos_x[idx] * w / pdf_light[idx])[:, None] * Le

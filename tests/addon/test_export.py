@@ -116,3 +116,35 @@ def test_unsupported_shader_falls_back_with_one_warning(kajiya):
     toon = [w for w in report.warnings if "toon" in w]
     assert len(toon) == 1 and "Lambertian grey 0.8" in toon[0]
     assert np.allclose(scene.materials.albedo[0], 0.8)
+
+
+def test_smooth_and_flat_corner_normals(kajiya):
+    """Corner normals equal Blender's (rotated and scaled object): flat faces give the face normal."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8, location=(1, 2, 3))
+    sphere = bpy.context.active_object
+    sphere.rotation_euler = (0.3, 0.2, 0.1)
+    sphere.scale = (1.0, 2.0, 0.5)
+    bpy.ops.object.shade_smooth()
+    bpy.ops.mesh.primitive_cube_add(location=(5, 0, 0))           # flat
+    bpy.ops.object.camera_add(location=(0, -10, 0), rotation=(np.pi / 2, 0, 0))
+    bpy.context.scene.camera = bpy.context.active_object
+    scene, _, _ = _export(kajiya, 16, 16)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    expected, is_cube = [], []
+    for inst in depsgraph.object_instances:                     # the exporter's order
+        if inst.object.type != 'MESH':
+            continue
+        mesh = inst.object.data
+        normal_matrix = inst.matrix_world.to_3x3().inverted().transposed()
+        for tri in mesh.loop_triangles:
+            expected.append([tuple((normal_matrix @ mesh.corner_normals[i].vector).normalized()) for i in tri.loops])
+            is_cube.append(inst.object.name == "Cube")
+    assert np.allclose(scene.normals, np.array(expected), atol=1e-5)
+    is_cube = np.array(is_cube)
+    tri = scene.positions[scene.triangles[is_cube]]
+    face_n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    face_n /= np.linalg.norm(face_n, axis=1, keepdims=True)
+    assert np.allclose(scene.normals[is_cube], face_n[:, None, :], atol=1e-5)
+    smooth = scene.normals[~is_cube]
+    assert not np.allclose(smooth[:, 0], smooth[:, 1])                # interpolated, not faceted

@@ -28,35 +28,49 @@ def directions(theta, phi):
     return np.stack([st * np.cos(phi), st * np.sin(phi), np.cos(theta) * np.ones_like(phi)], axis=-1)
 
 
-def cell_integrals(pdf_fn, theta_edges, phi_edges, n_quad=8):
-    """Integral of pdf_fn (per sr, called on (M, 3) directions) over every (theta, phi) cell; (T, P) array."""
-    th, wth = _panel_nodes(np.asarray(theta_edges, float), n_quad)
-    ph, wph = _panel_nodes(np.asarray(phi_edges, float), n_quad)
+def graded_edges(edges, peaks, lo, hi, smallest=1e-4, largest=0.4, n=40):
+    """``edges`` plus panels around each peak whose widths grow geometrically from ``smallest`` to ``largest``."""
+    extra = [np.asarray(edges, float)]
+    offsets = np.concatenate([[0.0], np.geomspace(smallest, largest, n)])
+    for p in peaks:
+        extra += [p - offsets, p + offsets]
+    return np.unique(np.clip(np.concatenate(extra), lo, hi))
+
+
+def cell_integrals(pdf_fn, theta_edges, phi_edges, n_quad=8, theta_peaks=(), phi_peaks=()):
+    """Integral of pdf_fn (per sr, called on (M, 3) directions) over every (theta, phi) cell; (T, P) array.
+
+    Cells are split at extra edges graded toward theta_peaks / phi_peaks (sharp features: a narrow specular lobe
+    is ~1e-3 rad wide in phi at grazing incidence), integrated panel by panel and summed back into the cells.
+    """
+    theta_edges, phi_edges = np.asarray(theta_edges, float), np.asarray(phi_edges, float)
+    t_fine = graded_edges(theta_edges, theta_peaks, theta_edges[0], theta_edges[-1])
+    p_fine = graded_edges(phi_edges, phi_peaks, phi_edges[0], phi_edges[-1])
+    th, wth = _panel_nodes(t_fine, n_quad)
+    ph, wph = _panel_nodes(p_fine, n_quad)
     TH, PH = np.meshgrid(th.ravel(), ph.ravel(), indexing="ij")
     vals = pdf_fn(directions(TH, PH).reshape(-1, 3)).reshape(TH.shape)
     vals = vals * (np.sin(TH) * np.outer(wth.ravel(), wph.ravel()))
-    T, P = len(theta_edges) - 1, len(phi_edges) - 1
-    return vals.reshape(T, n_quad, P, n_quad).sum(axis=(1, 3))
+    panels = vals.reshape(len(t_fine) - 1, n_quad, len(p_fine) - 1, n_quad).sum(axis=(1, 3))
+    ti = np.searchsorted(t_fine, theta_edges[:-1])
+    pi_ = np.searchsorted(p_fine, phi_edges[:-1])
+    return np.add.reduceat(np.add.reduceat(panels, ti, axis=0), pi_, axis=1)
 
 
-def sphere_integral(fn, theta_peaks=(), phi_peaks=(), n_theta=96, n_phi=96, fine=0.3, n_fine=60, n_quad=6):
-    """Integral of fn over the sphere, with extra panels within +-fine rad of each peak's theta and phi.
-
-    theta_peaks / phi_peaks: where fn is sharp (a specular direction, a critical angle); the horizon theta = pi/2
-    is always a panel edge, so a pdf that jumps there is integrated accurately.
-    """
-    t_edges = [np.linspace(0, np.pi, n_theta + 1), [np.pi / 2]]
-    t_edges += [np.clip(np.linspace(t - fine, t + fine, n_fine + 1), 0, np.pi) for t in theta_peaks]
-    p_edges = [np.linspace(0, 2 * np.pi, n_phi + 1)]
-    p_edges += [np.clip(np.linspace(p - fine, p + fine, n_fine + 1), 0, 2 * np.pi) for p in phi_peaks]
-    return cell_integrals(fn, np.unique(np.concatenate(t_edges)), np.unique(np.concatenate(p_edges)), n_quad).sum()
+def sphere_integral(fn, theta_peaks=(), phi_peaks=(), n_theta=64, n_phi=64, n_quad=6):
+    """Integral of fn over the sphere, with panels graded toward the given peaks; theta = pi/2 is always an edge,
+    so a pdf that jumps at the horizon is integrated accurately."""
+    t_edges = np.unique(np.append(np.linspace(0, np.pi, n_theta + 1), np.pi / 2))
+    return cell_integrals(fn, t_edges, np.linspace(0, 2 * np.pi, n_phi + 1), n_quad, theta_peaks, phi_peaks).sum()
 
 
-def chi2_directions(wi, pdf_fn, n_theta=21, n_phi=41, n_quad=8, theta_max=np.pi, normalise=False):
+def chi2_directions(wi, pdf_fn, n_theta=21, n_phi=41, n_quad=8, theta_max=np.pi, normalise=False,
+                    theta_peaks=(), phi_peaks=()):
     """Pearson chi-square of directions wi (N, 3) about +z against pdf_fn(w) (per sr); returns (stat, dof).
 
     The grid covers theta in [0, theta_max]; a sample outside it makes the test fail (stat = inf). Cells expecting
-    fewer than 5 samples are pooled into one. normalise=True scales the expected counts to sum to N: use it when
+    fewer than 5 samples are pooled into one; theta_peaks / phi_peaks refine the
+    quadrature (cell_integrals). normalise=True scales the expected counts to sum to N: use it when
     the sampler loses a fraction of its samples (weight 0) and only the surviving directions are passed in.
     """
     n = len(wi)
@@ -68,7 +82,7 @@ def chi2_directions(wi, pdf_fn, n_theta=21, n_phi=41, n_quad=8, theta_max=np.pi,
     ip = np.minimum((phi / (2 * np.pi) * n_phi).astype(int), n_phi - 1)
     observed = np.bincount(it * n_phi + ip, minlength=n_theta * n_phi).astype(float)
     cells = cell_integrals(pdf_fn, np.linspace(0, theta_max, n_theta + 1), np.linspace(0, 2 * np.pi, n_phi + 1),
-                           n_quad).ravel()
+                           n_quad, theta_peaks, phi_peaks).ravel()
     expected = n * cells / (cells.sum() if normalise else 1.0)
     small = expected < 5
     obs = np.append(observed[~small], observed[small].sum())

@@ -154,3 +154,39 @@ def test_pruning_keeps_the_image_bit_for_bit():
 def test_scene_describes_what_is_modelled():
     assert furnace_scene().describe() == "1 diffuse, world"
     assert closed_box_scene().describe() == "1 diffuse, 1 emissive (12 triangles), no world light"
+
+
+def _smooth_sphere_normals(scene):
+    """Corner normals of a sphere centered at the origin: the normalised vertex positions."""
+    corners = scene.positions[scene.triangles]
+    return corners / np.linalg.norm(corners, axis=2, keepdims=True)
+
+
+def test_smooth_shaded_furnace_stays_at_albedo():
+    from engine_core import Scene
+    base = furnace_scene(0.8)
+    scene = Scene(base.positions, base.triangles, base.material_idx, base.materials, base.world_radiance,
+                  normals=_smooth_sphere_normals(base))
+    camera = look_at_camera(**FURNACE_CAMERA)
+    film, _ = _render(scene, camera, samples=16)
+    img = film.mean()[_sphere_mask(camera)]
+    # a shading normal tilted from the facet loses the directions below the facet: a small, bounded loss
+    assert abs(img.mean() - 0.8) < 0.004 and img.max() <= 0.8 + 1e-9
+
+
+def test_shading_normals_never_leak_light_through_the_surface():
+    """A floor whose shading normals tilt 80 degrees, lit only from below: the top side must stay exactly black."""
+    from engine_core import Materials, Scene
+    floor = np.array([[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]], np.float64)
+    lamp = np.array([[-1, -1, -0.5], [1, -1, -0.5], [1, 1, -0.5], [-1, 1, -0.5]], np.float64)
+    tri = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
+    tilted = np.array([np.sin(np.radians(80)), 0.0, np.cos(np.radians(80))])
+    normals = np.zeros((4, 3, 3))
+    normals[:2] = tilted
+    normals[2:] = (0, 0, 1)
+    mats = Materials(albedo=[[0.9] * 3, [0.0] * 3], emission=[[0.0] * 3, [5.0] * 3])
+    scene = Scene(np.concatenate([floor, lamp]), tri, np.array([0, 0, 1, 1]), mats, normals=normals)
+    camera = look_at_camera(eye=(0, -1, 1.5), target=(0, 0, 0), half_width=0.3, size=(16, 16))
+    for use_nee in (True, False):
+        film, _ = _render(scene, camera, samples=16, use_nee=use_nee)
+        assert film.mean().max() == 0.0
