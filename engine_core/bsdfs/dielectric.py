@@ -145,13 +145,18 @@ def sample(alpha, eta, wo, u_lobe, u):
     is_delta (N,) bool). See the module docstring for the delta, lost-sample and radiance-scaling conventions.
     """
     u_lobe = np.asarray(u_lobe, np.float64)
+    u = np.asarray(u, np.float64)
     s, etap = _up_frame(eta, wo)
     wo_u = wo * s[:, None]
     delta = is_delta(alpha, eta)
-    wi_s, w_s, _ = _sample_smooth(etap, wo_u, u_lobe)
-    wi_r, w_r, p_r = _sample_rough(alpha, etap, wo_u, u_lobe, u)
+    wi_u, weight, pdf_out = np.empty_like(wo_u), np.empty(len(wo)), np.zeros(len(wo))
+    d_idx, r_idx = np.flatnonzero(delta), np.flatnonzero(~delta)     # each path runs on its own rows only
+    wi_u[d_idx], weight[d_idx], _ = _sample_smooth(etap[d_idx], wo_u[d_idx], u_lobe[d_idx])
+    alpha_r = np.broadcast_to(np.asarray(alpha, np.float64), delta.shape)[r_idx]
+    wi_u[r_idx], weight[r_idx], pdf_out[r_idx] = _sample_rough(alpha_r, etap[r_idx], wo_u[r_idx], u_lobe[r_idx],
+                                                               u[r_idx])
+    wi = wi_u * s[:, None]
     matched = np.abs(np.asarray(eta, np.float64) - 1.0) < ETA_ONE_EPS
-    wi = np.where(delta[:, None], wi_s, wi_r) * s[:, None]
-    wi = np.where(matched[:, None], -wo, wi)
-    weight = np.where(matched, 1.0, np.where(delta, w_s, w_r))
-    return wi, np.repeat(weight[:, None], 3, axis=1), np.where(delta, 0.0, p_r), delta
+    wi[matched] = -wo[matched]
+    weight[matched] = 1.0
+    return wi, np.repeat(weight[:, None], 3, axis=1), pdf_out, delta

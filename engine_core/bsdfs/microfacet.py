@@ -112,14 +112,18 @@ def sample_vndf(alpha, wo, u):
     """
     a = _alpha(alpha)
     u = np.asarray(u, np.float64)
-    ws = np.stack([a * wo[:, 0], a * wo[:, 1], wo[:, 2]], axis=-1)
-    ws /= np.sqrt(dot(ws, ws))[:, None]
+    sx, sy, sz = a * wo[:, 0], a * wo[:, 1], wo[:, 2]
+    inv = 1.0 / np.sqrt(sx * sx + sy * sy + sz * sz)
+    sx, sy, sz = sx * inv, sy * inv, sz * inv
     phi = 2.0 * np.pi * u[:, 0]
-    z = (1.0 - u[:, 1]) * (1.0 + ws[:, 2]) - ws[:, 2]           # uniform in [-wo_z, 1]: the visible cap
+    z = (1.0 - u[:, 1]) * (1.0 + sz) - sz                       # uniform in [-wo_z, 1]: the visible cap
     sin_t = np.sqrt(np.maximum(0.0, 1.0 - z * z))
-    h = np.stack([sin_t * np.cos(phi) + ws[:, 0], sin_t * np.sin(phi) + ws[:, 1], z + ws[:, 2]], axis=-1)
-    wm = np.stack([a * h[:, 0], a * h[:, 1], np.maximum(h[:, 2], 0.0)], axis=-1)
+    wm = np.empty((len(z), 3))
+    wm[:, 0] = a * (sin_t * np.cos(phi) + sx)
+    wm[:, 1] = a * (sin_t * np.sin(phi) + sy)
+    wm[:, 2] = z + sz                                           # >= 0 by construction
     length = np.sqrt(dot(wm, wm))
     degenerate = length <= _TINY            # h = 0 needs u_1 = 1 exactly, which the sampler never emits
-    wm = np.where(degenerate[:, None], np.array([0.0, 0.0, 1.0]), wm / np.where(degenerate, 1.0, length)[:, None])
+    wm /= np.where(degenerate, 1.0, length)[:, None]
+    wm[degenerate] = (0.0, 0.0, 1.0)
     return wm

@@ -67,7 +67,8 @@ def spherical_rectangle(p, c, u_axis, v_axis, len_u, len_v):
     y0, y1 = yc - 0.5 * len_v, yc + 0.5 * len_v
     # z components of the four edge-plane normals; asin of the corner terms avoids acos' cancellation near pi/2.
     nz = np.stack([-y0, x1, y1, -x0], axis=-1)
-    nz = nz / np.sqrt(nz * nz + (z0 * z0)[:, None])
+    norm = np.sqrt(nz * nz + (z0 * z0)[:, None])
+    nz = np.where(norm > 0.0, nz / np.where(norm > 0.0, norm, 1.0), 1.0)
     g = np.arcsin(np.clip(-nz * np.roll(nz, -1, axis=1), -1.0, 1.0))   # g_i = pi/2 - internal angle i
     S = -g.sum(axis=1)
     return dict(z=z, z0=z0, x0=x0, x1=x1, y0=y0, y1=y1, nz=nz, g=g, S=S)

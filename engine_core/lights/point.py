@@ -152,7 +152,8 @@ def pdf(lights, idx, p, wi):
     t = disk_hit(c, n, r, p, wi)
     cos_l = -dot(wi, n)
     ok = disk & np.isfinite(t)
-    return np.where(ok, t * t / (np.pi * r * r * np.where(ok, cos_l, 1.0)), out)
+    denom = np.where(ok, np.pi * r * r * cos_l, 1.0)
+    return np.where(ok, np.where(ok, t, 0.0) ** 2 / np.where(denom > 0.0, denom, 1.0), out)
 
 
 def disk_hit(c, n, r, o, w):
