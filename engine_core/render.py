@@ -14,7 +14,9 @@ from .accel import Accel
 from .camera import film_jitter, generate_rays
 from .film import Film
 from .integrators.path import PathSettings, SceneData, radiance
-from .lights import mesh_emitters
+from .lights import mesh_emitters, selection
+from .lights import world as world_light
+from .lights.light_set import LightSet
 from .sampling.sampler import Sampler
 
 
@@ -50,9 +52,20 @@ def prepare(scene, camera):
     accel = Accel(scene.positions, scene.triangles, origin=camera.position)
     emitters = mesh_emitters.build(accel, scene.material_idx, scene.materials.emission)
     normals = None if scene.normals is None else scene.normals[accel.tri_idx]
-    return SceneData(accel=accel, emitters=emitters, material_idx=scene.material_idx, albedo=scene.materials.albedo,
-                     corner_normals=normals,
-                     emission=scene.materials.emission, world_radiance=scene.world_radiance)
+    world = scene.world if scene.world is not None else world_light.build_world(scene.world_radiance)
+    lights = scene.lights if scene.lights is not None else LightSet.empty()
+    table = selection.build(emitters, lights, world, scene_radius=_scene_radius(accel))
+    return SceneData(accel=accel, lights=table, material_idx=scene.material_idx, albedo=scene.materials.albedo,
+                     emission=scene.materials.emission, corner_normals=normals)
+
+
+def _scene_radius(accel):
+    """Radius of a sphere about the rebased origin holding every valid triangle (at least 1e-6 m)."""
+    if len(accel.vertices) == 0:
+        return 1.0
+    v = accel.vertices.reshape(-1, 3).astype(np.float64)
+    center = 0.5 * (v.min(axis=0) + v.max(axis=0))
+    return max(float(np.sqrt(np.max(np.sum((v - center) ** 2, axis=1)))), 1e-6)
 
 
 def waves(n_pixels, n_samples, wave_size):

@@ -45,6 +45,8 @@ class Scene:
     materials: Materials
     world_radiance: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (3,) float64 background radiance
     normals: np.ndarray = None  # (T, 3, 3) float64 world-space corner normals per triangle, or None (flat)
+    lights: object = None       # lights.light_set.LightSet of Blender lights (rebased to the camera), or None
+    world: object = None        # lights.world.World (e.g. an environment image); None: constant world_radiance
 
     def __post_init__(self):
         self.positions = np.asarray(self.positions, np.float64).reshape(-1, 3)

@@ -26,9 +26,9 @@ def fresnel_dielectric(cos_i, eta):
     inside = cos_i < 0.0
     c_i = np.minimum(np.abs(cos_i), 1.0)
     etap = np.where(inside, 1.0 / eta, eta)
-    sin2_t = (1.0 - c_i * c_i) / (etap * etap)
-    tir = sin2_t >= 1.0
-    c_t = np.sqrt(np.maximum(0.0, 1.0 - sin2_t))
+    g2 = etap * etap - 1.0 + c_i * c_i             # = etap² cos² t; written so that eta = 1 gives cos t = cos i
+    tir = g2 <= 0.0
+    c_t = np.sqrt(np.maximum(0.0, g2)) / etap
     # denominators are 0 only when c_i = c_t = 0, which is the TIR branch; guard it so np.where never sees 0/0
     den_s = np.where(tir, 1.0, c_i + etap * c_t)
     den_p = np.where(tir, 1.0, etap * c_i + c_t)
@@ -69,8 +69,8 @@ def refract(w, m, etap):
     length; ok is False under total internal reflection, where wt is the finite (unused) grazing direction.
     """
     cos_i = dot(w, m)
-    sin2_t = (1.0 - cos_i * cos_i) / (etap * etap)
-    ok = sin2_t < 1.0
-    cos_t = np.sqrt(np.maximum(0.0, 1.0 - sin2_t))
+    g2 = etap * etap - 1.0 + cos_i * cos_i         # = etap² cos² t, exact for etap = 1
+    ok = g2 > 0.0
+    cos_t = np.sqrt(np.maximum(0.0, g2)) / etap
     wt = -w / etap[:, None] + (cos_i / etap - cos_t)[:, None] * m
     return wt, ok

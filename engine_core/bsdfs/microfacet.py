@@ -49,8 +49,8 @@ def ggx_d(alpha, wm):
     a2 = a * a
     z2 = wm[:, 2] * wm[:, 2]
     s2 = wm[:, 0] * wm[:, 0] + wm[:, 1] * wm[:, 1]
-    den = s2 + a2 * z2
-    return np.where(wm[:, 2] > 0.0, a2 / (np.pi * np.maximum(den * den, _TINY)), 0.0)
+    den = np.maximum(s2 + a2 * z2, np.minimum(a2, 1.0))     # the bound holds for unit wm; guards wm = 0
+    return np.where(wm[:, 2] > 0.0, a2 / (np.pi * den * den), 0.0)
 
 
 def smith_lambda(alpha, w):
@@ -79,7 +79,7 @@ def smith_g2_div_cos(alpha, wo, wi):
     """G2 / (|wo_z| |wi_z|) = 2 / (r_o |wi_z| + r_i |wo_z|); finite unless both directions are exactly grazing."""
     a = _alpha(alpha)
     den = _r(a, wo) * np.abs(wi[:, 2]) + _r(a, wi) * np.abs(wo[:, 2])
-    return 2.0 / np.maximum(den, _TINY)
+    return 2.0 / np.maximum(den, 1e-150)      # caps f at double grazing (measure zero) far below overflow
 
 
 def g2_over_g1(alpha, wo, wi):

@@ -12,7 +12,7 @@ point y on an emitter and a shadow ray), combined by multiple importance samplin
 
     beta       running product of f |cos theta_i| / pdf (Russian roulette folded in)
     depth      number of reflections so far = the Neumann term index of emission picked up at this vertex
-    Le         emission eps (radiance, W sr⁻¹ m⁻²) of the surface, or of the world where the ray escapes
+    Le         emission eps (radiance, W sr⁻¹ m⁻²) of a surface, a Blender light, or the world where a ray escapes
     visibility an Embree query: g(x, x') is the first surface along the ray, V(x, y) a shadow ray
 
 Bounces follow Cycles: ``max_bounces = N`` keeps paths of up to N + 1 reflections, so emission is gathered at
@@ -31,7 +31,8 @@ import numpy as np
 
 from .. import geometry
 from ..bsdfs import diffuse
-from ..lights import mesh_emitters
+from ..lights import analytic, selection
+from ..lights import world as world_light
 from ..sampling.sampler import Sampler
 from ..vec import dot, max_rgb
 
@@ -42,6 +43,7 @@ DIM_BOUNCE = 2
 DIMS_PER_BOUNCE = 6
 DIM_BSDF, DIM_RR, DIM_LIGHT_SELECT, DIM_LIGHT_POINT = 0, 2, 3, 4
 DIM_SPLIT_BASE = 1 << 20     # extra light samples (light_samples > 1) draw from dimensions past every path's own
+_FAR = np.float32(3.0e38)
 
 
 @dataclass
@@ -51,20 +53,23 @@ class PathSettings:
     use_nee: bool = True      # next-event estimation + MIS; False = BSDF sampling only
     estimator: str = "PATH"   # PATH, DIRECT or WHITTED (see the module docstring)
     light_samples: int = 1    # shadow rays per vertex (next-event estimation splitting)
-    prune: bool = True        # skip stages the scene cannot use (NEE without emitters, ...)
+    prune: bool = True        # skip stages the scene cannot use (NEE without lights, light hits without lights)
     sampler: Sampler = None   # None: stratified Sobol (Sampler())
 
 
 @dataclass
 class SceneData:
-    """What the estimator reads: the accelerator plus per-triangle and per-material arrays."""
+    """What the estimator reads: the accelerator, the lights, and per-triangle and per-material arrays."""
     accel: object                # accel.Accel
-    emitters: object             # mesh_emitters.EmitterTable
+    lights: object               # lights.selection.LightTable (emissive triangles, Blender lights, world)
     material_idx: np.ndarray     # (T,) int64 material row per scene triangle
     albedo: np.ndarray           # (M, 3) float64
     emission: np.ndarray         # (M, 3) float64
-    world_radiance: np.ndarray   # (3,) float64
     corner_normals: np.ndarray = None  # (T', 3, 3) per accelerator primitive, or None (flat shading)
+
+    @property
+    def world(self):
+        return self.lights.world
 
 
 def power_heuristic(pdf_a, pdf_b):
@@ -84,6 +89,31 @@ def russian_roulette(beta, u):
     return survive, beta / np.where(survive, q, 1.0)[:, None]
 
 
+class _Path:
+    """The live paths of a wave, as arrays compacted together (SoA)."""
+    __slots__ = ("row", "beta", "keys", "pdf_prev", "delta_prev", "final")
+
+    def __init__(self, n, keys):
+        self.row = np.arange(n)                 # row of L each live path adds to
+        self.beta = np.ones((n, 3))             # throughput prod f |cos| / pdf
+        self.keys = keys                        # SampleKeys
+        self.pdf_prev = np.zeros(n)             # solid-angle pdf of the BSDF sample that made the current ray
+        self.delta_prev = np.ones(n, bool)      # that sample was a delta lobe (camera rays count as delta)
+        self.final = np.zeros(n, bool)          # WHITTED: the ray left a rough vertex; gather emission, stop
+
+    def take(self, idx):
+        self.row, self.beta, self.keys = self.row[idx], self.beta[idx], self.keys.take(idx)
+        self.pdf_prev, self.delta_prev, self.final = self.pdf_prev[idx], self.delta_prev[idx], self.final[idx]
+
+    def __len__(self):
+        return len(self.row)
+
+
+def _bsdf_mis(path, pdf_light, n_light):
+    """MIS weight of the BSDF strategy for emission it found: 1 after a delta lobe (light sampling cannot)."""
+    return np.where(path.delta_prev, 1.0, power_heuristic(path.pdf_prev, n_light * pdf_light))
+
+
 def radiance(scene, o, d, t_max, keys, settings):
     """Estimate the radiance arriving along each camera ray: L (N, 3) float64, W sr⁻¹ m⁻².
 
@@ -94,71 +124,119 @@ def radiance(scene, o, d, t_max, keys, settings):
     sampler = settings.sampler or Sampler()
     max_bounces = 0 if settings.estimator == "DIRECT" else settings.max_bounces
     whitted = settings.estimator == "WHITTED"
+    table = scene.lights
+    n_light = settings.light_samples if settings.use_nee else 0   # MIS counts the light samples taken
+    use_nee = settings.use_nee and not (settings.prune and table.empty)
+    light_hits = len(table.lights) > 0 and analytic.hittable(table.lights).any()
     L = np.zeros((len(o), 3))
-    beta = np.ones((len(o), 3))
-    path = np.arange(len(o))                       # row of L each live ray adds to
-    pdf_prev = np.zeros(len(o))                    # solid-angle pdf of the BSDF sample that made the ray
-    final = np.zeros(len(o), bool)                 # WHITTED: the ray left a rough vertex; gather emission, stop
-    use_nee = settings.use_nee and not (settings.prune and scene.emitters.empty)
+    path = _Path(len(o), keys)
     for depth in range(max_bounces + 2):
         hits = scene.accel.intersect(o, d, t_max)
         hit = hits.hit
-        # Escaped rays see the world (no world light sampling yet: the BSDF strategy has weight 1).
-        L[path[~hit]] += beta[~hit] * scene.world_radiance
-        path, beta, d, keys, pdf_prev, final = (path[hit], beta[hit], d[hit], keys.take(hit), pdf_prev[hit],
-                                                final[hit])
-        hits = hits.take(hit)
+        if light_hits:
+            _gather_light_hits(table, L, path, o, d, np.where(hit, hits.t, np.inf), depth, n_light)
+        _gather_escaped(table, L, path, d, ~hit, n_light)
+        path.take(hit)
+        d, hits = d[hit], hits.take(hit)
         if len(path) == 0:
             break
         si = geometry.surface_interaction(scene.accel, hits, d, scene.material_idx, scene.corner_normals)
-        # Emission found by the BSDF strategy: a = Le at vertex `depth`, MIS-weighted against NEE.
+        # Emission found by the BSDF strategy: a = Le at vertex `depth`, MIS-weighted against light sampling.
         Le = scene.emission[si.material]
-        if use_nee and depth > 0 and not scene.emitters.empty:
-            pdf_light = mesh_emitters.solid_angle_pdf(scene.emitters.pdf_area[hits.prim],
-                                                      hits.t.astype(np.float64) ** 2, si.ng, si.wo)
-            Le = Le * power_heuristic(pdf_prev, settings.light_samples * pdf_light)[:, None]
-        L[path] += beta * Le
+        if n_light and not table.emitters.empty:
+            pdf_light = selection.pdf_emitter_hit(table, hits.prim, hits.t.astype(np.float64) ** 2, si.ng, si.wo)
+            Le = Le * _bsdf_mis(path, pdf_light, n_light)[:, None]
+        L[path.row] += path.beta * Le
         if depth == max_bounces + 1:
             break
-        if whitted and final.any():
-            keep = ~final
-            path, beta, keys, pdf_prev, final = path[keep], beta[keep], keys.take(keep), pdf_prev[keep], final[keep]
+        if whitted and path.final.any():
+            keep = ~path.final
+            path.take(keep)
             si = si.take(keep)
             if len(path) == 0:
                 break
         dim = DIM_BOUNCE + DIMS_PER_BOUNCE * depth
         albedo = scene.albedo[si.material]
         if use_nee:
-            L[path] += beta * direct_light(scene, si, albedo, sampler, keys, dim, settings.light_samples)
+            L[path.row] += path.beta * direct_light(scene, si, albedo, sampler, path.keys, dim,
+                                                    settings.light_samples)
         # Reflect: sample omega_{i+1} from the BSDF; m_i / p = f |cos| / pdf = rho for a Lambertian vertex.
-        wi, weight, pdf_prev = diffuse.sample(albedo, si.ns, sampler.get2d(keys, dim + DIM_BSDF))
+        wi, weight, pdf = diffuse.sample(albedo, si.ns, sampler.get2d(path.keys, dim + DIM_BSDF))
         is_delta = np.zeros(len(path), bool)                   # no delta lobes yet: every vertex is rough
-        final = final | ~is_delta
-        beta = beta * weight
+        path.beta = path.beta * weight
+        path.pdf_prev, path.delta_prev, path.final = pdf, is_delta, path.final | ~is_delta
         # A direction below the geometric surface would leak light through it: the path ends there.
-        alive = (max_rgb(beta) > 0.0) & (dot(wi, si.ng) > 0.0)
+        alive = (max_rgb(path.beta) > 0.0) & (dot(wi, si.ng) > 0.0)
         if depth + 1 >= settings.rr_depth:
-            survive, beta = russian_roulette(beta, sampler.get1d(keys, dim + DIM_RR))
+            survive, path.beta = russian_roulette(path.beta, sampler.get1d(path.keys, dim + DIM_RR))
             alive &= survive
-        path, beta, keys, wi, pdf_prev, final = (path[alive], beta[alive], keys.take(alive), wi[alive],
-                                                 pdf_prev[alive], final[alive])
-        o = geometry.offset_origin(si.p[alive], si.p_error[alive], si.ng[alive], wi)
-        d = wi.astype(np.float32)
+        path.take(alive)
+        o = geometry.offset_origin(si.p[alive], si.p_error[alive], si.ng[alive], wi[alive])
+        d = wi[alive].astype(np.float32)
         t_max = None
         if len(path) == 0:
             break
     return L
 
 
-def direct_light(scene, si, albedo, sampler, keys, dim, n_samples=1):
-    """Next-event estimate at each vertex: (1/M) sum_j f |cos theta_x| Le V / p(w_j), MIS-weighted; (N, 3).
+def _gather_escaped(table, L, path, d, escaped, n_light):
+    """Rays that leave the scene see the world (and suns with an angle), MIS-weighted against light sampling."""
+    if not escaped.any():
+        return
+    rows = np.flatnonzero(escaped)
+    d_esc = d[rows].astype(np.float64)
+    beta, sub = path.beta[rows], _Subset(path, rows)
+    if not table.world.black:
+        Le = world_light.eval_radiance(table.world, d_esc)
+        if n_light:
+            Le = Le * _bsdf_mis(sub, selection.pdf_escape(table, d_esc), n_light)[:, None]
+        L[path.row[rows]] += beta * Le
+    if len(table.lights):
+        sun_idx, Le_sun = analytic.escaped_radiance(table.lights, d_esc)       # (S,), (n, S, 3)
+        for j, s in enumerate(sun_idx):
+            Le = Le_sun[:, j]
+            if n_light:
+                idx = np.full(len(rows), s)
+                Le = Le * _bsdf_mis(sub, selection.pdf_light_hit(table, idx, np.zeros((len(rows), 3)), d_esc),
+                                    n_light)[:, None]
+            L[path.row[rows]] += beta * Le
 
-    M = ``n_samples`` emitter points per vertex (the seed's splitting of p(omega)), each drawn by
-    mesh_emitters.sample and tested by a shadow ray offset at both ends. The MIS weights count the M light
-    samples against the one BSDF sample: w_light = (M p_l)^2 / ((M p_l)^2 + p_b^2).
+
+def _gather_light_hits(table, L, path, o, d, t_surface, depth, n_light):
+    """Blender lights a ray crosses before its surface hit add their emission (they are transparent, as in Cycles:
+    the path goes on through them); camera rays see lights visible to the camera, others the MIS-enabled ones."""
+    mask = table.lights.visible_camera if depth == 0 else table.lights.use_mis
+    o64, d64 = o.astype(np.float64), d.astype(np.float64)
+    _, idx, Le = analytic.intersect(table.lights, o64, d64, t_surface, mask=mask)
+    rows = np.flatnonzero(idx >= 0)
+    if len(rows) == 0:
+        return
+    Le = Le[rows]
+    if n_light and depth > 0:
+        sub = _Subset(path, rows)
+        pdf_light = selection.pdf_light_hit(table, idx[rows], o64[rows], d64[rows])
+        Le = Le * _bsdf_mis(sub, pdf_light, n_light)[:, None]
+    L[path.row[rows]] += path.beta[rows] * Le
+
+
+class _Subset:
+    """The MIS fields of some rows of a _Path."""
+    __slots__ = ("pdf_prev", "delta_prev")
+
+    def __init__(self, path, rows):
+        self.pdf_prev, self.delta_prev = path.pdf_prev[rows], path.delta_prev[rows]
+
+
+def direct_light(scene, si, albedo, sampler, keys, dim, n_samples=1):
+    """Next-event estimate at each vertex: (1/M) sum_j f |cos theta_x| Li V / p(w_j), MIS-weighted; (N, 3).
+
+    M = ``n_samples`` light samples per vertex (the seed's splitting of p(omega)), each drawn by
+    lights.selection.sample (pdf includes the choice of light) and tested by a shadow ray offset at the surface
+    (and at an emissive triangle). The MIS weights count the M light samples against the one BSDF sample:
+    w_light = (M p_l)^2 / ((M p_l)^2 + p_b^2); delta lights have weight 1.
     """
     contrib = np.zeros((len(si.p), 3))
-    if scene.emitters.empty:
+    if scene.lights.empty:
         return contrib
     for j in range(n_samples):
         base = dim if j == 0 else DIM_SPLIT_BASE + DIMS_PER_BOUNCE * (dim * 64 + j)
@@ -169,27 +247,35 @@ def direct_light(scene, si, albedo, sampler, keys, dim, n_samples=1):
 
 
 def _one_light_sample(scene, si, albedo, u_select, u_point, n_samples):
-    prim, y, n_y, pdf_area = mesh_emitters.sample(scene.emitters, scene.accel, u_select, u_point)
-    to_light = y - si.p
-    dist2 = dot(to_light, to_light)
-    wi = to_light / np.sqrt(np.where(dist2 > 0.0, dist2, 1.0))[:, None]
+    ls, source, target = selection.sample(scene.lights, scene.accel, si.p, u_select, u_point)
+    wi = ls.wi
     cos_x = dot(si.ns, wi)
-    pdf_light = mesh_emitters.solid_angle_pdf(pdf_area, dist2, n_y, wi)
     # the light must be above both the shading and the geometric surface (no light through the surface)
-    ok = (cos_x > 0.0) & (dot(si.ng, wi) > 0.0) & (pdf_light > 0.0)
-    contrib = np.zeros((len(y), 3))
-    if not ok.any():
-        return contrib
+    ok = (cos_x > 0.0) & (dot(si.ng, wi) > 0.0) & (ls.pdf > 0.0) & (max_rgb(ls.Li) > 0.0)
+    contrib = np.zeros((len(wi), 3))
     idx = np.flatnonzero(ok)
+    if len(idx) == 0:
+        return contrib
     wi_ok = wi[idx]
     o = geometry.offset_origin(si.p[idx], si.p_error[idx], si.ng[idx], wi_ok)
-    target = geometry.offset_origin(y[idx], np.abs(y[idx]) * geometry.GAMMA7, n_y[idx], -wi_ok)
-    seg = target.astype(np.float64) - o
-    blocked = scene.accel.occluded(o, seg.astype(np.float32), 1.0)
+    seg = np.where(np.isfinite(target[idx]), target[idx] - o, wi_ok)
+    seg_len = np.sqrt(dot(seg, seg))
+    mesh = np.isfinite(target[idx, 0])
+    d = seg / np.where(seg_len > 0.0, seg_len, 1.0)[:, None]
+    t_max = np.where(mesh, seg_len, ls.dist[idx] * (1.0 - 1e-6))
+    shadowed = source[idx] >= 0
+    casts = np.ones(len(idx), bool)
+    if shadowed.any():
+        casts[shadowed] = scene.lights.lights.cast_shadow[source[idx][shadowed]]
+    blocked = np.zeros(len(idx), bool)
+    test = np.flatnonzero(casts)
+    if len(test):
+        blocked[test] = scene.accel.occluded(o[test], d[test].astype(np.float32),
+                                             np.minimum(t_max[test], _FAR).astype(np.float32))
     idx, wi_ok = idx[~blocked], wi_ok[~blocked]
     f = diffuse.eval_f(albedo[idx], si.ns[idx], si.wo[idx], wi_ok)
     pdf_bsdf = diffuse.pdf(si.ns[idx], si.wo[idx], wi_ok)
-    Le = scene.emission[scene.material_idx[scene.accel.tri_idx[prim[idx]]]]
-    w = power_heuristic(n_samples * pdf_light[idx], pdf_bsdf)
-    contrib[idx] = f * (cos_x[idx] * w / pdf_light[idx])[:, None] * Le
+    delta = ls.is_delta[idx]
+    w = np.where(delta, 1.0, power_heuristic(n_samples * ls.pdf[idx], pdf_bsdf))
+    contrib[idx] = f * (cos_x[idx] * w / ls.pdf[idx])[:, None] * ls.Li[idx]
     return contrib

@@ -95,6 +95,8 @@ def intersect(lights, o, d, t_max=None, mask=None, max_pairs=MAX_PAIRS):
                 best_t[closer], best_idx[closer] = t_j[closer], rows[j[closer]]
     Le = np.zeros((n, 3))
     hit = best_idx >= 0
+    if not hit.any():
+        return np.full(n, np.inf), best_idx, Le
     for mask_k, module in _rows_by_kind(lights, np.where(hit, best_idx, 0)):
         rows = np.flatnonzero(mask_k & hit)
         if len(rows):

@@ -18,6 +18,8 @@ class EmitterTable:
     prim: np.ndarray        # (E,) int64, accelerator primitive of each emitter
     cdf: np.ndarray         # (E,) float64, inclusive CDF of the selection probabilities, cdf[-1] == 1
     pdf_area: np.ndarray    # (T',) float64 per accelerator primitive: P_j / A_j (0 for non-emitters)
+    radiance: np.ndarray = None  # (T',, 3) float64 per accelerator primitive: emitted radiance Le
+    total_weight: float = 0.0    # sum_j A_j lum(Le_j), the group's selection weight (x 2 pi = its power)
 
     @property
     def empty(self):
@@ -28,7 +30,7 @@ def build(accel, material_idx, emission):
     """The emitter table over the accelerator's primitives; emission (M, 3) radiance per material."""
     n_prim = len(accel.tri_idx)
     if n_prim == 0:
-        return EmitterTable(np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
+        return EmitterTable(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros((0, 3)))
     Le = emission[material_idx[accel.tri_idx]]                  # (T', 3)
     v = accel.vertices.astype(np.float64)
     area = 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
@@ -37,12 +39,12 @@ def build(accel, material_idx, emission):
     prim = np.flatnonzero(weight > 0.0)
     pdf_area = np.zeros(n_prim)
     if len(prim) == 0:
-        return EmitterTable(prim, np.zeros(0), pdf_area)
+        return EmitterTable(prim, np.zeros(0), pdf_area, Le)
     total = weight[prim].sum()
     cdf = np.cumsum(weight[prim]) / total
     cdf[-1] = 1.0
     pdf_area[prim] = (weight[prim] / total) / area[prim]
-    return EmitterTable(prim, cdf, pdf_area)
+    return EmitterTable(prim, cdf, pdf_area, Le, float(total))
 
 
 def sample(table, accel, u_select, u_point):

@@ -28,7 +28,7 @@ def directions(theta, phi):
     return np.stack([st * np.cos(phi), st * np.sin(phi), np.cos(theta) * np.ones_like(phi)], axis=-1)
 
 
-def graded_edges(edges, peaks, lo, hi, smallest=1e-4, largest=0.4, n=40):
+def graded_edges(edges, peaks, lo, hi, smallest=1e-4, largest=0.4, n=24):
     """``edges`` plus panels around each peak whose widths grow geometrically from ``smallest`` to ``largest``."""
     extra = [np.asarray(edges, float)]
     offsets = np.concatenate([[0.0], np.geomspace(smallest, largest, n)])

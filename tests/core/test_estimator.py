@@ -42,6 +42,23 @@ def test_open_furnace_is_exact(use_nee):
     assert np.array_equal(img[background], np.ones_like(img[background]))
 
 
+def test_open_furnace_with_world_light_sampling_and_mis():
+    """The furnace under a uniform environment *image* (so the world is light-sampled) with MIS: unbiased,
+    |mean - 0.8| < 3e-3 at 64 spp."""
+    from engine_core import Scene
+    from engine_core.lights.world import build_world
+    base = furnace_scene(0.8)
+    scene = Scene(base.positions, base.triangles, base.material_idx, base.materials,
+                  world=build_world([0, 0, 0], np.ones((8, 16, 3))))
+    camera = look_at_camera(**FURNACE_CAMERA)
+    film, _ = _render(scene, camera, samples=64, use_nee=True)
+    mask = _sphere_mask(camera)
+    img, se = film.mean()[mask], film.std_error()[mask]
+    assert abs(img.mean() - 0.8) < 3e-3
+    assert np.mean(np.abs(img - 0.8) < 4.5 * se + 1e-9) > 0.995
+    assert np.all(film.mean()[~_sphere_mask(camera, radius=1.02, reduce=np.any)] == 1.0)
+
+
 @pytest.mark.parametrize("max_bounces", [0, 1, 2, 4, 12])
 def test_closed_box_depth_series_exact(max_bounces):
     """Camera inside a closed box, rho = 0.8, Le = 0.2, BSDF sampling, no roulette: each pixel is exactly the
@@ -168,7 +185,7 @@ def test_smooth_shaded_furnace_stays_at_albedo():
     scene = Scene(base.positions, base.triangles, base.material_idx, base.materials, base.world_radiance,
                   normals=_smooth_sphere_normals(base))
     camera = look_at_camera(**FURNACE_CAMERA)
-    film, _ = _render(scene, camera, samples=16)
+    film, _ = _render(scene, camera, samples=16, use_nee=False)
     img = film.mean()[_sphere_mask(camera)]
     # a shading normal tilted from the facet loses the directions below the facet: a small, bounded loss
     assert abs(img.mean() - 0.8) < 0.004 and img.max() <= 0.8 + 1e-9
