@@ -75,7 +75,9 @@ class Scene:
             "diffuse": int(np.sum(albedo.max(axis=1) > 0)) if len(used) else 0,
             "emissive": int(np.sum(emission.max(axis=1) > 0)) if len(used) else 0,
             "emitter_triangles": int(np.sum(emissive_tri)),
-            "world": bool(self.world_radiance.max() > 0),
+            "world": bool(self.world_radiance.max() > 0) if self.world is None else not self.world.black,
+            "environment_image": self.world is not None and self.world.image is not None,
+            "lights": 0 if self.lights is None else len(self.lights),
         }
 
     def describe(self):
@@ -84,5 +86,10 @@ class Scene:
         parts = [f"{f['diffuse']} diffuse"]
         if f["emissive"]:
             parts.append(f"{f['emissive']} emissive ({f['emitter_triangles']} triangles)")
-        parts.append("world" if f["world"] else "no world light")
+        if f["lights"]:
+            parts.append(f"{f['lights']} lights")
+        if f["environment_image"]:
+            parts.append("environment image" if f["world"] else "black environment image")
+        else:
+            parts.append("world" if f["world"] else "no world light")
         return ", ".join(parts)

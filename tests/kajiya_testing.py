@@ -29,3 +29,25 @@ def render_to_exr(scene, path):
     # Exceptions inside render() are printed and swallowed by Blender: the file is the proof.
     assert pathlib.Path(path).exists(), "the render wrote no image"
     return read_exr(path)
+
+
+CYCLES_MATCHED = {
+    "device": "CPU", "pixel_filter_type": "BOX", "filter_width": 1.0, "use_denoising": False,
+    "use_adaptive_sampling": False, "sample_clamp_direct": 0.0, "sample_clamp_indirect": 0.0,
+    "light_sampling_threshold": 0.0, "blur_glossy": 0.0, "use_guiding": False, "sampling_pattern": "TABULATED_SOBOL",
+}
+
+
+def render_cycles(scene, path, samples, seed=0, max_bounces=None):
+    """Render ``scene`` with Cycles as a plain path tracer (box filter, no denoising/adaptive/clamping)."""
+    old = scene.render.engine
+    scene.render.engine = 'CYCLES'
+    for key, value in CYCLES_MATCHED.items():
+        setattr(scene.cycles, key, value)
+    scene.cycles.samples, scene.cycles.seed = samples, seed
+    if max_bounces is not None:
+        scene.cycles.max_bounces = max_bounces
+    try:
+        return render_to_exr(scene, path)
+    finally:
+        scene.render.engine = old

@@ -29,7 +29,8 @@ def export_scene(b_depsgraph, width, height, test_break=None):
     geometry = mesh.export_meshes(b_depsgraph, table, report, test_break=test_break)
     b_scene = b_depsgraph.scene
     core_camera = camera.export_camera(b_scene, b_depsgraph, width, height)
+    core_world = world.export_world(b_scene.world, report)
     scene = Scene(positions=geometry.positions, triangles=geometry.triangles,
                   material_idx=geometry.material_idx, materials=table.to_core(), normals=geometry.normals,
-                  world_radiance=world.export_world(b_scene.world, report))
+                  world_radiance=core_world.radiance, world=core_world)
     return scene, core_camera, report
