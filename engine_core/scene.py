@@ -10,15 +10,66 @@ import numpy as np
 
 @dataclass
 class Materials:
-    """One row per material; a triangle refers to a row by index."""
+    """One row per material: the weights and parameters of each lobe kind (a lobe of weight 0 is absent).
+
+    The BSDF of a row is the sum of its lobes (bsdfs/principled.py), as Blender's Principled BSDF, Diffuse, Glossy,
+    Glass, Transparent, Mix and Add shaders reduce to:
+        diffuse      Lambertian, color ``albedo``
+        specular     a dielectric GGX reflection layer over the diffuse lobe (Principled's specular), weight
+                     ``specular_tint``, roughness alpha ``specular_alpha``, relative IOR ``specular_eta``
+        metal        a GGX conductor with Schlick Fresnel from ``metal_f0`` at normal incidence to ``metal_f90`` at
+                     grazing (Principled metallic: base color to white; Glossy BSDF: its color at every angle)
+        glass        a GGX (or smooth) dielectric, reflection and refraction, tint ``glass_tint``
+        transparent  straight through, tint ``transparent`` (Transparent BSDF, Principled alpha < 1)
+    Roughness alphas are Blender's roughness squared; below 1e-4 a lobe is a delta (mirror, smooth glass).
+    """
     albedo: np.ndarray      # (M, 3) float64, Lambertian reflectance rho in [0, 1]
     emission: np.ndarray    # (M, 3) float64, emitted radiance Le (two-sided), >= 0
     names: list = field(default_factory=list)  # (M,) str, for stats and warnings
+    specular_tint: np.ndarray = None   # (M, 3) weight of the dielectric specular layer
+    specular_alpha: np.ndarray = None  # (M,)
+    specular_eta: np.ndarray = None    # (M,) IOR of the layer (relative to the outside)
+    metal_f0: np.ndarray = None        # (M, 3) conductor reflectance at normal incidence (x the lobe's weight)
+    metal_f90: np.ndarray = None       # (M, 3) conductor reflectance at grazing (x the lobe's weight)
+    metal_alpha: np.ndarray = None     # (M,)
+    glass_tint: np.ndarray = None      # (M, 3)
+    glass_alpha: np.ndarray = None     # (M,)
+    glass_eta: np.ndarray = None       # (M,)
+    transparent: np.ndarray = None     # (M, 3)
+
+    _RGB = ("specular_tint", "metal_f0", "metal_f90", "glass_tint", "transparent")
+    _SCALAR = {"specular_alpha": 0.25, "specular_eta": 1.5, "metal_alpha": 0.25, "glass_alpha": 0.0,
+               "glass_eta": 1.5}
 
     def __post_init__(self):
         self.albedo = np.clip(np.nan_to_num(np.asarray(self.albedo, np.float64).reshape(-1, 3)), 0.0, 1.0)
         self.emission = np.maximum(np.nan_to_num(np.asarray(self.emission, np.float64).reshape(-1, 3),
                                                  posinf=0.0), 0.0)
+        m = len(self.albedo)
+        for name in self._RGB:
+            value = getattr(self, name)
+            value = np.zeros((m, 3)) if value is None else np.asarray(value, np.float64).reshape(m, 3)
+            setattr(self, name, np.clip(np.nan_to_num(value), 0.0, 1.0))
+        for name, default in self._SCALAR.items():
+            value = getattr(self, name)
+            value = np.full(m, default) if value is None else np.asarray(value, np.float64).reshape(m)
+            setattr(self, name, np.where(np.isfinite(value), value, default))
+        for name in ("specular_alpha", "metal_alpha", "glass_alpha"):
+            setattr(self, name, np.clip(getattr(self, name), 0.0, 1.0))
+        for name in ("specular_eta", "glass_eta"):
+            setattr(self, name, np.clip(getattr(self, name), 1e-3, 1e3))
+
+    def lobe_counts(self, used=None):
+        """How many of the (used) materials carry each lobe kind: for the stats line and stage pruning."""
+        rows = np.arange(len(self.albedo)) if used is None else np.asarray(used, np.int64)
+        has = {
+            "diffuse": self.albedo[rows].max(axis=1) > 0 if len(rows) else np.zeros(0, bool),
+            "glossy": (self.specular_tint[rows].max(axis=1) > 0) | (self.metal_f0[rows].max(axis=1) > 0)
+            | (self.metal_f90[rows].max(axis=1) > 0),
+            "glass": self.glass_tint[rows].max(axis=1) > 0,
+            "transparent": self.transparent[rows].max(axis=1) > 0,
+        }
+        return {k: int(np.sum(v)) for k, v in has.items()}
 
 
 @dataclass
@@ -69,10 +120,10 @@ class Scene:
     def features(self):
         """What the scene needs modelled: counts of the materials and emitters its triangles use."""
         used = np.unique(self.material_idx) if len(self.material_idx) else np.zeros(0, np.int64)
-        albedo, emission = self.materials.albedo[used], self.materials.emission[used]
+        emission = self.materials.emission[used]
         emissive_tri = np.isin(self.material_idx, used[emission.max(axis=1) > 0]) if len(used) else np.zeros(0)
         return {
-            "diffuse": int(np.sum(albedo.max(axis=1) > 0)) if len(used) else 0,
+            **self.materials.lobe_counts(used),
             "emissive": int(np.sum(emission.max(axis=1) > 0)) if len(used) else 0,
             "emitter_triangles": int(np.sum(emissive_tri)),
             "world": bool(self.world_radiance.max() > 0) if self.world is None else not self.world.black,
@@ -83,7 +134,7 @@ class Scene:
     def describe(self):
         """The stats line's account of what is modelled, e.g. "5 diffuse, 1 emissive (2 triangles), world"."""
         f = self.features()
-        parts = [f"{f['diffuse']} diffuse"]
+        parts = [f"{f['diffuse']} diffuse"] + [f"{f[k]} {k}" for k in ("glossy", "glass", "transparent") if f[k]]
         if f["emissive"]:
             parts.append(f"{f['emissive']} emissive ({f['emitter_triangles']} triangles)")
         if f["lights"]:

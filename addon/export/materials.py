@@ -1,19 +1,60 @@
-"""Blender materials -> rows of Lambertian albedo and emitted radiance (core.Materials).
+"""Blender materials -> rows of lobe weights and parameters (core.Materials), following Cycles' closures.
 
-Modelled (v0): Diffuse BSDF (color), Emission (color x strength), Principled BSDF (base color as a Lambertian lobe,
-emission color x strength), Add Shader, Mix Shader, with socket values taken from the socket itself or from an RGB
-or Value node linked into it. Everything else falls back, with one warning per material:
-  - no material / empty slot: Lambertian grey 0.8 (Blender's default surface is a Principled BSDF of base 0.8)
-  - a material without nodes: its viewport Diffuse Color as a Lambertian albedo
-  - a Principled BSDF's specular layer, metallic, transmission, coat, sheen or subsurface: dropped, base color kept
-  - any other shader node: Lambertian grey 0.8
-  - a texture or other node linked into a socket: the socket's own default value
+Node trees are flattened (Blender 5: Material.inline_shader_nodes(); 4.x: node groups are not followed, one
+warning) and the shader graph from the Material Output's Surface is reduced to a weighted sum of lobes:
+
+    Diffuse BSDF       diffuse lobe, color (roughness > 0, Oren-Nayar: not modelled, rendered Lambertian)
+    Glossy BSDF        conductor lobe with reflectance = color at every angle, GGX alpha = roughness^2
+    Glass BSDF         dielectric lobe (reflection + refraction), tint = color, IOR, alpha = roughness^2
+    Refraction BSDF    as Glass (its reflection is not removed: approximated, one warning)
+    Transparent BSDF   straight-through lobe, tint = color
+    Emission           emission color x strength (two-sided)
+    Principled BSDF    metallic m, transmission t: conductor (F0 = base color, F90 = specular tint) x m; glass
+                       (tint = base color) x (1-m) t; diffuse base color x (1-m)(1-t) under a dielectric
+                       specular layer (tint = specular tint, IOR scaled by Specular IOR Level as Cycles does);
+                       emission color x strength; alpha < 1 adds a transparent lobe x (1 - alpha)
+    Add / Mix Shader   sum / (1-fac) a + fac b of the lobes
+Socket values come from the socket or from an RGB/Value node linked into it. Everything else falls back, with one
+warning per material: no material: the default surface (Principled, base 0.8); a material without nodes: its
+viewport color as diffuse; coat, sheen, subsurface, thin film: dropped; any other shader node (Toon, Hair,
+Subsurface Scattering, Volume, Script...): diffuse grey 0.8; a texture into a socket: the socket's own value;
+two lobes of one kind with different parameters: their weight-averaged parameters.
 """
 import math
 
 import numpy as np
 
 DEFAULT_ALBEDO = (0.8, 0.8, 0.8)
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+_RGB = ("albedo", "emission", "specular_tint", "metal_f0", "metal_f90", "glass_tint", "transparent")
+# scalar parameter -> the lobe weight it is averaged with
+_PARAM_OF = {"specular_alpha": "specular_tint", "specular_eta": "specular_tint", "metal_alpha": "metal_f0",
+             "glass_alpha": "glass_tint", "glass_eta": "glass_tint"}
+
+
+class Closure:
+    """A weighted sum of lobes: RGB weights plus each lobe's parameters (averaged when two lobes merge)."""
+
+    def __init__(self, **kw):
+        self.rgb = {k: np.asarray(kw.get(k, (0.0, 0.0, 0.0)), np.float64) for k in _RGB}
+        self.par = {k: float(kw.get(k, 0.0)) for k in _PARAM_OF}
+
+    def scaled(self, k):
+        out = Closure()
+        out.rgb = {name: v * k for name, v in self.rgb.items()}
+        out.par = dict(self.par)
+        return out
+
+    def plus(self, other, problems):
+        out = Closure()
+        out.rgb = {k: self.rgb[k] + other.rgb[k] for k in _RGB}
+        for name, lobe in _PARAM_OF.items():
+            wa, wb = float(self.rgb[lobe] @ LUMINANCE), float(other.rgb[lobe] @ LUMINANCE)
+            a, b = self.par[name], other.par[name]
+            if wa > 0 and wb > 0 and abs(a - b) > 1e-6:
+                problems.append(f"two {lobe.split('_')[0]} lobes with different parameters: averaged")
+            out.par[name] = (wa * a + wb * b) / (wa + wb) if wa + wb > 0 else max(a, b)
+        return out
 
 
 class MaterialTable:
@@ -22,23 +63,23 @@ class MaterialTable:
     def __init__(self, report):
         self.report = report
         self.rows = {}        # material name (None for "no material") -> row
-        self.albedo, self.emission, self.names = [], [], []
+        self.closures, self.names = [], []
 
     def row(self, b_mat):
         key = None if b_mat is None else b_mat.name_full
         if key not in self.rows:
-            albedo, emission = convert_material(b_mat, self.report)
-            self.rows[key] = len(self.albedo)
-            self.albedo.append(albedo)
-            self.emission.append(emission)
+            self.rows[key] = len(self.closures)
+            self.closures.append(convert_material(b_mat, self.report))
             self.names.append(key or "<none>")
         return self.rows[key]
 
     def to_core(self):
         from ...engine_core import Materials
-        if not self.albedo:
+        if not self.closures:
             return Materials(albedo=np.zeros((0, 3)), emission=np.zeros((0, 3)))
-        return Materials(albedo=np.array(self.albedo), emission=np.array(self.emission), names=list(self.names))
+        kw = {k: np.array([c.rgb[k] for c in self.closures]) for k in _RGB}
+        kw.update({k: np.array([c.par[k] for c in self.closures]) for k in _PARAM_OF})
+        return Materials(names=list(self.names), **kw)
 
 
 def _finite_rgb(value, fallback=(0.0, 0.0, 0.0)):
@@ -51,28 +92,29 @@ def _shader_tree(b_mat):
     if hasattr(b_mat, "inline_shader_nodes"):
         inlined = b_mat.inline_shader_nodes()
         return inlined.node_tree, inlined
-    return b_mat.node_tree, None
+    return (b_mat.node_tree if b_mat.use_nodes else None), None
 
 
 def convert_material(b_mat, report):
-    """(albedo (3,), emission (3,)) float64 for one material; problems go to report.warn()."""
+    """The Closure of one material; problems go to report.warn() once per material."""
     if b_mat is None:
-        report.warn("Object without material: rendered as Lambertian grey 0.8")
-        return np.array(DEFAULT_ALBEDO), np.zeros(3)
+        report.warn("Object without material: rendered as Blender's default surface (Principled, base 0.8)")
+        return _principled_closure(base=DEFAULT_ALBEDO, metallic=0.0, roughness=0.5, ior=1.5, level=0.5,
+                                   tint=(1, 1, 1), transmission=0.0, alpha=1.0, emission=(0, 0, 0))
     name = b_mat.name_full
     tree, _keep = _shader_tree(b_mat)
     if tree is None:
-        report.warn(f"Material '{name}' has no node tree: rendered with its viewport color as Lambertian albedo")
-        return np.clip(_finite_rgb(b_mat.diffuse_color, DEFAULT_ALBEDO), 0, 1), np.zeros(3)
+        report.warn(f"Material '{name}' has no node tree: rendered with its viewport color as a diffuse surface")
+        return Closure(albedo=np.clip(_finite_rgb(b_mat.diffuse_color, DEFAULT_ALBEDO), 0, 1))
     output = tree.get_output_node('CYCLES') or tree.get_output_node('ALL')
     surface = output.inputs.get("Surface") if output is not None else None
     if surface is None or not surface.is_linked:
-        return np.zeros(3), np.zeros(3)           # Blender renders an unconnected surface black
+        return Closure()                            # Blender renders an unconnected surface black
     problems = []
-    albedo, emission = _closure(surface.links[0].from_node, problems, depth=0)
+    closure = _closure(surface.links[0].from_node, problems, depth=0)
     for p in dict.fromkeys(problems):
         report.warn(f"Material '{name}': {p}")
-    return np.clip(albedo, 0.0, 1.0), np.maximum(emission, 0.0)
+    return closure
 
 
 def _socket(node, name, problems):
@@ -87,55 +129,109 @@ def _socket(node, name, problems):
 
 
 def _rgb(node, name, problems):
-    return _finite_rgb(_socket(node, name, problems))
+    return np.clip(_finite_rgb(_socket(node, name, problems)), 0.0, None)
 
 
 def _value(node, name, problems, fallback=0.0):
     v = float(_socket(node, name, problems))
-    return v if math.isfinite(v) else fallback
+    if not math.isfinite(v):
+        problems.append(f"'{name}' is not a finite number: {fallback} is used")
+        return fallback
+    return v
 
 
 def _closure(node, problems, depth):
-    """(albedo, emission) of the shader closure produced by ``node``."""
-    zero = np.zeros(3)
     if depth > 64:
         problems.append("shader graph too deep: cut")
-        return zero, zero
+        return Closure()
     kind = node.type
     if kind == 'BSDF_DIFFUSE':
         if _value(node, "Roughness", problems) > 0.0:
             problems.append("Diffuse BSDF roughness (Oren-Nayar) not modelled yet: rendered Lambertian")
-        return _rgb(node, "Color", problems), zero
+        return Closure(albedo=np.clip(_rgb(node, "Color", problems), 0, 1))
     if kind == 'EMISSION':
-        return zero, _rgb(node, "Color", problems) * _value(node, "Strength", problems)
+        return Closure(emission=_rgb(node, "Color", problems) * max(_value(node, "Strength", problems), 0.0))
+    if kind == 'BSDF_GLOSSY':
+        color = np.clip(_rgb(node, "Color", problems), 0, 1)
+        _warn_anisotropy(node, problems)
+        return Closure(metal_f0=color, metal_f90=color, metal_alpha=_alpha(node, problems))
+    if kind in {'BSDF_GLASS', 'BSDF_REFRACTION'}:
+        if kind == 'BSDF_REFRACTION':
+            problems.append("Refraction BSDF rendered as Glass (its reflection is kept)")
+        return Closure(glass_tint=np.clip(_rgb(node, "Color", problems), 0, 1), glass_alpha=_alpha(node, problems),
+                       glass_eta=_ior(node, "IOR", problems))
+    if kind == 'BSDF_TRANSPARENT':
+        return Closure(transparent=np.clip(_rgb(node, "Color", problems), 0, 1))
     if kind == 'BSDF_PRINCIPLED':
         return _principled(node, problems)
     if kind == 'ADD_SHADER':
-        a = _linked_closure(node.inputs[0], problems, depth)
-        b = _linked_closure(node.inputs[1], problems, depth)
-        return a[0] + b[0], a[1] + b[1]
+        return _linked(node.inputs[0], problems, depth).plus(_linked(node.inputs[1], problems, depth), problems)
     if kind == 'MIX_SHADER':
         fac = min(max(_value(node, "Fac", problems), 0.0), 1.0)
-        a = _linked_closure(node.inputs[1], problems, depth)
-        b = _linked_closure(node.inputs[2], problems, depth)
-        return (1 - fac) * a[0] + fac * b[0], (1 - fac) * a[1] + fac * b[1]
-    problems.append(f"{node.bl_label} node is not supported yet: rendered as Lambertian grey 0.8")
-    return np.array(DEFAULT_ALBEDO), zero
+        a = _linked(node.inputs[1], problems, depth).scaled(1.0 - fac)
+        return a.plus(_linked(node.inputs[2], problems, depth).scaled(fac), problems)
+    problems.append(f"{node.bl_label} node is not supported yet: rendered as diffuse grey 0.8")
+    return Closure(albedo=np.array(DEFAULT_ALBEDO))
 
 
-def _linked_closure(sock, problems, depth):
+def _linked(sock, problems, depth):
     if not sock.is_linked:
-        return np.zeros(3), np.zeros(3)
+        return Closure()
     return _closure(sock.links[0].from_node, problems, depth + 1)
 
 
+def _alpha(node, problems):
+    r = min(max(_value(node, "Roughness", problems), 0.0), 1.0)
+    return r * r
+
+
+def _ior(node, name, problems):
+    ior = _value(node, name, problems, fallback=1.5)
+    if ior <= 0.0:
+        problems.append(f"IOR {ior} is not positive: 1.5 is used")
+        return 1.5
+    return ior
+
+
+def _warn_anisotropy(node, problems):
+    if "Anisotropy" in node.inputs and abs(_value(node, "Anisotropy", problems)) > 0.0:
+        problems.append("anisotropic roughness not modelled yet: rendered isotropic")
+
+
 def _principled(node, problems):
-    albedo = _rgb(node, "Base Color", problems)
-    emission = _rgb(node, "Emission Color", problems) * _value(node, "Emission Strength", problems)
-    dropped = [label for label, sock in (("specular layer", "Specular IOR Level"), ("metallic", "Metallic"),
-                                         ("transmission", "Transmission Weight"), ("coat", "Coat Weight"),
-                                         ("sheen", "Sheen Weight"), ("subsurface", "Subsurface Weight"))
+    dropped = [label for label, sock in (("coat", "Coat Weight"), ("sheen", "Sheen Weight"),
+                                         ("subsurface", "Subsurface Weight"), ("thin film", "Thin Film Thickness"))
                if sock in node.inputs and _value(node, sock, problems) > 0.0]
     if dropped:
-        problems.append(f"Principled BSDF {', '.join(dropped)} not modelled yet: rendered as Lambertian base color")
-    return albedo, emission
+        problems.append(f"Principled BSDF {', '.join(dropped)} not modelled yet: dropped")
+    _warn_anisotropy(node, problems)
+    return _principled_closure(
+        base=np.clip(_rgb(node, "Base Color", problems), 0, 1),
+        metallic=min(max(_value(node, "Metallic", problems), 0.0), 1.0),
+        roughness=min(max(_value(node, "Roughness", problems), 0.0), 1.0),
+        ior=_ior(node, "IOR", problems),
+        level=max(_value(node, "Specular IOR Level", problems), 0.0),
+        tint=np.clip(_rgb(node, "Specular Tint", problems), 0, 1),
+        transmission=min(max(_value(node, "Transmission Weight", problems), 0.0), 1.0),
+        alpha=min(max(_value(node, "Alpha", problems, fallback=1.0), 0.0), 1.0),
+        emission=_rgb(node, "Emission Color", problems) * max(_value(node, "Emission Strength", problems), 0.0))
+
+
+def _principled_closure(base, metallic, roughness, ior, level, tint, transmission, alpha, emission):
+    """Cycles' Principled v2 split into lobes. Specular IOR Level l scales the normal-incidence reflectance
+    F0 = ((ior - 1) / (ior + 1))^2 by 2 l, and the layer's IOR is the one with that F0 (l = 0.5: the IOR itself)."""
+    base, tint = np.asarray(base, np.float64), np.asarray(tint, np.float64)
+    a = roughness * roughness
+    f0 = ((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * level
+    f0 = min(f0, 0.999)
+    sqrt_f0 = math.sqrt(f0)
+    layer_eta = (1.0 + sqrt_f0) / (1.0 - sqrt_f0) if f0 > 0 else 1.0
+    if ior < 1.0 and f0 > 0:
+        layer_eta = 1.0 / layer_eta
+    w_base = (1.0 - metallic) * (1.0 - transmission)
+    return Closure(
+        albedo=base * w_base * alpha,
+        specular_tint=(tint * w_base * alpha) if f0 > 0 else np.zeros(3), specular_alpha=a, specular_eta=layer_eta,
+        metal_f0=base * metallic * alpha, metal_f90=tint * metallic * alpha, metal_alpha=a,
+        glass_tint=base * (1.0 - metallic) * transmission * alpha, glass_alpha=a, glass_eta=ior,
+        transparent=np.full(3, 1.0 - alpha), emission=np.asarray(emission, np.float64))

@@ -114,7 +114,7 @@ def test_unsupported_shader_falls_back_with_one_warning(kajiya):
     bpy.context.scene.camera = bpy.context.active_object
     scene, _, report = _export(kajiya, 16, 16)
     toon = [w for w in report.warnings if "toon" in w]
-    assert len(toon) == 1 and "Lambertian grey 0.8" in toon[0]
+    assert len(toon) == 1 and "diffuse grey 0.8" in toon[0]
     assert np.allclose(scene.materials.albedo[0], 0.8)
 
 
