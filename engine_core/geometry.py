@@ -32,7 +32,8 @@ def surface_interaction(accel, hits, d, material_idx, corner_normals=None):
     p_error = GAMMA7 * (np.abs(t0) + np.abs(t1) + np.abs(t2))
     wo = -np.asarray(d, np.float64)
     ng = accel.normals[prim]
-    ng = np.where((dot(ng, wo) < 0.0)[:, None], -ng, ng)
+    front = dot(ng, wo) >= 0.0
+    ng = np.where(front[:, None], ng, -ng)
     if corner_normals is None:
         ns = ng
     else:
@@ -41,7 +42,8 @@ def surface_interaction(accel, hits, d, material_idx, corner_normals=None):
         ns = np.where((dot(ns, ng) < 0.0)[:, None], -ns, ns)
         ns = np.where((dot(ns, ns) > 0.0)[:, None], ns, ng)        # degenerate interpolation: fall back to ng
     tri = accel.tri_idx[prim]
-    return SurfaceInteraction(p=p, p_error=p_error, ng=ng, ns=ns, wo=wo, material=material_idx[tri], prim=tri)
+    return SurfaceInteraction(p=p, p_error=p_error, ng=ng, ns=ns, front=front, wo=wo, material=material_idx[tri],
+                              prim=tri)
 
 
 def offset_origin(p, p_error, ng, w):

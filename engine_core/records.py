@@ -33,11 +33,12 @@ class SurfaceInteraction:
     p_error: np.ndarray   # (N, 3) float64, conservative bound on |p - p_exact| per component
     ng: np.ndarray        # (N, 3) float64, unit geometric normal turned toward wo (surfaces are two-sided)
     ns: np.ndarray        # (N, 3) float64, unit shading normal (interpolated corner normals), on ng's side
+    front: np.ndarray     # (N,) bool, wo is on the side the triangle's winding faces (outside of a closed mesh)
     wo: np.ndarray        # (N, 3) float64, unit direction toward the previous vertex
     material: np.ndarray  # (N,) int64, material row
     prim: np.ndarray      # (N,) int64, scene triangle index
 
     def take(self, idx):
         return SurfaceInteraction(p=self.p[idx], p_error=self.p_error[idx], ng=self.ng[idx], ns=self.ns[idx],
-                                  wo=self.wo[idx],
+                                  front=self.front[idx], wo=self.wo[idx],
                                   material=self.material[idx], prim=self.prim[idx])

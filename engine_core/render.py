@@ -13,6 +13,7 @@ import numpy as np
 from .accel import Accel
 from .camera import film_jitter, generate_rays
 from .film import Film
+from .bsdfs import principled
 from .integrators.path import PathSettings, SceneData, radiance
 from .lights import mesh_emitters, selection
 from .lights import world as world_light
@@ -47,7 +48,7 @@ class RenderStats:
     embree_seconds: float = 0.0  # thread-seconds inside Embree's run()
 
 
-def prepare(scene, camera):
+def prepare(scene, camera, prune=True):
     """Build the accelerator (camera-relative) and the arrays the estimator reads."""
     accel = Accel(scene.positions, scene.triangles, origin=camera.position)
     emitters = mesh_emitters.build(accel, scene.material_idx, scene.materials.emission)
@@ -55,8 +56,10 @@ def prepare(scene, camera):
     world = scene.world if scene.world is not None else world_light.build_world(scene.world_radiance)
     lights = scene.lights if scene.lights is not None else LightSet.empty()
     table = selection.build(emitters, lights, world, scene_radius=_scene_radius(accel))
-    return SceneData(accel=accel, lights=table, material_idx=scene.material_idx, albedo=scene.materials.albedo,
-                     emission=scene.materials.emission, corner_normals=normals)
+    used = np.unique(scene.material_idx) if len(scene.material_idx) else np.zeros(0, np.int64)
+    return SceneData(accel=accel, lights=table, material_idx=scene.material_idx, materials=scene.materials,
+                     active_lobes=principled.active_lobes(scene.materials, used, prune),
+                     corner_normals=normals)
 
 
 def _scene_radius(accel):
@@ -104,7 +107,7 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     ``progress_interval`` seconds and once at the end.
     """
     start = time.perf_counter()
-    data = prepare(scene, camera)
+    data = prepare(scene, camera, settings.prune)
     film = Film(camera.width, camera.height)
     stats = RenderStats(triangles_dropped=data.accel.n_dropped)
     n_pixels = camera.width * camera.height

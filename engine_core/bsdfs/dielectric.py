@@ -6,13 +6,14 @@ Conventions the integrator must respect:
   row is mirrored to the "wo-up" frame (wo' = s wo, s = sign(wo_z), +1 for wo_z = 0) where the relative index seen
   from wo is etap = eta for s = +1 and 1 / eta for s = -1; wi is mirrored back.
 - Radiance transport: the BTDF carries the (n_o / n_i)² = 1 / etap² factor of radiance crossing an interface, so a
-  transmitted sample's weight is (1 - F)-chosen with weight G2/G1 / etap² (1/2.25 entering glass, 2.25 leaving).
+  transmitted sample's weight is G2/G1 / etap² (x 1/2.25 entering glass from air, x 2.25 leaving it).
   The energy (flux) form, which obeys R + T <= 1, is weight * etap² on transmitted rows (``radiance_scale``).
   Generalised reciprocity: f(wo, wi) / n_o² = f(wi, wo) / n_i², n_o and n_i the indices on wo's and wi's sides.
 - Delta rows: alpha < microfacet.ALPHA_DELTA, or |eta - 1| < ETA_ONE_EPS (an index-matched interface: the rough
   model would lose energy to G2 with nothing to scatter it). They are smooth glass: the lobe is chosen with
   P(reflect) = F(cos θo), weight 1 for reflection and 1 / etap² for transmission (exact), pdf = 0, is_delta = True;
-  eval_f and pdf return 0 for them. Index-matched rows pass straight through: wi = -wo, weight 1, exactly.
+  eval_f and pdf return 0 for them. Index-matched rows pass straight through: wi = -wo exactly, weight 1 / etap²
+  (exactly 1 at eta = 1: the interface is invisible).
 
 Rough BSDF, with the generalised half vector wm = ±normalize(wo' + etap wi') faced to +z (= the half vector for
 reflection), D, G2 from microfacet.py and F = fresnel_dielectric(wo'.wm, etap):
@@ -52,7 +53,8 @@ def radiance_scale(eta, wo, wi):
     Dividing a transmitted weight by it gives the energy (importance) weight; used by the furnace tests.
     """
     s, etap = _up_frame(eta, wo)
-    transmit = (wo[:, 2] * wi[:, 2]) < 0.0
+    # compare signs, not a product of z's (denormals underflow); -0.0 counts as below for wo_z = 0 (wi = -wo)
+    transmit = np.where(s > 0.0, np.signbit(wi[:, 2]), wi[:, 2] > 0.0)
     return np.where(transmit, 1.0 / (etap * etap), 1.0)
 
 
@@ -158,5 +160,5 @@ def sample(alpha, eta, wo, u_lobe, u):
     wi = wi_u * s[:, None]
     matched = np.abs(np.asarray(eta, np.float64) - 1.0) < ETA_ONE_EPS
     wi[matched] = -wo[matched]
-    weight[matched] = 1.0
+    weight[matched] = 1.0 / (etap[matched] * etap[matched])          # exactly 1 at eta = 1
     return wi, np.repeat(weight[:, None], 3, axis=1), pdf_out, delta

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import geometry
-from ..bsdfs import diffuse
+from ..bsdfs import principled
 from ..lights import analytic, selection
 from ..lights import world as world_light
 from ..sampling.sampler import Sampler
@@ -40,8 +40,8 @@ ESTIMATORS = ("PATH", "DIRECT", "WHITTED")
 
 # Sample dimensions: 0, 1 are the film jitter; vertex k uses DIM_BOUNCE + DIMS_PER_BOUNCE * k + offset.
 DIM_BOUNCE = 2
-DIMS_PER_BOUNCE = 6
-DIM_BSDF, DIM_RR, DIM_LIGHT_SELECT, DIM_LIGHT_POINT = 0, 2, 3, 4
+DIMS_PER_BOUNCE = 7
+DIM_BSDF, DIM_RR, DIM_LIGHT_SELECT, DIM_LIGHT_POINT, DIM_LOBE = 0, 2, 3, 4, 6
 DIM_SPLIT_BASE = 1 << 20     # extra light samples (light_samples > 1) draw from dimensions past every path's own
 _FAR = np.float32(3.0e38)
 
@@ -63,9 +63,13 @@ class SceneData:
     accel: object                # accel.Accel
     lights: object               # lights.selection.LightTable (emissive triangles, Blender lights, world)
     material_idx: np.ndarray     # (T,) int64 material row per scene triangle
-    albedo: np.ndarray           # (M, 3) float64
-    emission: np.ndarray         # (M, 3) float64
+    materials: object            # scene.Materials (lobe weights and parameters per row)
+    active_lobes: tuple          # lobe kinds any used material has (principled.active_lobes): the others are pruned
     corner_normals: np.ndarray = None  # (T', 3, 3) per accelerator primitive, or None (flat shading)
+
+    @property
+    def emission(self):
+        return self.materials.emission
 
     @property
     def world(self):
@@ -156,17 +160,17 @@ def radiance(scene, o, d, t_max, keys, settings):
             if len(path) == 0:
                 break
         dim = DIM_BOUNCE + DIMS_PER_BOUNCE * depth
-        albedo = scene.albedo[si.material]
+        bsdf = principled.prepare(scene.materials, si.material, si.ns, si.wo, si.front, scene.active_lobes)
         if use_nee:
-            L[path.row] += path.beta * direct_light(scene, si, albedo, sampler, path.keys, dim,
+            L[path.row] += path.beta * direct_light(scene, si, bsdf, sampler, path.keys, dim,
                                                     settings.light_samples)
-        # Reflect: sample omega_{i+1} from the BSDF; m_i / p = f |cos| / pdf = rho for a Lambertian vertex.
-        wi, weight, pdf = diffuse.sample(albedo, si.ns, sampler.get2d(path.keys, dim + DIM_BSDF))
-        is_delta = np.zeros(len(path), bool)                   # no delta lobes yet: every vertex is rough
+        # Scatter: sample omega_{i+1} from the BSDF; beta *= m_i / p = f |cos| / pdf.
+        wi, weight, pdf, is_delta = principled.sample(bsdf, sampler.get1d(path.keys, dim + DIM_LOBE),
+                                                      sampler.get2d(path.keys, dim + DIM_BSDF))
         path.beta = path.beta * weight
         path.pdf_prev, path.delta_prev, path.final = pdf, is_delta, path.final | ~is_delta
-        # A direction below the geometric surface would leak light through it: the path ends there.
-        alive = (max_rgb(path.beta) > 0.0) & (dot(wi, si.ng) > 0.0)
+        # A direction on different sides of the shading and the geometric surface would leak light: it ends.
+        alive = (max_rgb(path.beta) > 0.0) & consistent_side(wi, si)
         if depth + 1 >= settings.rr_depth:
             survive, path.beta = russian_roulette(path.beta, sampler.get1d(path.keys, dim + DIM_RR))
             alive &= survive
@@ -227,7 +231,13 @@ class _Subset:
         self.pdf_prev, self.delta_prev = path.pdf_prev[rows], path.delta_prev[rows]
 
 
-def direct_light(scene, si, albedo, sampler, keys, dim, n_samples=1):
+def consistent_side(wi, si):
+    """(N,) True where wi is strictly on the same side of the geometric and of the shading normal."""
+    g, sh = dot(wi, si.ng), dot(wi, si.ns)
+    return (g * sh > 0.0)
+
+
+def direct_light(scene, si, bsdf, sampler, keys, dim, n_samples=1):
     """Next-event estimate at each vertex: (1/M) sum_j f |cos theta_x| Li V / p(w_j), MIS-weighted; (N, 3).
 
     M = ``n_samples`` light samples per vertex (the seed's splitting of p(omega)), each drawn by
@@ -236,22 +246,27 @@ def direct_light(scene, si, albedo, sampler, keys, dim, n_samples=1):
     w_light = (M p_l)^2 / ((M p_l)^2 + p_b^2); delta lights have weight 1.
     """
     contrib = np.zeros((len(si.p), 3))
-    if scene.lights.empty:
+    rows = np.flatnonzero(bsdf.has_rough)              # a vertex with only delta lobes cannot use a light sample
+    if scene.lights.empty or len(rows) == 0:
         return contrib
+    all_rows = len(rows) == len(si.p)
+    si_r, bsdf_r, keys_r = (si, bsdf, keys) if all_rows else (si.take(rows), bsdf.take(rows), keys.take(rows))
+    acc = np.zeros((len(rows), 3))
     for j in range(n_samples):
         base = dim if j == 0 else DIM_SPLIT_BASE + DIMS_PER_BOUNCE * (dim * 64 + j)
-        u_select = sampler.get1d(keys, base + DIM_LIGHT_SELECT)
-        u_point = sampler.get2d(keys, base + DIM_LIGHT_POINT)
-        contrib += _one_light_sample(scene, si, albedo, u_select, u_point, n_samples)
-    return contrib / n_samples
+        u_select = sampler.get1d(keys_r, base + DIM_LIGHT_SELECT)
+        u_point = sampler.get2d(keys_r, base + DIM_LIGHT_POINT)
+        acc += _one_light_sample(scene, si_r, bsdf_r, u_select, u_point, n_samples)
+    contrib[rows] = acc / n_samples
+    return contrib
 
 
-def _one_light_sample(scene, si, albedo, u_select, u_point, n_samples):
+def _one_light_sample(scene, si, bsdf, u_select, u_point, n_samples):
     ls, source, target = selection.sample(scene.lights, scene.accel, si.p, u_select, u_point)
     wi = ls.wi
-    cos_x = dot(si.ns, wi)
-    # the light must be above both the shading and the geometric surface (no light through the surface)
-    ok = (cos_x > 0.0) & (dot(si.ng, wi) > 0.0) & (ls.pdf > 0.0) & (max_rgb(ls.Li) > 0.0)
+    cos_x = np.abs(dot(si.ns, wi))
+    # the light must be on one side of both the shading and the geometric surface (no light through it)
+    ok = consistent_side(wi, si) & (ls.pdf > 0.0) & (max_rgb(ls.Li) > 0.0)
     contrib = np.zeros((len(wi), 3))
     idx = np.flatnonzero(ok)
     if len(idx) == 0:
@@ -273,8 +288,7 @@ def _one_light_sample(scene, si, albedo, u_select, u_point, n_samples):
         blocked[test] = scene.accel.occluded(o[test], d[test].astype(np.float32),
                                              np.minimum(t_max[test], _FAR).astype(np.float32))
     idx, wi_ok = idx[~blocked], wi_ok[~blocked]
-    f = diffuse.eval_f(albedo[idx], si.ns[idx], si.wo[idx], wi_ok)
-    pdf_bsdf = diffuse.pdf(si.ns[idx], si.wo[idx], wi_ok)
+    f, pdf_bsdf = principled.evaluate(bsdf.take(idx), wi_ok)
     delta = ls.is_delta[idx]
     w = np.where(delta, 1.0, power_heuristic(n_samples * ls.pdf[idx], pdf_bsdf))
     contrib[idx] = f * (cos_x[idx] * w / ls.pdf[idx])[:, None] * ls.Li[idx]

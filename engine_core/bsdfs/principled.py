@@ -1,0 +1,246 @@
+"""A material's BSDF at a path vertex: the sum of its lobes (scene.Materials), one lobe sampled per vertex.
+
+    f(wo, wi) = f_diffuse (1 - tint F(cos θo)) + f_specular + f_metal + f_glass        [sr⁻¹]
+
+    f_diffuse   rho / pi                                          Lambertian base
+    f_specular  tint F_dielectric(wo.wm, eta_layer) D G2 / (4 |cos θo| |cos θi|)   dielectric reflection layer
+    f_metal     (F0 + (F90 - F0)(1 - wo.wm)^5) D G2 / (4 |cos θo| |cos θi|)     conductor (Schlick)
+    f_glass     tint x dielectric.eval_f (reflection and refraction; radiance form)
+
+Smooth lobes (alpha < 1e-4: mirror, smooth glass) and the transparent lobe are deltas: only sampling reaches them.
+The diffuse lobe under a specular layer keeps the energy the layer does not reflect, 1 - tint F(cos θo) (exact for a
+smooth layer, an approximation for a rough one: Cycles uses tabulated albedos).
+
+Sampling chooses lobe j with probability p_j proportional to the luminance of its weight seen from wo, then
+samples it. A rough direction's weight is f |cos θi| / pdf with pdf = sum over rough lobes of p_j pdf_j (one-sample
+MIS across lobes), so the estimate does not depend on which lobe drew it; a delta lobe's weight is its own sample
+weight times its lobe weight over p_j. Frames: reflection lobes use the shading normal turned toward wo (local
+z > 0 on wo's side); the glass lobe uses the outward normal (local z < 0 when the ray is inside), so its eta is the
+material's IOR over the outside's.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..sampling.warps import INV_PI, orthonormal_basis, sample_cosine_hemisphere
+from ..vec import dot
+from . import conductor, dielectric
+from .fresnel import fresnel_dielectric
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+LOBES = ("diffuse", "specular", "metal", "glass", "transparent")
+DIFFUSE, SPECULAR, METAL, GLASS, TRANSPARENT = range(5)
+
+
+@dataclass
+class BSDFRecord:
+    """Per-vertex lobe weights, parameters and frame (rows = path vertices)."""
+    s: np.ndarray            # (N, 3) tangent
+    t: np.ndarray            # (N, 3) bitangent
+    n: np.ndarray            # (N, 3) shading normal on wo's side
+    flip: np.ndarray         # (N,) +1 where wo is on the outward side of the surface, -1 inside (glass frame)
+    wo: np.ndarray           # (N, 3) local wo (z >= 0 up to the shading-normal terminator)
+    diffuse: np.ndarray      # (N, 3) diffuse weight after the specular layer took its share
+    spec: np.ndarray         # (N, 3) specular layer tint
+    spec_alpha: np.ndarray   # (N,)
+    spec_eta: np.ndarray     # (N,)
+    metal_f0: np.ndarray     # (N, 3)
+    metal_f90: np.ndarray    # (N, 3)
+    metal_alpha: np.ndarray  # (N,)
+    glass: np.ndarray        # (N, 3)
+    glass_alpha: np.ndarray  # (N,)
+    glass_eta: np.ndarray    # (N,)
+    transparent: np.ndarray  # (N, 3)
+    p: np.ndarray            # (N, 5) lobe selection probabilities (rows of zeros: the surface absorbs all)
+    active: tuple            # lobe indices present anywhere in the scene (others are skipped: pruning)
+
+    def take(self, idx):
+        """The record of the rows ``idx``."""
+        kw = {name: (value[idx] if isinstance(value, np.ndarray) else value)
+              for name, value in self.__dict__.items()}
+        return BSDFRecord(**kw)
+
+    @property
+    def has_rough(self):
+        """(N,) rows where some lobe with a density (not a delta) can be chosen: next-event estimation helps."""
+        rough = np.zeros(len(self.p), bool)
+        for j, delta in ((DIFFUSE, None), (SPECULAR, self.spec_alpha), (METAL, self.metal_alpha),
+                         (GLASS, self.glass_alpha)):
+            if j in self.active:
+                rough |= (self.p[:, j] > 0) & (True if delta is None else delta >= 1e-4)
+        return rough
+
+
+def active_lobes(materials, used=None, prune=True):
+    """Lobe kinds a scene's materials use (all five when pruning is off)."""
+    if not prune:
+        return tuple(range(5))
+    counts = materials.lobe_counts(used)
+    present = {DIFFUSE: counts["diffuse"], SPECULAR: int(np.any(materials.specular_tint.max(axis=1) > 0)),
+               METAL: int(np.any(np.maximum(materials.metal_f0, materials.metal_f90).max(axis=1) > 0)),
+               GLASS: counts["glass"], TRANSPARENT: counts["transparent"]}
+    return tuple(j for j in range(5) if present[j])
+
+
+def _local(rec, w):
+    out = np.empty((len(w), 3))
+    out[:, 0], out[:, 1], out[:, 2] = dot(w, rec.s), dot(w, rec.t), dot(w, rec.n)
+    return out
+
+
+def _world(rec, w):
+    return w[:, 0:1] * rec.s + w[:, 1:2] * rec.t + w[:, 2:3] * rec.n
+
+
+def _schlick(f0, f90, cos):
+    c = np.clip(1.0 - cos, 0.0, 1.0)[:, None]
+    return f0 + (f90 - f0) * (c ** 5)
+
+
+def prepare(materials, row, ns, wo, front, active):
+    """The BSDFRecord of material rows ``row`` at vertices with shading normal ns (on wo's side), wo (world) and
+    ``front`` (wo on the side the triangle's winding faces)."""
+    s, t = orthonormal_basis(ns)
+    m = materials
+
+    def gather(lobe, *arrays):             # lobes absent from the scene carry no arrays at all (pruning)
+        return [a[row] if lobe in active else None for a in arrays]
+
+    spec, spec_alpha, spec_eta = gather(SPECULAR, m.specular_tint, m.specular_alpha, m.specular_eta)
+    metal_f0, metal_f90, metal_alpha = gather(METAL, m.metal_f0, m.metal_f90, m.metal_alpha)
+    glass, glass_alpha, glass_eta = gather(GLASS, m.glass_tint, m.glass_alpha, m.glass_eta)
+    (transparent,) = gather(TRANSPARENT, m.transparent)
+    rec = BSDFRecord(s=s, t=t, n=ns, flip=np.where(front, 1.0, -1.0), wo=None, diffuse=m.albedo[row],
+                     spec=spec, spec_alpha=spec_alpha, spec_eta=spec_eta, metal_f0=metal_f0, metal_f90=metal_f90,
+                     metal_alpha=metal_alpha, glass=glass, glass_alpha=glass_alpha, glass_eta=glass_eta,
+                     transparent=transparent, p=None, active=tuple(active))
+    rec.wo = _local(rec, wo)
+    cos_o = np.clip(rec.wo[:, 2], 0.0, 1.0)
+    weight = np.zeros((len(row), 5))
+    if SPECULAR in rec.active:
+        f_layer = fresnel_dielectric(cos_o, rec.spec_eta)[:, None] * rec.spec
+        rec.diffuse = rec.diffuse * (1.0 - f_layer)
+        weight[:, SPECULAR] = f_layer @ LUMINANCE
+    if DIFFUSE in rec.active:
+        weight[:, DIFFUSE] = rec.diffuse @ LUMINANCE
+    if METAL in rec.active:
+        weight[:, METAL] = _schlick(rec.metal_f0, rec.metal_f90, cos_o) @ LUMINANCE
+    if GLASS in rec.active:
+        weight[:, GLASS] = rec.glass @ LUMINANCE
+    if TRANSPARENT in rec.active:
+        weight[:, TRANSPARENT] = rec.transparent @ LUMINANCE
+    total = weight.sum(axis=1, keepdims=True)
+    rec.p = np.where(total > 0.0, weight / np.where(total > 0.0, total, 1.0), 0.0)
+    return rec
+
+
+def _eval_local(rec, wo, wi):
+    """Sum of the rough lobes' f (N, 3) and of p_j pdf_j (N,) for local directions."""
+    n = len(wo)
+    f, pdf = np.zeros((n, 3)), np.zeros(n)
+    ones = np.ones((n, 3))
+    same_side = (wo[:, 2] > 0.0) & (wi[:, 2] > 0.0)
+    if DIFFUSE in rec.active:
+        f += rec.diffuse * (INV_PI * same_side)[:, None]
+        pdf += rec.p[:, DIFFUSE] * np.where(same_side, wi[:, 2] * INV_PI, 0.0)
+    for j, alpha, fresnel in ((SPECULAR, rec.spec_alpha, None), (METAL, rec.metal_alpha, None)):
+        if j not in rec.active:
+            continue
+        shape = conductor.eval_f(alpha, ones, wo, wi)                    # D G2 / (4 cos cos), F = 1
+        wm = wo + wi
+        wm /= np.maximum(np.linalg.norm(wm, axis=1, keepdims=True), 1e-300)
+        c = np.clip(dot(wo, wm), 0.0, 1.0)
+        F = (fresnel_dielectric(c, rec.spec_eta)[:, None] * rec.spec if j == SPECULAR
+             else _schlick(rec.metal_f0, rec.metal_f90, c))
+        f += shape * F
+        pdf += np.where(rec.p[:, j] > 0, rec.p[:, j] * conductor.pdf(alpha, wo, wi), 0.0)
+    if GLASS in rec.active:
+        wo_g = np.concatenate([wo[:, :2], wo[:, 2:3] * rec.flip[:, None]], axis=1)
+        wi_g = np.concatenate([wi[:, :2], wi[:, 2:3] * rec.flip[:, None]], axis=1)
+        f += rec.glass * dielectric.eval_f(rec.glass_alpha, rec.glass_eta, wo_g, wi_g)
+        pdf += np.where(rec.p[:, GLASS] > 0, rec.p[:, GLASS] * dielectric.pdf(rec.glass_alpha, rec.glass_eta,
+                                                                              wo_g, wi_g), 0.0)
+    return f, pdf
+
+
+def evaluate(rec, wi):
+    """f (N, 3) of the rough lobes and the pdf (N,) with which ``sample`` draws world direction wi."""
+    return _eval_local(rec, rec.wo, _local(rec, wi))
+
+
+def sample(rec, u_lobe, u):
+    """One direction per vertex: (wi world (N, 3), weight (N, 3) = f |cos θi| / pdf, pdf (N,), is_delta (N,)).
+
+    u_lobe (N,) picks the lobe and is reused, rescaled, by the glass lobe for reflect-or-refract; u (N, 2).
+    Rows that choose nothing (all lobe weights 0) get weight 0.
+    """
+    n = len(u_lobe)
+    u_lobe = np.asarray(u_lobe, np.float64)
+    cdf = np.cumsum(rec.p, axis=1)
+    lobe = np.minimum(np.sum(u_lobe[:, None] >= cdf, axis=1), 4)
+    absorbed = cdf[:, -1] <= 0.0
+    lo = np.take_along_axis(np.concatenate([np.zeros((n, 1)), cdf], axis=1), lobe[:, None], axis=1)[:, 0]
+    p_lobe = rec.p[np.arange(n), lobe]
+    u_re = np.clip((u_lobe - lo) / np.where(p_lobe > 0, p_lobe, 1.0), 0.0, 1.0 - 1e-12)
+    wi = np.zeros((n, 3))
+    wi[:, 2] = 1.0
+    weight, pdf_out, is_delta = np.zeros((n, 3)), np.zeros(n), np.zeros(n, bool)
+    lobe_weight = np.zeros((n, 3))          # delta lobes: their own sample weight x lobe weight
+    wo = rec.wo
+    ones = np.ones((n, 3))
+    for j in rec.active:
+        rows = np.flatnonzero((lobe == j) & ~absorbed)
+        if len(rows) == 0:
+            continue
+        if j == DIFFUSE:
+            wi[rows] = sample_cosine_hemisphere(u[rows])
+        elif j in (SPECULAR, METAL):
+            alpha = (rec.spec_alpha if j == SPECULAR else rec.metal_alpha)[rows]
+            w_j, wt, _, delta = conductor.sample(alpha, ones[rows], wo[rows], u_re[rows], u[rows])
+            wi[rows], is_delta[rows] = w_j, delta
+            c = np.clip(wo[rows, 2], 0.0, 1.0)
+            F = (fresnel_dielectric(c, rec.spec_eta[rows])[:, None] * rec.spec[rows] if j == SPECULAR
+                 else _schlick(rec.metal_f0[rows], rec.metal_f90[rows], c))
+            lobe_weight[rows] = wt * F
+        elif j == GLASS:
+            flip = rec.flip[rows][:, None]
+            wo_g = np.concatenate([wo[rows, :2], wo[rows, 2:3] * flip], axis=1)
+            w_g, wt, _, delta = dielectric.sample(rec.glass_alpha[rows], rec.glass_eta[rows], wo_g, u_re[rows],
+                                                  u[rows])
+            wi[rows] = np.concatenate([w_g[:, :2], w_g[:, 2:3] * flip], axis=1)
+            is_delta[rows] = delta
+            lobe_weight[rows] = wt * rec.glass[rows]
+        else:  # TRANSPARENT
+            wi[rows] = -wo[rows]
+            is_delta[rows] = True
+            lobe_weight[rows] = rec.transparent[rows]
+    delta_rows = np.flatnonzero(is_delta & ~absorbed)
+    weight[delta_rows] = lobe_weight[delta_rows] / p_lobe[delta_rows, None]
+    # Rows whose only lobe is the diffuse one: f |cos| / pdf = rho exactly (no rounding through pi and cos), the
+    # same bits whether or not other lobes exist elsewhere in the scene.
+    only_diffuse = (rec.p[:, DIFFUSE] == 1.0) & ~absorbed
+    d_rows = np.flatnonzero(only_diffuse)
+    if len(d_rows):
+        up = (wo[d_rows, 2] > 0.0) & (wi[d_rows, 2] > 0.0)
+        weight[d_rows] = rec.diffuse[d_rows] * up[:, None]
+        pdf_out[d_rows] = np.where(up, wi[d_rows, 2] * INV_PI, 0.0)
+    rough_rows = np.flatnonzero(~is_delta & ~absorbed & ~only_diffuse)
+    if len(rough_rows):
+        sub = _Rows(rec, rough_rows)
+        f, pdf = _eval_local(sub, wo[rough_rows], wi[rough_rows])
+        ok = pdf > 0.0
+        cos_i = np.abs(wi[rough_rows, 2])
+        weight[rough_rows] = np.where(ok[:, None], f * (cos_i / np.where(ok, pdf, 1.0))[:, None], 0.0)
+        pdf_out[rough_rows] = pdf
+    return _world(rec, wi), weight, pdf_out, is_delta
+
+
+class _Rows:
+    """A BSDFRecord restricted to some rows (for evaluation only)."""
+
+    def __init__(self, rec, rows):
+        for name in ("diffuse", "spec", "spec_alpha", "spec_eta", "metal_f0", "metal_f90", "metal_alpha", "glass",
+                     "glass_alpha", "glass_eta", "p", "flip"):
+            value = getattr(rec, name)
+            setattr(self, name, None if value is None else value[rows])
+        self.active = rec.active
