@@ -99,12 +99,88 @@ def area_quadrature(radiance, center, u_axis, v_axis, normal, size_u, size_v, p,
     if ellipse:
         W = W * ((2 * U) ** 2 + (2 * V) ** 2 <= 1.0)      # crude at the rim: use a high order
     y = np.asarray(center, float) + np.outer(U * size_u, u_axis) + np.outer(V * size_v, v_axis)   # (Q, 3)
+    keep = W > 0
+    y, W = y[keep], W[keep]
+    normal = np.asarray(normal, float)
     E = np.zeros(len(p))
-    for k in range(len(p)):
-        v = y - p[k]
-        t2 = _dot(v, v)
-        w_dir = v / np.sqrt(t2)[:, None]
-        cos_p = np.maximum(w_dir @ n[k], 0.0)
-        cos_l = np.maximum(-(w_dir @ np.asarray(normal, float)), 0.0)
-        E[k] = radiance * np.sum(W * spread_factor(spread, cos_l) * cos_p * cos_l / t2)
+    step = max(1, 2_000_000 // len(W))                  # points per chunk: (chunk, Q) arrays of ~16 MB
+    for k in range(0, len(p), step):
+        v = y[None] - p[k:k + step, None]                # (P, Q, 3)
+        t2 = np.einsum("pqk,pqk->pq", v, v)
+        inv_t = 1.0 / np.sqrt(t2)
+        cos_p = np.maximum(np.einsum("pqk,pk->pq", v, n[k:k + step]) * inv_t, 0.0)
+        cos_l = np.maximum(-(v @ normal) * inv_t, 0.0)
+        E[k:k + step] = radiance * np.sum(W * spread_factor(spread, cos_l) * cos_p * cos_l / t2, axis=1)
     return E
+
+
+# --- Sidecar-driven analytic images (blend_scenes/light_*.json) ---------------------------------------------------
+
+def euler_xyz(rotation):
+    """Blender's XYZ Euler (radians) as a 3x3 rotation: R = Rz Ry Rx."""
+    rx, ry, rz = rotation
+    cx, sx, cy, sy, cz, sz = np.cos(rx), np.sin(rx), np.cos(ry), np.sin(ry), np.cos(rz), np.sin(rz)
+    Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def light_irradiance(spec, p, n):
+    """E (N,) at points p with normals n from one light described by a sidecar ``light`` block (Blender props)."""
+    kind = spec["type"]
+    c = np.asarray(spec["location"], float)
+    R = euler_xyz(spec.get("rotation_euler", (0.0, 0.0, 0.0)))
+    P = spec["energy"] * float(np.mean(spec.get("color", (1.0, 1.0, 1.0))))    # grey lights in the scenes
+    if kind in ("POINT", "SPOT"):
+        r = spec.get("radius", 0.0)
+        I = P / (4 * np.pi)
+        if kind == "SPOT":
+            assert r == 0.0, "analytic spot with a radius is not a closed form"
+            return spot(I, c, -R[:, 2], spec["spot_size"], spec["spot_blend"], p, n)
+        if r == 0.0:
+            return point(I, c, p, n)
+        L = P / (4 * np.pi ** 2 * r * r)
+        return facing_disk(L, c, r, p, n) if spec.get("soft_falloff", True) else sphere(L, c, r, p, n)
+    if kind == "SUN":
+        return sun(spec["energy"] * float(np.mean(spec.get("color", (1.0, 1.0, 1.0)))), R[:, 2], n)
+    shape = spec.get("shape", "SQUARE")
+    su = spec["size"]
+    sv = spec["size"] if shape in ("SQUARE", "DISK") else spec["size_y"]
+    ellipse = shape in ("DISK", "ELLIPSE")
+    area = su * sv * (np.pi / 4 if ellipse else 1.0)
+    L = P / (np.pi * area)
+    spread = spec.get("spread", np.pi)
+    if spread < np.pi:
+        return area_quadrature(L, c, R[:, 0], R[:, 1], -R[:, 2], su, sv, p, n, spread=spread, ellipse=ellipse,
+                               order=spec.get("quadrature_order", 200))
+    if ellipse:
+        phi = np.linspace(0, 2 * np.pi, 2048, endpoint=False)
+        verts = c + np.outer(0.5 * su * np.cos(phi), R[:, 0]) + np.outer(0.5 * sv * np.sin(phi), R[:, 1])
+    else:
+        verts = rectangle_vertices(c, R[:, 0], R[:, 1], su, sv)
+    return polygon(L, verts, p, n)
+
+
+def floor_pixel_points(camera, resolution, subsamples):
+    """Floor (z = 0) points under each pixel of a camera looking straight down -z with +y up:
+    (H, W, s*s, 3) midpoints of an s x s grid over each pixel's footprint (a 1-px box filter), rows top first."""
+    w, h = resolution
+    height = camera["location"][2]
+    t = np.tan(np.radians(camera["fov_deg"]) / 2) * height       # half extent of the view on the floor (x)
+    th = t * h / w
+    q = (np.arange(subsamples) + 0.5) / subsamples
+    xs = (-1 + 2 * (np.arange(w)[:, None] + q[None]) / w) * t + camera["location"][0]   # (W, s)
+    ys = (1 - 2 * (np.arange(h)[:, None] + q[None]) / h) * th + camera["location"][1]   # (H, s), top first
+    X = np.broadcast_to(xs[None, :, None, :], (h, w, subsamples, subsamples))
+    Y = np.broadcast_to(ys[:, None, :, None], (h, w, subsamples, subsamples))
+    return np.stack([X, Y, np.zeros_like(X)], -1).reshape(h, w, subsamples * subsamples, 3)
+
+
+def floor_radiance_image(sidecar, subsamples=4):
+    """(H, W) analytic pixel values of a light scene: albedo / pi x the footprint-averaged floor irradiance."""
+    pts = floor_pixel_points(sidecar["camera"], sidecar["resolution"], subsamples)
+    h, w, s, _ = pts.shape
+    flat = pts.reshape(-1, 3)
+    E = light_irradiance(sidecar["light"], flat, np.tile([0.0, 0.0, 1.0], (len(flat), 1)))
+    return sidecar["floor"]["albedo"] / np.pi * E.reshape(h, w, s).mean(axis=2)

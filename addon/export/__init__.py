@@ -5,7 +5,7 @@ Nothing here renders; export_scene() returns the core's Scene and Camera plus th
 """
 from dataclasses import dataclass, field
 
-from . import camera, materials, mesh, world
+from . import camera, lights, materials, mesh, world
 
 
 @dataclass
@@ -30,7 +30,8 @@ def export_scene(b_depsgraph, width, height, test_break=None):
     b_scene = b_depsgraph.scene
     core_camera = camera.export_camera(b_scene, b_depsgraph, width, height)
     core_world = world.export_world(b_scene.world, report)
+    core_lights = lights.export_lights(b_depsgraph, core_camera.position, report)   # camera-relative, as the BVH
     scene = Scene(positions=geometry.positions, triangles=geometry.triangles,
                   material_idx=geometry.material_idx, materials=table.to_core(), normals=geometry.normals,
-                  world_radiance=core_world.radiance, world=core_world)
+                  world_radiance=core_world.radiance, world=core_world, lights=core_lights)
     return scene, core_camera, report
