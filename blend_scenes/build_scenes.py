@@ -379,7 +379,74 @@ def build_closed_box():
     })
 
 
-SCENES = {"cornell_box": build_cornell_box, "furnace": build_furnace, "closed_box": build_closed_box}
+def _node_material(name, node_type, **inputs):
+    """A material whose surface is one shader node of ``node_type`` with the given inputs (and attributes)."""
+    mat, nodes, links, out = _new_material(name)
+    node = nodes.new(node_type)
+    for key, value in inputs.items():
+        if key in node.inputs:
+            node.inputs[key].default_value = value
+        else:
+            setattr(node, key, value)
+    links.new(node.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+def smooth_sphere(scene, name, location, radius, material):
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=48, ring_count=24, radius=radius, location=location)
+    obj = bpy.context.active_object
+    obj.name = name
+    obj.data.shade_smooth()
+    obj.data.materials.append(material)
+    return obj
+
+
+def build_spheres():
+    """Mirror, glass and glossy spheres on a diffuse floor before a wall, under one rectangular area light."""
+    name, resolution = "spheres", (128, 96)
+    cycles = cycles_settings(samples=1024, max_bounces=8)
+    scene = new_scene(resolution, cycles)
+    set_world(scene, (0.05, 0.05, 0.05), 1.0)
+    floor = diffuse_material("Floor", (0.6, 0.6, 0.6))
+    wall = diffuse_material("Wall", (0.5, 0.55, 0.7))
+    mesh_object(scene, "Floor", *quad((0, 0, 0), (3, 0, 0), (0, 3, 0)), floor)
+    mesh_object(scene, "Wall", *quad((0, 1.5, 1.5), (3, 0, 0), (0, 0, 1.5)), wall)
+    # GGX (single scattering) everywhere, the microfacet model Kajiya implements
+    mirror = _node_material("Mirror", "ShaderNodeBsdfGlossy", Color=(0.9, 0.9, 0.9, 1.0), Roughness=0.0,
+                            distribution='GGX')
+    glass = _node_material("Glass", "ShaderNodeBsdfGlass", Color=(1.0, 1.0, 1.0, 1.0), Roughness=0.0, IOR=1.5,
+                           distribution='GGX')
+    glossy = _node_material("Glossy", "ShaderNodeBsdfPrincipled", **{
+        "Base Color": (0.8, 0.3, 0.1, 1.0), "Metallic": 1.0, "Roughness": 0.35, "distribution": 'GGX'})
+    smooth_sphere(scene, "MirrorBall", (-1.1, 0.2, 0.5), 0.5, mirror)
+    smooth_sphere(scene, "GlassBall", (0.0, -0.2, 0.5), 0.5, glass)
+    smooth_sphere(scene, "GlossyBall", (1.1, 0.2, 0.5), 0.5, glossy)
+    light_data = bpy.data.lights.new("Area", 'AREA')
+    light_data.shape = 'RECTANGLE'
+    light_data.size, light_data.size_y = 1.5, 0.75
+    light_data.energy = 300.0
+    light = bpy.data.objects.new("Area", light_data)
+    light.location = (0.3, -0.6, 2.6)
+    light.rotation_euler = (math.radians(-15.0), 0.0, 0.0)
+    scene.collection.objects.link(light)
+    camera = camera_looking_plus_y(scene, (0.0, -4.2, 1.0), 40.0)
+    bpy.data.objects["Camera"].rotation_euler = (math.radians(84.0), 0.0, 0.0)
+    save(name, {
+        "name": name,
+        "description": "Mirror (Glossy BSDF, roughness 0), clear glass (Glass BSDF, IOR 1.5) and rough copper-like "
+                       "metal (Principled, metallic 1, roughness 0.35) smooth-shaded spheres on a diffuse floor "
+                       "before a wall, lit by one 300 W rectangular area light and a dim world. Tests delta lobes, "
+                       "refraction, GGX, smooth shading and area-light MIS against Cycles (mean and relMSE).",
+        "resolution": list(resolution),
+        "camera": camera,
+        "expected": {},
+        "reference": "tests/refs/spheres_cycles.exr",
+        "cycles": {**cycles, "seeds": [1, 2, 3, 4]},
+    })
+
+
+SCENES = {"cornell_box": build_cornell_box, "furnace": build_furnace, "closed_box": build_closed_box,
+          "spheres": build_spheres}
 
 if __name__ == "__main__":
     names = sys.argv[1:] or list(SCENES)

@@ -97,9 +97,39 @@ def _schlick(f0, f90, cos):
     return f0 + (f90 - f0) * (c ** 5)
 
 
-def prepare(materials, row, ns, wo, front, active):
+def valid_reflection_normal(ns, ng, wo):
+    """Bend a shading normal so the mirror direction of wo stays above the geometric surface.
+
+    Near a smooth-shaded silhouette the reflection of wo about ns can point into the facet (a black rim on mirror
+    and glass spheres). Where it would, the normal is replaced by the half vector of wo and R', the reflection
+    pulled just above the surface in the plane of R and ng (Cycles does the same, ensure_valid_reflection).
+    ns, ng (N, 3) unit on wo's side; wo (N, 3) unit.
+    """
+    cos_o = dot(wo, ns)
+    R = 2.0 * cos_o[:, None] * ns - wo
+    height = dot(R, ng)
+    threshold = np.minimum(0.9 * dot(wo, ng), 0.01)
+    bad = height < threshold
+    if not bad.any():
+        return ns
+    Rb, nb, hb, th = R[bad], ng[bad], height[bad], threshold[bad]
+    tangent = Rb - hb[:, None] * nb
+    t_len = np.linalg.norm(tangent, axis=1, keepdims=True)
+    tangent = np.where(t_len > 1e-12, tangent / np.maximum(t_len, 1e-300), 0.0)
+    R_new = np.sqrt(np.maximum(1.0 - th * th, 0.0))[:, None] * tangent + th[:, None] * nb
+    n_new = wo[bad] + R_new
+    n_len = np.linalg.norm(n_new, axis=1, keepdims=True)
+    out = ns.copy()
+    out[bad] = np.where(n_len > 1e-12, n_new / np.maximum(n_len, 1e-300), nb)
+    return out
+
+
+def prepare(materials, row, ns, wo, front, active, ng=None):
     """The BSDFRecord of material rows ``row`` at vertices with shading normal ns (on wo's side), wo (world) and
-    ``front`` (wo on the side the triangle's winding faces)."""
+    ``front`` (wo on the side the triangle's winding faces). With the geometric normal ng (on wo's side) the
+    shading normal is first made valid for reflection (valid_reflection_normal)."""
+    if ng is not None:
+        ns = valid_reflection_normal(ns, ng, wo)
     s, t = orthonormal_basis(ns)
     m = materials
 
@@ -186,6 +216,7 @@ def sample(rec, u_lobe, u):
     wi[:, 2] = 1.0
     weight, pdf_out, is_delta = np.zeros((n, 3)), np.zeros(n), np.zeros(n, bool)
     lobe_weight = np.zeros((n, 3))          # delta lobes: their own sample weight x lobe weight
+    lost = np.zeros(n, bool)                # the chosen lobe lost its sample (e.g. reflected below the horizon)
     wo = rec.wo
     ones = np.ones((n, 3))
     for j in rec.active:
@@ -196,8 +227,9 @@ def sample(rec, u_lobe, u):
             wi[rows] = sample_cosine_hemisphere(u[rows])
         elif j in (SPECULAR, METAL):
             alpha = (rec.spec_alpha if j == SPECULAR else rec.metal_alpha)[rows]
-            w_j, wt, _, delta = conductor.sample(alpha, ones[rows], wo[rows], u_re[rows], u[rows])
+            w_j, wt, pdf_j, delta = conductor.sample(alpha, ones[rows], wo[rows], u_re[rows], u[rows])
             wi[rows], is_delta[rows] = w_j, delta
+            lost[rows] = ~delta & (pdf_j <= 0.0)
             c = np.clip(wo[rows, 2], 0.0, 1.0)
             F = (fresnel_dielectric(c, rec.spec_eta[rows])[:, None] * rec.spec[rows] if j == SPECULAR
                  else _schlick(rec.metal_f0[rows], rec.metal_f90[rows], c))
@@ -205,15 +237,18 @@ def sample(rec, u_lobe, u):
         elif j == GLASS:
             flip = rec.flip[rows][:, None]
             wo_g = np.concatenate([wo[rows, :2], wo[rows, 2:3] * flip], axis=1)
-            w_g, wt, _, delta = dielectric.sample(rec.glass_alpha[rows], rec.glass_eta[rows], wo_g, u_re[rows],
-                                                  u[rows])
+            w_g, wt, pdf_j, delta = dielectric.sample(rec.glass_alpha[rows], rec.glass_eta[rows], wo_g,
+                                                      u_re[rows], u[rows])
             wi[rows] = np.concatenate([w_g[:, :2], w_g[:, 2:3] * flip], axis=1)
             is_delta[rows] = delta
+            lost[rows] = ~delta & (pdf_j <= 0.0)
             lobe_weight[rows] = wt * rec.glass[rows]
         else:  # TRANSPARENT
             wi[rows] = -wo[rows]
             is_delta[rows] = True
             lobe_weight[rows] = rec.transparent[rows]
+    # A lost sample carries no weight whatever the other lobes' densities there: its mass is the lobe's loss.
+    absorbed = absorbed | lost
     delta_rows = np.flatnonzero(is_delta & ~absorbed)
     weight[delta_rows] = lobe_weight[delta_rows] / p_lobe[delta_rows, None]
     # Rows whose only lobe is the diffuse one: f |cos| / pdf = rho exactly (no rounding through pi and cos), the

@@ -160,7 +160,8 @@ def radiance(scene, o, d, t_max, keys, settings):
             if len(path) == 0:
                 break
         dim = DIM_BOUNCE + DIMS_PER_BOUNCE * depth
-        bsdf = principled.prepare(scene.materials, si.material, si.ns, si.wo, si.front, scene.active_lobes)
+        bsdf = principled.prepare(scene.materials, si.material, si.ns, si.wo, si.front, scene.active_lobes,
+                                  ng=si.ng if scene.corner_normals is not None else None)
         if use_nee:
             L[path.row] += path.beta * direct_light(scene, si, bsdf, sampler, path.keys, dim,
                                                     settings.light_samples)
@@ -170,7 +171,7 @@ def radiance(scene, o, d, t_max, keys, settings):
         path.beta = path.beta * weight
         path.pdf_prev, path.delta_prev, path.final = pdf, is_delta, path.final | ~is_delta
         # A direction on different sides of the shading and the geometric surface would leak light: it ends.
-        alive = (max_rgb(path.beta) > 0.0) & consistent_side(wi, si)
+        alive = (max_rgb(path.beta) > 0.0) & consistent_side(wi, si.ng, bsdf.n)
         if depth + 1 >= settings.rr_depth:
             survive, path.beta = russian_roulette(path.beta, sampler.get1d(path.keys, dim + DIM_RR))
             alive &= survive
@@ -231,10 +232,9 @@ class _Subset:
         self.pdf_prev, self.delta_prev = path.pdf_prev[rows], path.delta_prev[rows]
 
 
-def consistent_side(wi, si):
-    """(N,) True where wi is strictly on the same side of the geometric and of the shading normal."""
-    g, sh = dot(wi, si.ng), dot(wi, si.ns)
-    return (g * sh > 0.0)
+def consistent_side(wi, ng, ns):
+    """(N,) True where wi is strictly on the same side of the geometric normal ng and of the shading normal ns."""
+    return dot(wi, ng) * dot(wi, ns) > 0.0
 
 
 def direct_light(scene, si, bsdf, sampler, keys, dim, n_samples=1):
@@ -264,9 +264,9 @@ def direct_light(scene, si, bsdf, sampler, keys, dim, n_samples=1):
 def _one_light_sample(scene, si, bsdf, u_select, u_point, n_samples):
     ls, source, target = selection.sample(scene.lights, scene.accel, si.p, u_select, u_point)
     wi = ls.wi
-    cos_x = np.abs(dot(si.ns, wi))
+    cos_x = np.abs(dot(bsdf.n, wi))
     # the light must be on one side of both the shading and the geometric surface (no light through it)
-    ok = consistent_side(wi, si) & (ls.pdf > 0.0) & (max_rgb(ls.Li) > 0.0)
+    ok = consistent_side(wi, si.ng, bsdf.n) & (ls.pdf > 0.0) & (max_rgb(ls.Li) > 0.0)
     contrib = np.zeros((len(wi), 3))
     idx = np.flatnonzero(ok)
     if len(idx) == 0:

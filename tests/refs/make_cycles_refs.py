@@ -9,7 +9,7 @@ Cycles runs on the CPU as a plain path tracer with the settings stored in ``blen
 Each render is written by ``bpy.ops.render.render(write_still=True)`` as a float32 EXR to a temporary folder
 (in background mode the Render Result holds no pixels) and read back with OpenEXR.
 
-- cornell_box: K independent seeds -> tests/refs/cornell_box_cycles.exr with the per-pixel mean (R, G, B,
+- cornell_box, spheres: K independent seeds -> tests/refs/cornell_box_cycles.exr with the per-pixel mean (R, G, B,
   float32) and the standard error of that mean over the seeds (stderr.R, stderr.G, stderr.B, half).
 - furnace: mean and extremes over the sphere and background pixels named by the sidecar's pixel classes.
 - closed_box: the pixel values for each max_bounces in the series, and the bounce convention they confirm.
@@ -100,8 +100,15 @@ def save_preview(rgb, path):
 
 
 def make_cornell_box(tmpdir, preview_dir):
+    return make_seed_mean("cornell_box", tmpdir, preview_dir)
+
+
+def make_spheres(tmpdir, preview_dir):
+    return make_seed_mean("spheres", tmpdir, preview_dir)
+
+
+def make_seed_mean(name, tmpdir, preview_dir):
     """Mean and standard error over K independent seeds, written as the reference EXR."""
-    name = "cornell_box"
     sidecar = load_sidecar(name)
     scene = open_scene(name, sidecar)
     seeds, spp = sidecar["cycles"]["seeds"], scene.cycles.samples
@@ -192,7 +199,8 @@ def make_closed_box(tmpdir, preview_dir):
     return total
 
 
-MAKERS = {"cornell_box": make_cornell_box, "furnace": make_furnace, "closed_box": make_closed_box}
+MAKERS = {"cornell_box": make_cornell_box, "furnace": make_furnace, "closed_box": make_closed_box,
+          "spheres": make_spheres}
 
 
 def main(argv):
