@@ -14,7 +14,7 @@ from .accel import Accel
 from .camera import film_jitter, generate_rays
 from .film import Film
 from .bsdfs import principled
-from .integrators.path import PathSettings, SceneData, radiance
+from .integrators.path import STRATIFIED_DIMS, PathSettings, SceneData, radiance
 from .lights import mesh_emitters, selection
 from .lights import world as world_light
 from .lights.light_set import LightSet
@@ -88,7 +88,7 @@ def trace_wave(data, camera, settings, p0, p1, s0, s1):
     n_pix, n_smp = p1 - p0, s1 - s0
     pixel = np.tile(np.arange(p0, p1, dtype=np.int64), n_smp)
     sample = np.repeat(np.arange(s0, s1, dtype=np.uint64), n_pix)
-    sampler = Sampler(stratified=settings.stratified)
+    sampler = Sampler(stratified=settings.stratified, stratified_dims=STRATIFIED_DIMS)
     keys = sampler.keys(settings.seed, pixel, sample)
     o, d, t_max = generate_rays(camera, pixel, film_jitter(sampler, keys), data.accel.origin)
     path_settings = PathSettings(max_bounces=settings.max_bounces, rr_depth=settings.rr_depth,

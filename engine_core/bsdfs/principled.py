@@ -198,6 +198,16 @@ def evaluate(rec, wi):
     return _eval_local(rec, rec.wo, _local(rec, wi))
 
 
+def eta_scale(rec, wi):
+    """(N,) etap^2 of rows whose wi crossed the surface (1 elsewhere): the factor by which refraction scaled
+    radiance, which Russian roulette undoes so that paths inside glass are not killed for it (pbrt's etaScale)."""
+    if GLASS not in rec.active:
+        return np.ones(len(wi))
+    crossed = dot(wi, rec.n) < 0.0
+    etap = np.where(rec.flip > 0, rec.glass_eta, 1.0 / rec.glass_eta)
+    return np.where(crossed & (rec.glass @ LUMINANCE > 0), etap * etap, 1.0)
+
+
 def sample(rec, u_lobe, u):
     """One direction per vertex: (wi world (N, 3), weight (N, 3) = f |cos θi| / pdf, pdf (N,), is_delta (N,)).
 

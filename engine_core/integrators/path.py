@@ -17,7 +17,7 @@ point y on an emitter and a shadow ray), combined by multiple importance samplin
 
 Bounces follow Cycles: ``max_bounces = N`` keeps paths of up to N + 1 reflections, so emission is gathered at
 vertices 0 .. N + 1 (terms 0 .. N + 1) and next-event estimation runs at vertices 0 .. N. Russian roulette after
-``rr_depth`` reflections survives with q = min(1, max_rgb(beta)) and divides beta by q: unbiased.
+``rr_depth`` reflections survives with q = min(1, sqrt(max_rgb(beta))) and divides beta by q: unbiased.
 
 Estimators (``estimator``), each a truncation of the same series, so each one's bias is measurable:
     PATH     Kajiya's full path tracing: every term up to max_bounces + 1.
@@ -42,6 +42,8 @@ ESTIMATORS = ("PATH", "DIRECT", "WHITTED")
 DIM_BOUNCE = 2
 DIMS_PER_BOUNCE = 7
 DIM_BSDF, DIM_RR, DIM_LIGHT_SELECT, DIM_LIGHT_POINT, DIM_LOBE = 0, 2, 3, 4, 6
+STRATIFIED_VERTICES = 3      # vertices whose decisions draw Owen-scrambled Sobol points (deeper: hashed)
+STRATIFIED_DIMS = DIM_BOUNCE + DIMS_PER_BOUNCE * STRATIFIED_VERTICES
 DIM_SPLIT_BASE = 1 << 20     # extra light samples (light_samples > 1) draw from dimensions past every path's own
 _FAR = np.float32(3.0e38)
 
@@ -83,19 +85,23 @@ def power_heuristic(pdf_a, pdf_b):
     return np.where(total > 0.0, a2 / np.where(total > 0.0, total, 1.0), 0.0)
 
 
-def russian_roulette(beta, u):
-    """Continue a path with probability q = min(1, max_rgb(beta)) and divide its throughput by q: E[beta'] = beta.
+def russian_roulette(beta, u, eta_scale=None):
+    """Continue a path with probability q = min(1, sqrt(max_rgb(beta x eta_scale))), divide its throughput by q:
+    E[beta'] = beta (unbiased for any q > 0).
 
-    Returns (survive (N,) bool, beta' (N, 3)); u: (N,) uniform.
+    The square root (Cycles' choice) keeps dim paths alive a little longer than q = max_rgb(beta): less variance
+    per path for slightly longer paths. ``eta_scale`` (N,) undoes refraction's radiance scaling (beta / eta^2
+    inside glass), which says nothing about the path's worth. Returns (survive (N,) bool, beta' (N, 3)).
     """
-    q = np.minimum(max_rgb(beta), 1.0)
+    worth = max_rgb(beta) if eta_scale is None else max_rgb(beta) * eta_scale
+    q = np.minimum(np.sqrt(np.maximum(worth, 0.0)), 1.0)
     survive = u < q
     return survive, beta / np.where(survive, q, 1.0)[:, None]
 
 
 class _Path:
     """The live paths of a wave, as arrays compacted together (SoA)."""
-    __slots__ = ("row", "beta", "keys", "pdf_prev", "delta_prev", "final")
+    __slots__ = ("row", "beta", "keys", "pdf_prev", "delta_prev", "final", "eta_scale")
 
     def __init__(self, n, keys):
         self.row = np.arange(n)                 # row of L each live path adds to
@@ -104,10 +110,12 @@ class _Path:
         self.pdf_prev = np.zeros(n)             # solid-angle pdf of the BSDF sample that made the current ray
         self.delta_prev = np.ones(n, bool)      # that sample was a delta lobe (camera rays count as delta)
         self.final = np.zeros(n, bool)          # WHITTED: the ray left a rough vertex; gather emission, stop
+        self.eta_scale = np.ones(n)             # product of etap^2 over refractions (for Russian roulette)
 
     def take(self, idx):
         self.row, self.beta, self.keys = self.row[idx], self.beta[idx], self.keys.take(idx)
         self.pdf_prev, self.delta_prev, self.final = self.pdf_prev[idx], self.delta_prev[idx], self.final[idx]
+        self.eta_scale = self.eta_scale[idx]
 
     def __len__(self):
         return len(self.row)
@@ -125,7 +133,7 @@ def radiance(scene, o, d, t_max, keys, settings):
     """
     if settings.estimator not in ESTIMATORS:
         raise ValueError(f"unknown estimator {settings.estimator!r}: expected one of {ESTIMATORS}")
-    sampler = settings.sampler or Sampler()
+    sampler = settings.sampler or Sampler(stratified_dims=STRATIFIED_DIMS)
     max_bounces = 0 if settings.estimator == "DIRECT" else settings.max_bounces
     whitted = settings.estimator == "WHITTED"
     table = scene.lights
@@ -169,11 +177,12 @@ def radiance(scene, o, d, t_max, keys, settings):
         wi, weight, pdf, is_delta = principled.sample(bsdf, sampler.get1d(path.keys, dim + DIM_LOBE),
                                                       sampler.get2d(path.keys, dim + DIM_BSDF))
         path.beta = path.beta * weight
+        path.eta_scale = path.eta_scale * principled.eta_scale(bsdf, wi)
         path.pdf_prev, path.delta_prev, path.final = pdf, is_delta, path.final | ~is_delta
         # A direction on different sides of the shading and the geometric surface would leak light: it ends.
         alive = (max_rgb(path.beta) > 0.0) & consistent_side(wi, si.ng, bsdf.n)
         if depth + 1 >= settings.rr_depth:
-            survive, path.beta = russian_roulette(path.beta, sampler.get1d(path.keys, dim + DIM_RR))
+            survive, path.beta = russian_roulette(path.beta, sampler.get1d(path.keys, dim + DIM_RR), path.eta_scale)
             alive &= survive
         path.take(alive)
         o = geometry.offset_origin(si.p[alive], si.p_error[alive], si.ng[alive], wi[alive])

@@ -1,8 +1,9 @@
 """The sampler behind every random decision of a path: (seed, pixel, sample, dimension) -> u in [0, 1).
 
 Two modes share one interface. ``stratified`` (default) draws Owen-scrambled Sobol points (sobol.py) for the
-dimensions that matter most, the film position and the first two vertices' BSDF, light and roulette choices; deeper
-dimensions, whose variance is averaged over many paths, use the independent hash (rng.py), which is cheaper.
+dimensions that matter most, the film position and the first vertices' BSDF, light and roulette choices (the
+integrator sets how many: integrators/path.py STRATIFIED_VERTICES); deeper dimensions, whose variance is averaged
+over many paths, use the independent hash (rng.py), which is cheaper.
 ``independent`` uses the hash for every dimension. Either way the value is a pure function of its key.
 """
 from dataclasses import dataclass

@@ -93,7 +93,7 @@ def test_russian_roulette_unbiased(rho):
 
 def test_russian_roulette_without_compensation_is_biased(monkeypatch):
     # negative control: dropping the 1/q division makes the same test fail
-    def uncompensated(beta, u):
+    def uncompensated(beta, u, eta_scale=None):
         return u < np.minimum(path_integrator.max_rgb(beta), 1.0), beta
     monkeypatch.setattr(path_integrator, "russian_roulette", uncompensated)
     camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(16, 16))
