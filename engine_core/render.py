@@ -31,6 +31,7 @@ class RenderSettings:
     stratified: bool = True    # Owen-scrambled Sobol for the leading dimensions; False: independent hashing
     light_samples: int = 1     # shadow rays per vertex
     prune: bool = True         # run only the stages the scene needs (same image bit for bit: a test)
+    strategy: str = "MIS"      # MIS; LIGHT = light sampling alone (for strategy tests); BSDF = use_nee False
     seed: int = 0
     time_limit: float = 0.0    # seconds, 0 = none
     threads: int = 2
@@ -93,7 +94,8 @@ def trace_wave(data, camera, settings, p0, p1, s0, s1):
     o, d, t_max = generate_rays(camera, pixel, film_jitter(sampler, keys), data.accel.origin)
     path_settings = PathSettings(max_bounces=settings.max_bounces, rr_depth=settings.rr_depth,
                                  use_nee=settings.use_nee, estimator=settings.estimator, sampler=sampler,
-                                 light_samples=max(1, settings.light_samples), prune=settings.prune)
+                                 light_samples=max(1, settings.light_samples), prune=settings.prune,
+                                 strategy=settings.strategy)
     L = radiance(data, o, d, t_max, keys, path_settings)
     L = L.reshape(n_smp, n_pix, 3)
     return L.sum(axis=0), (L * L).sum(axis=0), n_smp

@@ -56,6 +56,7 @@ class PathSettings:
     estimator: str = "PATH"   # PATH, DIRECT or WHITTED (see the module docstring)
     light_samples: int = 1    # shadow rays per vertex (next-event estimation splitting)
     prune: bool = True        # skip stages the scene cannot use (NEE without lights, light hits without lights)
+    strategy: str = "MIS"     # MIS (power heuristic); LIGHT: light sampling alone (tests); BSDF is use_nee=False
     sampler: Sampler = None   # None: stratified Sobol (Sampler())
 
 
@@ -121,9 +122,28 @@ class _Path:
         return len(self.row)
 
 
-def _bsdf_mis(path, pdf_light, n_light):
-    """MIS weight of the BSDF strategy for emission it found: 1 after a delta lobe (light sampling cannot)."""
-    return np.where(path.delta_prev, 1.0, power_heuristic(path.pdf_prev, n_light * pdf_light))
+class _MIS:
+    """How the two strategies share each term: Veach's power heuristic (default), or one strategy alone (for the
+    strategy-agreement tests: 'BSDF' = no light sampling, 'LIGHT' = BSDF-found emission only where light
+    sampling cannot reach it: camera rays, after delta lobes, lights without a density)."""
+
+    def __init__(self, n_light, strategy="MIS"):
+        self.n_light, self.strategy = n_light, strategy
+
+    def __bool__(self):
+        return self.n_light > 0
+
+    def bsdf_weight(self, path, pdf_light):
+        """Weight of emission the BSDF strategy found; 1 after a delta lobe (light sampling cannot find it)."""
+        if self.strategy == "LIGHT":
+            return np.where(path.delta_prev | ~(pdf_light > 0.0), 1.0, 0.0)
+        return np.where(path.delta_prev, 1.0, power_heuristic(path.pdf_prev, self.n_light * pdf_light))
+
+    def light_weight(self, pdf_light, pdf_bsdf, is_delta):
+        """Weight of one of ``n_light`` light samples; delta lights have weight 1."""
+        if self.strategy == "LIGHT":
+            return np.ones(len(pdf_light))
+        return np.where(is_delta, 1.0, power_heuristic(self.n_light * pdf_light, pdf_bsdf))
 
 
 def radiance(scene, o, d, t_max, keys, settings):
@@ -138,6 +158,7 @@ def radiance(scene, o, d, t_max, keys, settings):
     whitted = settings.estimator == "WHITTED"
     table = scene.lights
     n_light = settings.light_samples if settings.use_nee else 0   # MIS counts the light samples taken
+    mis = _MIS(n_light, settings.strategy)
     use_nee = settings.use_nee and not (settings.prune and table.empty)
     light_hits = len(table.lights) > 0 and analytic.hittable(table.lights).any()
     L = np.zeros((len(o), 3))
@@ -146,8 +167,8 @@ def radiance(scene, o, d, t_max, keys, settings):
         hits = scene.accel.intersect(o, d, t_max)
         hit = hits.hit
         if light_hits:
-            _gather_light_hits(table, L, path, o, d, np.where(hit, hits.t, np.inf), depth, n_light)
-        _gather_escaped(table, L, path, d, ~hit, n_light)
+            _gather_light_hits(table, L, path, o, d, np.where(hit, hits.t, np.inf), depth, mis)
+        _gather_escaped(table, L, path, d, ~hit, mis)
         path.take(hit)
         d, hits = d[hit], hits.take(hit)
         if len(path) == 0:
@@ -155,9 +176,9 @@ def radiance(scene, o, d, t_max, keys, settings):
         si = geometry.surface_interaction(scene.accel, hits, d, scene.material_idx, scene.corner_normals)
         # Emission found by the BSDF strategy: a = Le at vertex `depth`, MIS-weighted against light sampling.
         Le = scene.emission[si.material]
-        if n_light and not table.emitters.empty:
+        if mis and not table.emitters.empty:
             pdf_light = selection.pdf_emitter_hit(table, hits.prim, hits.t.astype(np.float64) ** 2, si.ng, si.wo)
-            Le = Le * _bsdf_mis(path, pdf_light, n_light)[:, None]
+            Le = Le * mis.bsdf_weight(path, pdf_light)[:, None]
         L[path.row] += path.beta * Le
         if depth == max_bounces + 1:
             break
@@ -171,8 +192,7 @@ def radiance(scene, o, d, t_max, keys, settings):
         bsdf = principled.prepare(scene.materials, si.material, si.ns, si.wo, si.front, scene.active_lobes,
                                   ng=si.ng if scene.corner_normals is not None else None)
         if use_nee:
-            L[path.row] += path.beta * direct_light(scene, si, bsdf, sampler, path.keys, dim,
-                                                    settings.light_samples)
+            L[path.row] += path.beta * direct_light(scene, si, bsdf, sampler, path.keys, dim, mis)
         # Scatter: sample omega_{i+1} from the BSDF; beta *= m_i / p = f |cos| / pdf.
         wi, weight, pdf, is_delta = principled.sample(bsdf, sampler.get1d(path.keys, dim + DIM_LOBE),
                                                       sampler.get2d(path.keys, dim + DIM_BSDF))
@@ -193,7 +213,7 @@ def radiance(scene, o, d, t_max, keys, settings):
     return L
 
 
-def _gather_escaped(table, L, path, d, escaped, n_light):
+def _gather_escaped(table, L, path, d, escaped, mis):
     """Rays that leave the scene see the world (and suns with an angle), MIS-weighted against light sampling."""
     if not escaped.any():
         return
@@ -202,21 +222,21 @@ def _gather_escaped(table, L, path, d, escaped, n_light):
     beta, sub = path.beta[rows], _Subset(path, rows)
     if not table.world.black:
         Le = world_light.eval_radiance(table.world, d_esc)
-        if n_light:
-            Le = Le * _bsdf_mis(sub, selection.pdf_escape(table, d_esc), n_light)[:, None]
+        if mis:
+            Le = Le * mis.bsdf_weight(sub, selection.pdf_escape(table, d_esc))[:, None]
         L[path.row[rows]] += beta * Le
     if len(table.lights):
         sun_idx, Le_sun = analytic.escaped_radiance(table.lights, d_esc)       # (S,), (n, S, 3)
         for j, s in enumerate(sun_idx):
             Le = Le_sun[:, j]
-            if n_light:
+            if mis:
                 idx = np.full(len(rows), s)
-                Le = Le * _bsdf_mis(sub, selection.pdf_light_hit(table, idx, np.zeros((len(rows), 3)), d_esc),
-                                    n_light)[:, None]
+                Le = Le * mis.bsdf_weight(sub, selection.pdf_light_hit(table, idx, np.zeros((len(rows), 3)),
+                                                                       d_esc))[:, None]
             L[path.row[rows]] += beta * Le
 
 
-def _gather_light_hits(table, L, path, o, d, t_surface, depth, n_light):
+def _gather_light_hits(table, L, path, o, d, t_surface, depth, mis):
     """Blender lights a ray crosses before its surface hit add their emission (they are transparent, as in Cycles:
     the path goes on through them); camera rays see lights visible to the camera, others the MIS-enabled ones."""
     mask = table.lights.visible_camera if depth == 0 else table.lights.use_mis
@@ -226,10 +246,10 @@ def _gather_light_hits(table, L, path, o, d, t_surface, depth, n_light):
     if len(rows) == 0:
         return
     Le = Le[rows]
-    if n_light and depth > 0:
+    if mis and depth > 0:
         sub = _Subset(path, rows)
         pdf_light = selection.pdf_light_hit(table, idx[rows], o64[rows], d64[rows])
-        Le = Le * _bsdf_mis(sub, pdf_light, n_light)[:, None]
+        Le = Le * mis.bsdf_weight(sub, pdf_light)[:, None]
     L[path.row[rows]] += path.beta[rows] * Le
 
 
@@ -246,7 +266,7 @@ def consistent_side(wi, ng, ns):
     return dot(wi, ng) * dot(wi, ns) > 0.0
 
 
-def direct_light(scene, si, bsdf, sampler, keys, dim, n_samples=1):
+def direct_light(scene, si, bsdf, sampler, keys, dim, mis):
     """Next-event estimate at each vertex: (1/M) sum_j f |cos theta_x| Li V / p(w_j), MIS-weighted; (N, 3).
 
     M = ``n_samples`` light samples per vertex (the seed's splitting of p(omega)), each drawn by
@@ -261,16 +281,17 @@ def direct_light(scene, si, bsdf, sampler, keys, dim, n_samples=1):
     all_rows = len(rows) == len(si.p)
     si_r, bsdf_r, keys_r = (si, bsdf, keys) if all_rows else (si.take(rows), bsdf.take(rows), keys.take(rows))
     acc = np.zeros((len(rows), 3))
+    n_samples = mis.n_light
     for j in range(n_samples):
         base = dim if j == 0 else DIM_SPLIT_BASE + DIMS_PER_BOUNCE * (dim * 64 + j)
         u_select = sampler.get1d(keys_r, base + DIM_LIGHT_SELECT)
         u_point = sampler.get2d(keys_r, base + DIM_LIGHT_POINT)
-        acc += _one_light_sample(scene, si_r, bsdf_r, u_select, u_point, n_samples)
+        acc += _one_light_sample(scene, si_r, bsdf_r, u_select, u_point, mis)
     contrib[rows] = acc / n_samples
     return contrib
 
 
-def _one_light_sample(scene, si, bsdf, u_select, u_point, n_samples):
+def _one_light_sample(scene, si, bsdf, u_select, u_point, mis):
     ls, source, target = selection.sample(scene.lights, scene.accel, si.p, u_select, u_point)
     wi = ls.wi
     cos_x = np.abs(dot(bsdf.n, wi))
@@ -299,6 +320,6 @@ def _one_light_sample(scene, si, bsdf, u_select, u_point, n_samples):
     idx, wi_ok = idx[~blocked], wi_ok[~blocked]
     f, pdf_bsdf = principled.evaluate(bsdf.take(idx), wi_ok)
     delta = ls.is_delta[idx]
-    w = np.where(delta, 1.0, power_heuristic(n_samples * ls.pdf[idx], pdf_bsdf))
+    w = mis.light_weight(ls.pdf[idx], pdf_bsdf, delta)
     contrib[idx] = f * (cos_x[idx] * w / ls.pdf[idx])[:, None] * ls.Li[idx]
     return contrib

@@ -62,3 +62,42 @@ def floor_and_light_scene(albedo=0.8, radiance=10.0, light_half=0.1, height=1.0)
     t = np.array([[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6]])
     mats = Materials(albedo=[[albedo] * 3, [0.0] * 3], emission=[[0.0] * 3, [radiance] * 3])
     return Scene(v, t, np.array([0, 0, 1, 1]), mats, world_radiance=[0.0] * 3)
+
+
+def veach_scene(alphas=(0.005, 0.03, 0.1, 0.3), sizes=(0.03, 0.1, 0.3, 0.8), eye=(0.0, -4.0, 2.5)):
+    """Veach's MIS scene: glossy (GGX metal, F = 0.9) plates of increasing roughness, each tilted to mirror a row
+    of square emitters of increasing size and equal power toward the camera at ``eye``; black world."""
+    verts, tris, mat_idx = [], [], []
+    eye = np.asarray(eye, np.float64)
+    light_center = np.array([0.0, 2.5, 2.5])
+
+    def quad(center, a, b, m):
+        base = len(verts)
+        verts.extend([center - a - b, center + a - b, center + a + b, center - a + b])
+        tris.extend([(base, base + 1, base + 2), (base, base + 2, base + 3)])
+        mat_idx.extend([m, m])
+
+    def unit(v):
+        return v / np.linalg.norm(v)
+
+    x_axis = np.array([1.0, 0.0, 0.0])
+    for i in range(len(alphas)):
+        c = np.array([0.0, -0.6 + 0.45 * i, 0.0])
+        n = unit(unit(eye - c) + unit(light_center - c))      # mirrors the light row into the camera
+        quad(c, 2.0 * x_axis, 0.19 * unit(np.cross(n, x_axis)), i)
+    for j, size in enumerate(sizes):
+        c = np.array([-1.5 + j, 2.5, 2.5])
+        n = unit(np.array([0.0, 0.0, 0.0]) - c)               # faces the plates
+        a = 0.5 * size * unit(np.cross(n, x_axis))
+        quad(c, 0.5 * size * x_axis, a, len(alphas) + j)
+    m = len(alphas) + len(sizes)
+    emission = np.zeros((m, 3))
+    for j, size in enumerate(sizes):
+        emission[len(alphas) + j] = 0.2 / (size * size)
+    metal = np.zeros((m, 3))
+    metal[:len(alphas)] = 0.9
+    metal_alpha = np.full(m, 0.25)
+    metal_alpha[:len(alphas)] = alphas
+    mats = Materials(albedo=np.zeros((m, 3)), emission=emission, metal_f0=metal, metal_f90=metal,
+                     metal_alpha=metal_alpha)
+    return Scene(np.array(verts, np.float64), np.array(tris), np.array(mat_idx), mats, world_radiance=[0, 0, 0])

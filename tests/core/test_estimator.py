@@ -207,3 +207,46 @@ def test_shading_normals_never_leak_light_through_the_surface():
     for use_nee in (True, False):
         film, _ = _render(scene, camera, samples=16, use_nee=use_nee)
         assert film.mean().max() == 0.0
+
+
+def test_strategies_agree_per_pixel_on_veach_scene():
+    """BSDF sampling alone, light sampling alone and their MIS combination estimate the same image (Welch test per
+    4x4 block, Šidák-corrected, >= 99.75 % pass) and MIS is never much worse than the better single strategy.
+
+    Veach's scene: GGX plates alpha 0.02..0.3 under lights of size 0.1..0.8. Single strategies are heavy-tailed in
+    their bad corner (BSDF sampling a small light from a rough plate), where a finite run's variance estimate reads
+    ~0; the test's floor, 0.5 % of the brightest block, covers those blocks (measured: without it 2 blocks of 96
+    fail at 1024 spp, both dimmer than 0.4 % of the maximum)."""
+    from statistics import NormalDist
+    from analytic_scenes import veach_scene
+    eye = (0.0, -2.0, 4.5)
+    scene = veach_scene((0.02, 0.05, 0.1, 0.3), (0.1, 0.2, 0.4, 0.8), eye=eye)
+    camera = look_at_camera(eye=eye, target=(0, 0.1, 0.0), half_width=0.5, size=(48, 32))
+    films = {
+        "bsdf": _render(scene, camera, samples=1024, max_bounces=1, use_nee=False, stratified=False)[0],
+        "light": _render(scene, camera, samples=256, max_bounces=1, strategy="LIGHT", stratified=False)[0],
+        "mis": _render(scene, camera, samples=256, max_bounces=1, stratified=False)[0],
+    }
+
+    def blocks(a, k=4):
+        h, w, c = a.shape
+        return a.reshape(h // k, k, w // k, k, c).mean(axis=(1, 3))
+
+    est = {k: blocks(f.mean()) for k, f in films.items()}
+    var = {k: blocks(f.std_error() ** 2) / 16.0 for k, f in films.items()}
+    assert est["mis"].max() > 0.1 and np.mean(est["mis"][..., 0] > 1e-3) > 0.3      # highlights in view
+    z_crit = NormalDist().inv_cdf(1.0 - (1.0 - 0.99 ** (1.0 / est["mis"].size)) / 2.0)
+    floor = (5e-3 * est["mis"].max()) ** 2
+
+    def agree(a, b, var_a, var_b):
+        z = np.abs(a - b) / np.sqrt(var_a + var_b + floor)
+        return np.mean(np.all(z < z_crit, axis=2))
+
+    for a, b in (("bsdf", "mis"), ("light", "mis"), ("bsdf", "light")):
+        rate = agree(est[a], est[b], var[a], var[b])
+        assert rate >= 0.9975, (a, b, rate)
+    # per sample, MIS is at most twice the better strategy's variance (BSDF's is scaled back to 256 spp)
+    best_single = np.minimum(var["bsdf"] * 4.0, var["light"]).mean()
+    assert var["mis"].mean() <= 2.0 * best_single, (var["mis"].mean(), best_single)
+    # negative control: counting the light strategy's share twice (no MIS weight) is detected
+    assert agree(est["mis"] + 0.5 * est["light"], est["bsdf"], var["mis"], var["bsdf"]) < 0.9975
