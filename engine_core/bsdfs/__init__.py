@@ -1,5 +1,13 @@
 """BSDFs: each knows f, pdf and sample for its lobe; none knows about paths.
 
-Adding a material kind: a file here with eval/pdf/sample, a registry entry in the integrator's material dispatch,
-the exporter mapping in addon/export/materials.py, a closed-form test and a chi-square test in tests/core/.
+    diffuse.py     Lambertian
+    microfacet.py  GGX distribution, Smith masking, visible-normal sampling
+    fresnel.py     dielectric Fresnel, Schlick, reflect/refract
+    conductor.py   GGX reflection (metal, specular layer), mirror below alpha 1e-4
+    dielectric.py  rough and smooth glass (reflection + refraction, radiance-scaled)
+    principled.py  a material row's lobes summed, one lobe sampled per vertex (what the integrator calls)
+
+Adding a material kind: a lobe module here with eval_f/pdf/sample, its weights and parameters in scene.Materials
+and its stage in principled.py (prepare, _eval_local, sample, active_lobes), the exporter mapping in
+addon/export/materials.py, a closed-form or furnace test and a chi-square test in tests/core/.
 """
