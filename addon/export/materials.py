@@ -1,7 +1,7 @@
 """Blender materials -> rows of lobe weights and parameters (core.Materials), following Cycles' closures.
 
-Node trees are flattened (Blender 5: Material.inline_shader_nodes(); 4.x: node groups are not followed, one
-warning) and the shader graph from the Material Output's Surface is reduced to a weighted sum of lobes:
+Node trees are flattened (Blender 5: Material.inline_shader_nodes(); 4.x: node groups and reroutes are followed
+link by link, _follow) and the shader graph from the Material Output's Surface is reduced to a weighted sum of lobes:
 
     Diffuse BSDF       diffuse lobe, color (roughness > 0, Oren-Nayar: not modelled, rendered Lambertian)
     Glossy BSDF        conductor lobe with reflectance = color at every angle, GGX alpha = roughness^2
@@ -111,21 +111,83 @@ def convert_material(b_mat, report):
     if surface is None or not surface.is_linked:
         return Closure()                            # Blender renders an unconnected surface black
     problems = []
-    closure = _closure(surface.links[0].from_node, problems, depth=0)
+    source = _follow(surface, ())
+    if source is None:
+        return Closure()
+    closure = _closure(source, problems, depth=0)
     for p in dict.fromkeys(problems):
         report.warn(f"Material '{name}': {p}")
     return closure
 
 
-def _socket(node, name, problems):
-    """A socket's value, following an RGB or Value node; a texture or other link falls back to the default."""
-    sock = node.inputs[name]
-    if sock.is_linked:
-        src = sock.links[0].from_node
+class _Ref:
+    """A node seen through the node groups that contain it (outermost first)."""
+    __slots__ = ("node", "groups")
+
+    def __init__(self, node, groups):
+        self.node, self.groups = node, groups
+
+    @property
+    def type(self):
+        return self.node.type
+
+    @property
+    def inputs(self):
+        return self.node.inputs
+
+
+def _group_output(tree):
+    outs = [n for n in tree.nodes if n.type == 'GROUP_OUTPUT']
+    return next((n for n in outs if n.is_active_output), outs[0] if outs else None)
+
+
+def _step(sock, groups):
+    """One hop up a link from input socket ``sock``: (node, output socket, groups), the next input socket to
+    follow (through reroutes and into or out of node groups), or None when unlinked."""
+    if not sock.is_linked:
+        return None
+    link = sock.links[0]
+    node, out = link.from_node, link.from_socket
+    if node.type == 'REROUTE':
+        return ("socket", node.inputs[0], groups)
+    if node.type == 'GROUP' and node.node_tree is not None:
+        inner = _group_output(node.node_tree)
+        if inner is None:
+            return None
+        return ("socket", inner.inputs[list(node.outputs).index(out)], groups + (node,))
+    if node.type == 'GROUP_INPUT':
+        if not groups:
+            return None
+        outer = groups[-1]
+        return ("socket", outer.inputs[list(node.outputs).index(out)], groups[:-1])
+    return ("node", node, out, groups)
+
+
+def _follow(sock, groups):
+    """The node (a _Ref) whose output feeds input ``sock``, through reroutes and node groups (Blender 4.x has no
+    inline_shader_nodes()); None if nothing does."""
+    hop = _step(sock, groups)
+    while hop is not None and hop[0] == "socket":
+        hop = _step(hop[1], hop[2])
+    return None if hop is None else _Ref(hop[1], hop[3])
+
+
+def _socket(ref, name, problems):
+    """A socket's value, through groups and reroutes, following an RGB or Value node; a texture or other node
+    linked in falls back to the default of the socket it feeds."""
+    sock, groups = ref.inputs[name], ref.groups
+    while True:
+        hop = _step(sock, groups)
+        if hop is None:
+            return sock.default_value
+        if hop[0] == "socket":
+            sock, groups = hop[1], hop[2]
+            continue
+        src = hop[1]
         if src.type in {'RGB', 'VALUE'}:
             return src.outputs[0].default_value
         problems.append(f"{src.bl_label} node into '{name}' is not supported yet: its socket value is used")
-    return sock.default_value
+        return ref.inputs[name].default_value
 
 
 def _rgb(node, name, problems):
@@ -140,44 +202,45 @@ def _value(node, name, problems, fallback=0.0):
     return v
 
 
-def _closure(node, problems, depth):
+def _closure(ref, problems, depth):
     if depth > 64:
         problems.append("shader graph too deep: cut")
         return Closure()
-    kind = node.type
+    node, kind = ref.node, ref.type
     if kind == 'BSDF_DIFFUSE':
-        if _value(node, "Roughness", problems) > 0.0:
+        if _value(ref, "Roughness", problems) > 0.0:
             problems.append("Diffuse BSDF roughness (Oren-Nayar) not modelled yet: rendered Lambertian")
-        return Closure(albedo=np.clip(_rgb(node, "Color", problems), 0, 1))
+        return Closure(albedo=np.clip(_rgb(ref, "Color", problems), 0, 1))
     if kind == 'EMISSION':
-        return Closure(emission=_rgb(node, "Color", problems) * max(_value(node, "Strength", problems), 0.0))
+        return Closure(emission=_rgb(ref, "Color", problems) * max(_value(ref, "Strength", problems), 0.0))
     if kind == 'BSDF_GLOSSY':
-        color = np.clip(_rgb(node, "Color", problems), 0, 1)
-        _warn_anisotropy(node, problems)
-        return Closure(metal_f0=color, metal_f90=color, metal_alpha=_alpha(node, problems))
+        color = np.clip(_rgb(ref, "Color", problems), 0, 1)
+        _warn_anisotropy(ref, problems)
+        return Closure(metal_f0=color, metal_f90=color, metal_alpha=_alpha(ref, problems))
     if kind in {'BSDF_GLASS', 'BSDF_REFRACTION'}:
         if kind == 'BSDF_REFRACTION':
             problems.append("Refraction BSDF rendered as Glass (its reflection is kept)")
-        return Closure(glass_tint=np.clip(_rgb(node, "Color", problems), 0, 1), glass_alpha=_alpha(node, problems),
-                       glass_eta=_ior(node, "IOR", problems))
+        return Closure(glass_tint=np.clip(_rgb(ref, "Color", problems), 0, 1), glass_alpha=_alpha(ref, problems),
+                       glass_eta=_ior(ref, "IOR", problems))
     if kind == 'BSDF_TRANSPARENT':
-        return Closure(transparent=np.clip(_rgb(node, "Color", problems), 0, 1))
+        return Closure(transparent=np.clip(_rgb(ref, "Color", problems), 0, 1))
     if kind == 'BSDF_PRINCIPLED':
-        return _principled(node, problems)
+        return _principled(ref, problems)
     if kind == 'ADD_SHADER':
-        return _linked(node.inputs[0], problems, depth).plus(_linked(node.inputs[1], problems, depth), problems)
+        return _linked(ref, 0, problems, depth).plus(_linked(ref, 1, problems, depth), problems)
     if kind == 'MIX_SHADER':
-        fac = min(max(_value(node, "Fac", problems), 0.0), 1.0)
-        a = _linked(node.inputs[1], problems, depth).scaled(1.0 - fac)
-        return a.plus(_linked(node.inputs[2], problems, depth).scaled(fac), problems)
+        fac = min(max(_value(ref, "Fac", problems), 0.0), 1.0)
+        a = _linked(ref, 1, problems, depth).scaled(1.0 - fac)
+        return a.plus(_linked(ref, 2, problems, depth).scaled(fac), problems)
     problems.append(f"{node.bl_label} node is not supported yet: rendered as diffuse grey 0.8")
     return Closure(albedo=np.array(DEFAULT_ALBEDO))
 
 
-def _linked(sock, problems, depth):
-    if not sock.is_linked:
+def _linked(ref, index, problems, depth):
+    source = _follow(ref.inputs[index], ref.groups)
+    if source is None:
         return Closure()
-    return _closure(sock.links[0].from_node, problems, depth + 1)
+    return _closure(source, problems, depth + 1)
 
 
 def _alpha(node, problems):

@@ -1,5 +1,6 @@
 """The exporter against bpy's own numbers: triangle counts, world transforms, materials, camera projection."""
 import bpy
+import pytest
 import numpy as np
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
@@ -148,3 +149,54 @@ def test_smooth_and_flat_corner_normals(kajiya):
     assert np.allclose(scene.normals[is_cube], face_n[:, None, :], atol=1e-5)
     smooth = scene.normals[~is_cube]
     assert not np.allclose(smooth[:, 0], smooth[:, 1])                # interpolated, not faceted
+
+
+def _grouped_glass_material():
+    """A material whose surface comes from a node group: Group(Color, Roughness) -> Mix(Glass, Diffuse) inside,
+    with the group's Color input fed by an RGB node outside and a reroute on the way to the output."""
+    group = bpy.data.node_groups.new("GlassyGroup", "ShaderNodeTree")
+    group.interface.new_socket("Color", in_out='INPUT', socket_type='NodeSocketColor')
+    group.interface.new_socket("Roughness", in_out='INPUT', socket_type='NodeSocketFloat')
+    group.interface.new_socket("Shader", in_out='OUTPUT', socket_type='NodeSocketShader')
+    g_in, g_out = group.nodes.new("NodeGroupInput"), group.nodes.new("NodeGroupOutput")
+    glass, diffuse = group.nodes.new("ShaderNodeBsdfGlass"), group.nodes.new("ShaderNodeBsdfDiffuse")
+    mix = group.nodes.new("ShaderNodeMixShader")
+    mix.inputs["Fac"].default_value = 0.25
+    glass.inputs["IOR"].default_value = 1.33
+    group.links.new(g_in.outputs["Color"], glass.inputs["Color"])
+    group.links.new(g_in.outputs["Roughness"], glass.inputs["Roughness"])
+    group.links.new(glass.outputs[0], mix.inputs[1])
+    group.links.new(diffuse.outputs[0], mix.inputs[2])
+    group.links.new(mix.outputs[0], g_out.inputs["Shader"])
+    mat = bpy.data.materials.new("grouped")
+    tree = mat.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    node = tree.nodes.new("ShaderNodeGroup")
+    node.node_tree = group
+    node.inputs["Roughness"].default_value = 0.5
+    rgb = tree.nodes.new("ShaderNodeRGB")
+    rgb.outputs[0].default_value = (0.9, 0.5, 0.2, 1.0)
+    reroute = tree.nodes.new("NodeReroute")
+    tree.links.new(rgb.outputs[0], node.inputs["Color"])
+    tree.links.new(node.outputs["Shader"], reroute.inputs[0])
+    tree.links.new(reroute.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+@pytest.mark.parametrize("inline", [True, False])
+def test_node_groups_are_flattened(kajiya, monkeypatch, inline):
+    """Blender 5 inlines node groups; on 4.2-4.5 (no inline_shader_nodes) the exporter follows them itself.
+    Both give the same lobes: 0.75 glass (tint from the RGB node, roughness 0.5 -> alpha 0.25, IOR 1.33) and
+    0.25 diffuse (the node's default 0.8)."""
+    from kajiya.addon.export import ExportReport, materials
+    bpy.ops.wm.read_homefile(use_empty=True)
+    mat = _grouped_glass_material()
+    if not inline:
+        monkeypatch.setattr(materials, "_shader_tree", lambda b_mat: (b_mat.node_tree, None))
+    report = ExportReport()
+    closure = materials.convert_material(mat, report)
+    assert not report.warnings, report.warnings
+    assert np.allclose(closure.rgb["glass_tint"], 0.75 * np.array([0.9, 0.5, 0.2]), atol=1e-6)
+    assert np.isclose(closure.par["glass_alpha"], 0.25) and np.isclose(closure.par["glass_eta"], 1.33)
+    assert np.allclose(closure.rgb["albedo"], 0.25 * 0.8, atol=1e-6)

@@ -250,3 +250,22 @@ def test_strategies_agree_per_pixel_on_veach_scene():
     assert var["mis"].mean() <= 2.0 * best_single, (var["mis"].mean(), best_single)
     # negative control: counting the light strategy's share twice (no MIS weight) is detected
     assert agree(est["mis"] + 0.5 * est["light"], est["bsdf"], var["mis"], var["bsdf"]) < 0.9975
+
+
+def test_whitted_follows_mirrors_that_direct_does_not():
+    """A mirror facing a lit floor: DIRECT (terms i <= 1) sees the floor's direct light only in the open, WHITTED
+    also through the mirror (a delta chain ending at the floor's direct light), PATH adds the rest."""
+    from engine_core import Materials, Scene
+    base = floor_and_light_scene()
+    mirror = np.array([[0.6, -1.0, 0.0], [0.6, 1.0, 0.0], [0.6, 1.0, 1.5], [0.6, -1.0, 1.5]])
+    positions = np.concatenate([base.positions, mirror])
+    triangles = np.concatenate([base.triangles, [[8, 9, 10], [8, 10, 11]]])
+    m = base.materials
+    mats = Materials(albedo=np.vstack([m.albedo, [0, 0, 0]]), emission=np.vstack([m.emission, [0, 0, 0]]),
+                     metal_f0=[[0, 0, 0], [0, 0, 0], [1, 1, 1]], metal_f90=[[0, 0, 0], [0, 0, 0], [1, 1, 1]],
+                     metal_alpha=[0.25, 0.25, 0.0])
+    scene = Scene(positions, triangles, np.concatenate([base.material_idx, [2, 2]]), mats)
+    camera = look_at_camera(eye=(-1.0, -0.2, 0.8), target=(0.6, 0.0, 0.4), half_width=0.3, size=(16, 16))
+    img = {e: _render(scene, camera, samples=64, estimator=e)[0].mean().mean() for e in ("DIRECT", "WHITTED", "PATH")}
+    assert img["DIRECT"] < 0.5 * img["WHITTED"], img
+    assert img["WHITTED"] <= img["PATH"] * 1.02, img
