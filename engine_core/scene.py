@@ -129,7 +129,13 @@ class Scene:
             "world": bool(self.world_radiance.max() > 0) if self.world is None else not self.world.black,
             "environment_image": self.world is not None and self.world.image is not None,
             "lights": 0 if self.lights is None else len(self.lights),
+            "light_kinds": {} if self.lights is None else self._light_kinds(),
         }
+
+    def _light_kinds(self):
+        from .lights.light_set import KIND_NAMES
+        kinds, counts = np.unique(np.asarray(self.lights.kind, np.int64), return_counts=True)
+        return {KIND_NAMES[k].lower(): int(c) for k, c in zip(kinds, counts)}
 
     def describe(self):
         """The stats line's account of what is modelled, e.g. "5 diffuse, 1 emissive (2 triangles), world"."""
@@ -137,8 +143,8 @@ class Scene:
         parts = [f"{f['diffuse']} diffuse"] + [f"{f[k]} {k}" for k in ("glossy", "glass", "transparent") if f[k]]
         if f["emissive"]:
             parts.append(f"{f['emissive']} emissive ({f['emitter_triangles']} triangles)")
-        if f["lights"]:
-            parts.append(f"{f['lights']} lights")
+        for kind, count in f["light_kinds"].items():
+            parts.append(f"{count} {kind} light{'s' if count > 1 else ''}")
         if f["environment_image"]:
             parts.append("environment image" if f["world"] else "black environment image")
         else:
