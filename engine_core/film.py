@@ -13,12 +13,28 @@ class Film:
         self.sum = np.zeros((n, 3))       # (P, 3) float64, sum of L over samples
         self.sum_sq = np.zeros((n, 3))    # (P, 3) float64, sum of L^2
         self.count = np.zeros(n, np.int64)  # (P,) samples taken per pixel
+        self.passes = {}                  # name -> (P, C) float64 sums of other passes (bounce terms, AOVs)
 
-    def add(self, pixels, L_sum, L_sq_sum, n_samples):
-        """Accumulate per-pixel sums over ``n_samples`` samples for the contiguous pixel range/index ``pixels``."""
+    def add(self, pixels, L_sum, L_sq_sum, n_samples, passes=None):
+        """Accumulate per-pixel sums over ``n_samples`` samples for the contiguous pixel range/index ``pixels``;
+        ``passes``: name -> (n_pixels, C) sums of other passes."""
         self.sum[pixels] += L_sum
         self.sum_sq[pixels] += L_sq_sum
         self.count[pixels] += n_samples
+        for name, value in (passes or {}).items():
+            if name not in self.passes:
+                self.passes[name] = np.zeros((len(self.count), value.shape[1]))
+            self.passes[name][pixels] += value
+
+    def pass_mean(self, name):
+        """(H, W, C) per-pixel mean of a named pass (top row first)."""
+        c = np.maximum(self.count, 1)[:, None]
+        value = self.passes[name]
+        return (value / c).reshape(self.height, self.width, value.shape[1])
+
+    def sample_count(self):
+        """(H, W) samples per pixel."""
+        return self.count.reshape(self.height, self.width).astype(np.float64)
 
     def mean(self):
         """(H, W, 3) float64 pixel estimates, top row first; pixels without samples are 0."""

@@ -14,6 +14,7 @@ from .accel import Accel
 from .camera import film_jitter, generate_rays
 from .film import Film
 from .bsdfs import principled
+from .integrators.passes import PassRequest, bounce_pass_names
 from .integrators.path import STRATIFIED_DIMS, PathSettings, SceneData, radiance
 from .lights import mesh_emitters, selection
 from .lights import world as world_light
@@ -31,6 +32,8 @@ class RenderSettings:
     stratified: bool = True    # Owen-scrambled Sobol for the leading dimensions; False: independent hashing
     light_samples: int = 1     # shadow rays per vertex
     prune: bool = True         # run only the stages the scene needs (same image bit for bit: a test)
+    aovs: tuple = ()           # first-hit passes to compute (names in integrators/passes.py AOV_CHANNELS)
+    bounce_passes: int = 0     # Neumann-term passes (Bounce 0 .. Bounce k-1+), 0 = none
     strategy: str = "MIS"      # MIS; LIGHT = light sampling alone (for strategy tests); BSDF = use_nee False
     seed: int = 0
     time_limit: float = 0.0    # seconds, 0 = none
@@ -60,7 +63,7 @@ def prepare(scene, camera, prune=True):
     used = np.unique(scene.material_idx) if len(scene.material_idx) else np.zeros(0, np.int64)
     return SceneData(accel=accel, lights=table, material_idx=scene.material_idx, materials=scene.materials,
                      active_lobes=principled.active_lobes(scene.materials, used, prune),
-                     corner_normals=normals)
+                     corner_normals=normals, object_index=scene.object_index, uvs=scene.uvs)
 
 
 def _scene_radius(accel):
@@ -96,9 +99,22 @@ def trace_wave(data, camera, settings, p0, p1, s0, s1):
                                  use_nee=settings.use_nee, estimator=settings.estimator, sampler=sampler,
                                  light_samples=max(1, settings.light_samples), prune=settings.prune,
                                  strategy=settings.strategy)
-    L = radiance(data, o, d, t_max, keys, path_settings)
-    L = L.reshape(n_smp, n_pix, 3)
-    return L.sum(axis=0), (L * L).sum(axis=0), n_smp
+    request = _pass_request(settings, camera, data.accel.origin)
+    if request.empty:
+        L = radiance(data, o, d, t_max, keys, path_settings).reshape(n_smp, n_pix, 3)
+        return L.sum(axis=0), (L * L).sum(axis=0), n_smp, None
+    acc = radiance(data, o, d, t_max, keys, path_settings, request)
+    L = acc.L.reshape(n_smp, n_pix, 3)
+    passes = {name: value.reshape(n_smp, n_pix, -1).sum(axis=0) for name, value in acc.aov.items()}
+    for i, name in enumerate(bounce_pass_names(request.bounces)):
+        passes[name] = acc.terms[:, i].reshape(n_smp, n_pix, 3).sum(axis=0)
+    return L.sum(axis=0), (L * L).sum(axis=0), n_smp, passes
+
+
+def _pass_request(settings, camera, origin):
+    m = np.asarray(camera.world_from_camera, np.float64)
+    return PassRequest(aovs=tuple(settings.aovs), bounces=int(settings.bounce_passes),
+                       eye=m[:3, 3] - np.asarray(origin, np.float64), forward=-m[:3, 2] / np.linalg.norm(m[:3, 2]))
 
 
 def render(scene, camera, settings, should_stop=None, on_progress=None, progress_interval=1.0):
@@ -139,8 +155,8 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
             wait([pending[0][0]], timeout=0.1, return_when=FIRST_COMPLETED)
             while pending and pending[0][0].done():   # accumulate strictly in submission order
                 f, (p0, p1, s0, s1) = pending.pop(0)
-                L_sum, L_sq, n = f.result()
-                film.add(slice(p0, p1), L_sum, L_sq, n)
+                L_sum, L_sq, n, passes = f.result()
+                film.add(slice(p0, p1), L_sum, L_sq, n, passes)
                 stats.paths += (p1 - p0) * n
             now = time.perf_counter()
             if on_progress is not None and now - last_report >= progress_interval:

@@ -36,6 +36,7 @@ class Materials:
     glass_alpha: np.ndarray = None     # (M,)
     glass_eta: np.ndarray = None       # (M,)
     transparent: np.ndarray = None     # (M, 3)
+    pass_index: np.ndarray = None      # (M,) Blender's material pass index (Material Index pass)
 
     _RGB = ("specular_tint", "metal_f0", "metal_f90", "glass_tint", "transparent")
     _SCALAR = {"specular_alpha": 0.25, "specular_eta": 1.5, "metal_alpha": 0.25, "glass_alpha": 0.0,
@@ -54,6 +55,8 @@ class Materials:
             value = getattr(self, name)
             value = np.full(m, default) if value is None else np.asarray(value, np.float64).reshape(m)
             setattr(self, name, np.where(np.isfinite(value), value, default))
+        self.pass_index = (np.zeros(m) if self.pass_index is None
+                           else np.nan_to_num(np.asarray(self.pass_index, np.float64).reshape(m)))
         for name in ("specular_alpha", "metal_alpha", "glass_alpha"):
             setattr(self, name, np.clip(getattr(self, name), 0.0, 1.0))
         for name in ("specular_eta", "glass_eta"):
@@ -98,6 +101,8 @@ class Scene:
     normals: np.ndarray = None  # (T, 3, 3) float64 world-space corner normals per triangle, or None (flat)
     lights: object = None       # lights.light_set.LightSet of Blender lights (rebased to the camera), or None
     world: object = None        # lights.world.World (e.g. an environment image); None: constant world_radiance
+    object_index: np.ndarray = None  # (T,) Blender's object pass index per triangle (Object Index pass)
+    uvs: np.ndarray = None           # (T, 3, 2) active UV map per triangle corner, or None
 
     def __post_init__(self):
         self.positions = np.asarray(self.positions, np.float64).reshape(-1, 3)

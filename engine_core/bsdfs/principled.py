@@ -198,6 +198,22 @@ def evaluate(rec, wi):
     return _eval_local(rec, rec.wo, _local(rec, wi))
 
 
+def lobe_colors(rec):
+    """(diffuse, glossy, transmission) colors (N, 3) of each vertex's lobes seen from wo: the diffuse weight after
+    the specular layer, the specular layer's and the metal's Fresnel reflectance at cos θo, the glass tint."""
+    n = len(rec.p)
+    cos_o = np.clip(rec.wo[:, 2], 0.0, 1.0)
+    glossy = np.zeros((n, 3))
+    if SPECULAR in rec.active:
+        glossy += fresnel_dielectric(cos_o, rec.spec_eta)[:, None] * rec.spec
+    if METAL in rec.active:
+        glossy += _schlick(rec.metal_f0, rec.metal_f90, cos_o)
+    transmission = rec.glass.copy() if GLASS in rec.active else np.zeros((n, 3))
+    if TRANSPARENT in rec.active:
+        transmission += rec.transparent
+    return rec.diffuse.copy(), glossy, transmission
+
+
 def eta_scale(rec, wi):
     """(N,) etap^2 of rows whose wi crossed the surface (1 elsewhere): the factor by which refraction scaled
     radiance, which Russian roulette undoes so that paths inside glass are not killed for it (pbrt's etaScale)."""

@@ -35,6 +35,7 @@ from ..lights import analytic, selection
 from ..lights import world as world_light
 from ..sampling.sampler import Sampler
 from ..vec import dot, max_rgb
+from .passes import Accumulator, PassRequest
 
 ESTIMATORS = ("PATH", "DIRECT", "WHITTED")
 
@@ -69,6 +70,8 @@ class SceneData:
     materials: object            # scene.Materials (lobe weights and parameters per row)
     active_lobes: tuple          # lobe kinds any used material has (principled.active_lobes): the others are pruned
     corner_normals: np.ndarray = None  # (T', 3, 3) per accelerator primitive, or None (flat shading)
+    object_index: np.ndarray = None    # (T,) object pass index per scene triangle, or None
+    uvs: np.ndarray = None             # (T, 3, 2) UV per scene triangle corner, or None
 
     @property
     def emission(self):
@@ -146,11 +149,13 @@ class _MIS:
         return np.where(is_delta, 1.0, power_heuristic(self.n_light * pdf_light, pdf_bsdf))
 
 
-def radiance(scene, o, d, t_max, keys, settings):
+def radiance(scene, o, d, t_max, keys, settings, request=None):
     """Estimate the radiance arriving along each camera ray: L (N, 3) float64, W sr⁻¹ m⁻².
 
     o, d: (N, 3) float32 rays in the accelerator frame; t_max: (N,) float32 far clip; keys: SampleKeys per ray.
+    With a PassRequest, returns the passes.Accumulator instead (L, series terms and first-hit data).
     """
+    acc = Accumulator(len(o), request or PassRequest())
     if settings.estimator not in ESTIMATORS:
         raise ValueError(f"unknown estimator {settings.estimator!r}: expected one of {ESTIMATORS}")
     sampler = settings.sampler or Sampler(stratified_dims=STRATIFIED_DIMS)
@@ -161,14 +166,13 @@ def radiance(scene, o, d, t_max, keys, settings):
     mis = _MIS(n_light, settings.strategy)
     use_nee = settings.use_nee and not (settings.prune and table.empty)
     light_hits = len(table.lights) > 0 and analytic.hittable(table.lights).any()
-    L = np.zeros((len(o), 3))
     path = _Path(len(o), keys)
     for depth in range(max_bounces + 2):
         hits = scene.accel.intersect(o, d, t_max)
         hit = hits.hit
         if light_hits:
-            _gather_light_hits(table, L, path, o, d, np.where(hit, hits.t, np.inf), depth, mis)
-        _gather_escaped(table, L, path, d, ~hit, mis)
+            _gather_light_hits(table, acc, path, o, d, np.where(hit, hits.t, np.inf), depth, mis)
+        _gather_escaped(table, acc, path, d, ~hit, mis, depth)
         path.take(hit)
         d, hits = d[hit], hits.take(hit)
         if len(path) == 0:
@@ -179,7 +183,7 @@ def radiance(scene, o, d, t_max, keys, settings):
         if mis and not table.emitters.empty:
             pdf_light = selection.pdf_emitter_hit(table, hits.prim, hits.t.astype(np.float64) ** 2, si.ng, si.wo)
             Le = Le * mis.bsdf_weight(path, pdf_light)[:, None]
-        L[path.row] += path.beta * Le
+        acc.add(path.row, path.beta * Le, depth)
         if depth == max_bounces + 1:
             break
         if whitted and path.final.any():
@@ -191,8 +195,10 @@ def radiance(scene, o, d, t_max, keys, settings):
         dim = DIM_BOUNCE + DIMS_PER_BOUNCE * depth
         bsdf = principled.prepare(scene.materials, si.material, si.ns, si.wo, si.front, scene.active_lobes,
                                   ng=si.ng if scene.corner_normals is not None else None)
+        if depth == 0 and acc.aov:
+            _record_first_hit(scene, acc, path.row, si, hits, bsdf, Le)
         if use_nee:
-            L[path.row] += path.beta * direct_light(scene, si, bsdf, sampler, path.keys, dim, mis)
+            acc.add(path.row, path.beta * direct_light(scene, si, bsdf, sampler, path.keys, dim, mis), depth + 1)
         # Scatter: sample omega_{i+1} from the BSDF; beta *= m_i / p = f |cos| / pdf.
         wi, weight, pdf, is_delta = principled.sample(bsdf, sampler.get1d(path.keys, dim + DIM_LOBE),
                                                       sampler.get2d(path.keys, dim + DIM_BSDF))
@@ -210,10 +216,36 @@ def radiance(scene, o, d, t_max, keys, settings):
         t_max = None
         if len(path) == 0:
             break
-    return L
+    return acc if request is not None else acc.L
 
 
-def _gather_escaped(table, L, path, d, escaped, mis):
+def _record_first_hit(scene, acc, rows, si, hits, bsdf, Le):
+    """The camera ray's own surface: data passes, emission seen directly, lobe colors (passes.py)."""
+    request = acc.request
+    position = si.p
+    acc.set("Position", rows, position + scene.accel.origin)
+    acc.set("Depth", rows, dot(position - request.eye, np.broadcast_to(request.forward, position.shape)))
+    acc.set("Normal", rows, bsdf.n)
+    acc.set("Denoising Normal", rows, bsdf.n)
+    acc.set("Emission", rows, Le)
+    if acc.wants("Object Index") and scene.object_index is not None:
+        acc.set("Object Index", rows, scene.object_index[si.prim])
+    if acc.wants("Material Index"):
+        acc.set("Material Index", rows, scene.materials.pass_index[si.material])
+    if acc.wants("UV") and scene.uvs is not None:
+        uv = scene.uvs[si.prim]                                 # (n, 3, 2) per scene triangle
+        b1, b2 = hits.u.astype(np.float64)[:, None], hits.v.astype(np.float64)[:, None]
+        st = (1.0 - b1 - b2) * uv[:, 0] + b1 * uv[:, 1] + b2 * uv[:, 2]
+        acc.set("UV", rows, np.concatenate([st, np.ones((len(rows), 1))], axis=1))
+    if acc.wants("Diffuse Color", "Glossy Color", "Transmission Color", "Denoising Albedo"):
+        diffuse, glossy, transmission = principled.lobe_colors(bsdf)
+        acc.set("Diffuse Color", rows, diffuse)
+        acc.set("Glossy Color", rows, glossy)
+        acc.set("Transmission Color", rows, transmission)
+        acc.set("Denoising Albedo", rows, np.clip(diffuse + glossy + transmission, 0.0, 1.0))
+
+
+def _gather_escaped(table, acc, path, d, escaped, mis, depth):
     """Rays that leave the scene see the world (and suns with an angle), MIS-weighted against light sampling."""
     if not escaped.any():
         return
@@ -224,7 +256,9 @@ def _gather_escaped(table, L, path, d, escaped, mis):
         Le = world_light.eval_radiance(table.world, d_esc)
         if mis:
             Le = Le * mis.bsdf_weight(sub, selection.pdf_escape(table, d_esc))[:, None]
-        L[path.row[rows]] += beta * Le
+        acc.add(path.row[rows], beta * Le, depth)
+        if depth == 0:
+            acc.set("Environment", path.row[rows], Le)
     if len(table.lights):
         sun_idx, Le_sun = analytic.escaped_radiance(table.lights, d_esc)       # (S,), (n, S, 3)
         for j, s in enumerate(sun_idx):
@@ -233,10 +267,10 @@ def _gather_escaped(table, L, path, d, escaped, mis):
                 idx = np.full(len(rows), s)
                 Le = Le * mis.bsdf_weight(sub, selection.pdf_light_hit(table, idx, np.zeros((len(rows), 3)),
                                                                        d_esc))[:, None]
-            L[path.row[rows]] += beta * Le
+            acc.add(path.row[rows], beta * Le, depth)
 
 
-def _gather_light_hits(table, L, path, o, d, t_surface, depth, mis):
+def _gather_light_hits(table, acc, path, o, d, t_surface, depth, mis):
     """Blender lights a ray crosses before its surface hit add their emission (they are transparent, as in Cycles:
     the path goes on through them); camera rays see lights visible to the camera, others the MIS-enabled ones."""
     mask = table.lights.visible_camera if depth == 0 else table.lights.use_mis
@@ -250,7 +284,9 @@ def _gather_light_hits(table, L, path, o, d, t_surface, depth, mis):
         sub = _Subset(path, rows)
         pdf_light = selection.pdf_light_hit(table, idx[rows], o64[rows], d64[rows])
         Le = Le * mis.bsdf_weight(sub, pdf_light)[:, None]
-    L[path.row[rows]] += path.beta[rows] * Le
+    acc.add(path.row[rows], path.beta[rows] * Le, depth)
+    if depth == 0 and "Emission" in acc.aov:
+        acc.aov["Emission"][path.row[rows]] += Le
 
 
 class _Subset:
