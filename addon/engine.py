@@ -3,7 +3,7 @@ import traceback
 
 import bpy
 
-from . import output
+from . import output, passes
 from .export import export_scene
 
 
@@ -24,16 +24,26 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
         if width < 1 or height < 1:
             self._fail(f"Resolution {width}x{height} after percentage: nothing to render")
             return
-        result = self.begin_result(0, 0, width, height, layer=depsgraph.view_layer.name)
+        layer = depsgraph.view_layer.name
+        specs = passes.enabled_passes(depsgraph.view_layer)
+        for spec in specs:                                  # the result gets these passes besides Combined
+            self.add_pass(spec.name, spec.channels, spec.chan_id, layer=layer)
+        result = self.begin_result(0, 0, width, height, layer=layer)
         try:
-            self._render(depsgraph, b_scene, width, height, result)
+            self._render(depsgraph, b_scene, width, height, result, specs)
         except Exception as exc:                       # reported, never swallowed silently
             traceback.print_exc()
             self._fail(f"Kajiya: {type(exc).__name__}: {exc}")
         finally:
             self.end_result(result)
 
-    def _render(self, depsgraph, b_scene, width, height, result):
+    def update_render_passes(self, scene=None, renderlayer=None):
+        """Tell the compositor which sockets the Render Layers node has (before any render)."""
+        self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", 'COLOR')
+        for spec in passes.enabled_passes(renderlayer):
+            self.register_pass(scene, renderlayer, spec.name, spec.channels, spec.chan_id, spec.kind)
+
+    def _render(self, depsgraph, b_scene, width, height, result, specs):
         from ..engine_core import render
 
         self.update_stats("", "Kajiya | Exporting scene")
@@ -43,6 +53,7 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
         if self.test_break():
             return
         settings = b_scene.kajiya.to_core(b_scene)
+        settings.aovs, settings.bounce_passes = passes.core_request(specs)
         window = output.film_window(b_scene, width, height, result)
         summary = f"{scene.describe()} | {report.n_triangles} triangles"
         if report.warnings:
@@ -56,6 +67,7 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
 
         film, stats = render(scene, camera, settings, should_stop=self.test_break, on_progress=on_progress)
         output.write_combined(result, film, window)
+        output.write_passes(result, film, specs, window)
         print(f"Kajiya: {stats.samples_done} spp, {stats.paths} paths in {stats.seconds:.2f} s "
               f"({stats.paths / max(stats.seconds, 1e-9):.0f} paths/s), {summary}")
 

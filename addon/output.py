@@ -24,3 +24,22 @@ def write_combined(result, film, window=(0, 0)):
     rgba[..., :3] = rgb[y0:y0 + h, x0:x0 + w]
     combined = result.layers[0].passes["Combined"]
     combined.rect.foreach_set(np.ascontiguousarray(rgba).ravel())
+
+
+def pass_pixels(film, name):
+    """(H, W, C) float array of a named pass from the film (top row first)."""
+    if name == "Std Error":
+        return film.std_error()
+    if name == "Sample Count":
+        return film.sample_count()[..., None]
+    return film.pass_mean(name)
+
+
+def write_passes(result, film, specs, window=(0, 0)):
+    """Write every requested pass (passes.PassSpec) into the result's layer, one foreach_set each."""
+    w, h = result.resolution_x, result.resolution_y
+    x0, y0 = window
+    layer = result.layers[0]
+    for spec in specs:
+        pixels = pass_pixels(film, spec.name)[::-1][y0:y0 + h, x0:x0 + w]
+        layer.passes[spec.name].rect.foreach_set(np.ascontiguousarray(pixels, np.float32).ravel())

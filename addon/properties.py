@@ -4,7 +4,7 @@ Names and meanings mirror Cycles' (scene.cycles.samples, max_bounces, seed, time
 carry over.
 """
 import bpy
-from bpy.props import EnumProperty, FloatProperty, IntProperty, PointerProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty
 
 
 class KajiyaRenderSettings(bpy.types.PropertyGroup):
@@ -58,16 +58,38 @@ def _cpu_count():
         return max(1, os.cpu_count() or 1)
 
 
-classes = (KajiyaRenderSettings,)
+class KajiyaViewLayerSettings(bpy.types.PropertyGroup):
+    """Kajiya's passes that Blender has no toggle for (view_layer.kajiya)."""
+    use_pass_bounces: BoolProperty(
+        name="Bounces", default=False,
+        description="The terms of the rendering equation's Neumann series as passes: Bounce 0 (emission seen "
+                    "directly), Bounce 1 (direct light), ... and a last pass with every higher term; they sum to "
+                    "Combined")
+    bounce_passes: IntProperty(
+        name="Bounce Passes", default=3, min=1, max=32,
+        description="Number of single-term passes before the last one, which holds all higher terms")
+    use_denoising_data: BoolProperty(
+        name="Denoising Data", default=False,
+        description="Denoising Normal and Denoising Albedo passes, for the compositor's Denoise node")
+    use_pass_std_error: BoolProperty(
+        name="Std Error", default=False,
+        description="Per-pixel standard error of the Combined estimate (from its running variance)")
+    use_pass_sample_count: BoolProperty(
+        name="Sample Count", default=False, description="Samples taken in each pixel")
+
+
+classes = (KajiyaRenderSettings, KajiyaViewLayerSettings)
 
 
 def register():
     for cls in classes:
         bpy.utils.register_class(cls)
     bpy.types.Scene.kajiya = PointerProperty(type=KajiyaRenderSettings, name="Kajiya Render Settings")
+    bpy.types.ViewLayer.kajiya = PointerProperty(type=KajiyaViewLayerSettings, name="Kajiya View Layer Settings")
 
 
 def unregister():
+    del bpy.types.ViewLayer.kajiya
     del bpy.types.Scene.kajiya
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)

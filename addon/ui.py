@@ -50,7 +50,31 @@ class KAJIYA_RENDER_PT_light_paths(KajiyaButtonsPanel, bpy.types.Panel):
         layout.prop(context.scene.kajiya, "max_bounces", text="Total")
 
 
-classes = (KAJIYA_RENDER_PT_sampling, KAJIYA_RENDER_PT_light_paths)
+class KAJIYA_VIEWLAYER_PT_passes(KajiyaButtonsPanel, bpy.types.Panel):
+    bl_label = "Passes"
+    bl_context = "view_layer"
+
+    def draw(self, context):
+        from .passes import BLENDER_PASSES
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        view_layer = context.view_layer
+        col = layout.column(heading="Data", align=True)
+        for spec in BLENDER_PASSES:
+            col.prop(view_layer, spec.toggle, text=spec.name)
+        settings = view_layer.kajiya
+        col = layout.column(heading="Kajiya", align=True)
+        col.prop(settings, "use_pass_bounces")
+        sub = col.column()
+        sub.active = settings.use_pass_bounces
+        sub.prop(settings, "bounce_passes")
+        col.prop(settings, "use_denoising_data")
+        col.prop(settings, "use_pass_std_error")
+        col.prop(settings, "use_pass_sample_count")
+
+
+classes = (KAJIYA_RENDER_PT_sampling, KAJIYA_RENDER_PT_light_paths, KAJIYA_VIEWLAYER_PT_passes)
 
 
 def get_panels():

@@ -33,5 +33,6 @@ def export_scene(b_depsgraph, width, height, test_break=None):
     core_lights = lights.export_lights(b_depsgraph, core_camera.position, report)   # camera-relative, as the BVH
     scene = Scene(positions=geometry.positions, triangles=geometry.triangles,
                   material_idx=geometry.material_idx, materials=table.to_core(), normals=geometry.normals,
-                  world_radiance=core_world.radiance, world=core_world, lights=core_lights)
+                  world_radiance=core_world.radiance, world=core_world, lights=core_lights,
+                  object_index=geometry.object_index, uvs=geometry.uvs)
     return scene, core_camera, report

@@ -63,7 +63,7 @@ class MaterialTable:
     def __init__(self, report):
         self.report = report
         self.rows = {}        # material name (None for "no material") -> row
-        self.closures, self.names = [], []
+        self.closures, self.names, self.pass_index = [], [], []
 
     def row(self, b_mat):
         key = None if b_mat is None else b_mat.name_full
@@ -71,6 +71,7 @@ class MaterialTable:
             self.rows[key] = len(self.closures)
             self.closures.append(convert_material(b_mat, self.report))
             self.names.append(key or "<none>")
+            self.pass_index.append(0.0 if b_mat is None else float(b_mat.pass_index))
         return self.rows[key]
 
     def to_core(self):
@@ -79,7 +80,7 @@ class MaterialTable:
             return Materials(albedo=np.zeros((0, 3)), emission=np.zeros((0, 3)))
         kw = {k: np.array([c.rgb[k] for c in self.closures]) for k in _RGB}
         kw.update({k: np.array([c.par[k] for c in self.closures]) for k in _PARAM_OF})
-        return Materials(names=list(self.names), **kw)
+        return Materials(names=list(self.names), pass_index=np.array(self.pass_index), **kw)
 
 
 def _finite_rgb(value, fallback=(0.0, 0.0, 0.0)):

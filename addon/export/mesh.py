@@ -14,6 +14,8 @@ class MeshArrays:
     triangles: np.ndarray      # (T, 3) int64
     material_idx: np.ndarray   # (T,) int64 rows of the MaterialTable
     normals: np.ndarray        # (T, 3, 3) float64 world-space corner normals (Blender's, with flat/smooth/sharp)
+    object_index: np.ndarray = None  # (T,) float64 the object's pass_index
+    uvs: np.ndarray = None           # (T, 3, 2) float32 active UV map per corner (0 without one)
 
 
 @dataclass
@@ -23,6 +25,7 @@ class _ObjectMesh:
     slot: np.ndarray           # (T,) int32 material slot
     slot_rows: np.ndarray      # (S,) int64 MaterialTable row per slot
     normals: np.ndarray        # (T, 3, 3) float32 object-space corner normals
+    uvs: np.ndarray            # (T, 3, 2) float32 active UV map per corner
 
 
 def _read_mesh(b_obj, table):
@@ -46,9 +49,14 @@ def _read_mesh(b_obj, table):
         corner = np.empty(len(b_mesh.loops) * 3, np.float32)
         b_mesh.corner_normals.foreach_get("vector", corner)   # flat faces give their face normal
         normals = corner.reshape(-1, 3)[loops].reshape(-1, 3, 3)
+        uvs = np.zeros((nt, 3, 2), np.float32)
+        if b_mesh.uv_layers.active is not None:
+            uv = np.empty(len(b_mesh.loops) * 2, np.float32)
+            b_mesh.uv_layers.active.uv.foreach_get("vector", uv)
+            uvs = uv.reshape(-1, 2)[loops].reshape(-1, 3, 2)
         slots = [s.material for s in b_obj.material_slots] or [None]
         slot_rows = np.array([table.row(m) for m in slots], np.int64)
-        return _ObjectMesh(co.reshape(-1, 3), tri.reshape(-1, 3), slot, slot_rows, normals)
+        return _ObjectMesh(co.reshape(-1, 3), tri.reshape(-1, 3), slot, slot_rows, normals, uvs)
     finally:
         b_obj.to_mesh_clear()
 
@@ -56,7 +64,7 @@ def _read_mesh(b_obj, table):
 def export_meshes(b_depsgraph, table, report, test_break=None):
     """All visible geometry of the depsgraph in world space (float64)."""
     cache = {}          # instanced objects share one read: key = original object name
-    positions, triangles, material_idx, normals = [], [], [], []
+    positions, triangles, material_idx, normals, object_index, uvs = [], [], [], [], [], []
     n_vertices = 0
     for inst in b_depsgraph.object_instances:
         b_obj = inst.object
@@ -80,13 +88,15 @@ def export_meshes(b_depsgraph, table, report, test_break=None):
         m = np.array(inst.matrix_world, np.float64)
         positions.append(data.co.astype(np.float64) @ m[:3, :3].T + m[:3, 3])
         normals.append(_transform_normals(data.normals, m[:3, :3]))
+        object_index.append(np.full(len(data.tri), float(b_obj.pass_index)))
+        uvs.append(data.uvs)
         triangles.append(data.tri.astype(np.int64) + n_vertices)
         material_idx.append(data.slot_rows[np.clip(data.slot, 0, len(data.slot_rows) - 1)])
         n_vertices += len(data.co)
     if not positions:
         return MeshArrays(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64), np.zeros((0, 3, 3)))
     geometry = MeshArrays(np.concatenate(positions), np.concatenate(triangles), np.concatenate(material_idx),
-                          np.concatenate(normals))
+                          np.concatenate(normals), np.concatenate(object_index), np.concatenate(uvs))
     report.n_triangles = len(geometry.triangles)
     return geometry
 

@@ -42,7 +42,8 @@ def test_settings_mirror_cycles(kajiya):
 
 def test_panels_opened_to_kajiya(kajiya):
     panels = _panels_with("KAJIYA")
-    for name in ("KAJIYA_RENDER_PT_sampling", "KAJIYA_RENDER_PT_light_paths", "DATA_PT_camera", "DATA_PT_light",
+    for name in ("KAJIYA_RENDER_PT_sampling", "KAJIYA_RENDER_PT_light_paths", "KAJIYA_VIEWLAYER_PT_passes",
+                 "DATA_PT_camera", "DATA_PT_light",
                  "EEVEE_MATERIAL_PT_surface", "EEVEE_MATERIAL_PT_context_material", "EEVEE_WORLD_PT_surface",
                  "RENDER_PT_format", "RENDER_PT_color_management"):
         assert name in panels, name
