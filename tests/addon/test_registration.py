@@ -33,6 +33,7 @@ def test_engine_registered(kajiya):
 
 
 def test_settings_mirror_cycles(kajiya):
+    bpy.ops.wm.read_homefile(use_empty=True)            # defaults, whatever earlier tests loaded
     s = bpy.context.scene.kajiya
     assert s.samples == 64 and s.seed == 0 and s.time_limit == 0.0
     assert s.max_bounces == bpy.context.scene.cycles.max_bounces     # same default meaning as Cycles
