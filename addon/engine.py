@@ -29,6 +29,7 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
         for spec in specs:                                  # the result gets these passes besides Combined
             self.add_pass(spec.name, spec.channels, spec.chan_id, layer=layer)
         result = self.begin_result(0, 0, width, height, layer=layer)
+        self._stamp = {}
         try:
             self._render(depsgraph, b_scene, width, height, result, specs)
         except Exception as exc:                       # reported, never swallowed silently
@@ -36,6 +37,17 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
             self._fail(f"Kajiya: {type(exc).__name__}: {exc}")
         finally:
             self.end_result(result)
+        self._write_stamp()
+
+    def _write_stamp(self):
+        """Seed, samples and the relative error into the image's metadata (EXR header): only after end_result."""
+        if not self._stamp:
+            return
+        final = self.get_result()
+        if final is None:
+            return
+        for key, value in self._stamp.items():
+            final.stamp_data_add_field(key, value)
 
     def update_render_passes(self, scene=None, renderlayer=None):
         """Tell the compositor which sockets the Render Layers node has (before any render)."""
@@ -54,6 +66,10 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
             return
         settings = b_scene.kajiya.to_core(b_scene)
         settings.aovs, settings.bounce_passes = passes.core_request(specs)
+        if any(spec.name == "Std Error" for spec in specs):
+            # two independently scrambled halves: an honest error for stratified samples (measured: +7 % MSE on
+            # the Cornell box at 64 spp, calibration 1.01; one scramble's iid formula overstates it 3x)
+            settings.error_batches = 2
         window = output.film_window(b_scene, width, height, result)
         summary = f"{scene.describe()} | {report.n_triangles} triangles"
         if report.warnings:
@@ -68,6 +84,13 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
         film, stats = render(scene, camera, settings, should_stop=self.test_break, on_progress=on_progress)
         output.write_combined(result, film, window)
         output.write_passes(result, film, specs, window)
+        self._stamp = {"Kajiya Seed": str(settings.seed), "Kajiya Samples": str(stats.samples_done)}
+        line = f"Kajiya | Sample {stats.samples_done}/{settings.samples} | {summary}"
+        if settings.error_batches > 1:
+            rel, rel_se = film.relative_error()
+            self._stamp["Kajiya Relative Error"] = f"{rel:.5f} +- {rel_se:.5f}"
+            line += f" | rel. error {100 * rel:.2f} % (± {100 * rel_se:.2f} %)"
+        self.update_stats("", line)
         print(f"Kajiya: {stats.samples_done} spp, {stats.paths} paths in {stats.seconds:.2f} s "
               f"({stats.paths / max(stats.seconds, 1e-9):.0f} paths/s), {summary}")
 

@@ -34,6 +34,7 @@ class RenderSettings:
     prune: bool = True         # run only the stages the scene needs (same image bit for bit: a test)
     aovs: tuple = ()           # first-hit passes to compute (names in integrators/passes.py AOV_CHANNELS)
     bounce_passes: int = 0     # Neumann-term passes (Bounce 0 .. Bounce k-1+), 0 = none
+    error_batches: int = 1     # independent sample batches per pixel (B > 1: an honest Std Error, see Film)
     strategy: str = "MIS"      # MIS; LIGHT = light sampling alone (for strategy tests); BSDF = use_nee False
     seed: int = 0
     time_limit: float = 0.0    # seconds, 0 = none
@@ -92,7 +93,8 @@ def trace_wave(data, camera, settings, p0, p1, s0, s1):
     n_pix, n_smp = p1 - p0, s1 - s0
     pixel = np.tile(np.arange(p0, p1, dtype=np.int64), n_smp)
     sample = np.repeat(np.arange(s0, s1, dtype=np.uint64), n_pix)
-    sampler = Sampler(stratified=settings.stratified, stratified_dims=STRATIFIED_DIMS)
+    sampler = Sampler(stratified=settings.stratified, stratified_dims=STRATIFIED_DIMS,
+                      batches=settings.error_batches)
     keys = sampler.keys(settings.seed, pixel, sample)
     o, d, t_max = generate_rays(camera, pixel, film_jitter(sampler, keys), data.accel.origin)
     path_settings = PathSettings(max_bounces=settings.max_bounces, rr_depth=settings.rr_depth,
@@ -100,15 +102,20 @@ def trace_wave(data, camera, settings, p0, p1, s0, s1):
                                  light_samples=max(1, settings.light_samples), prune=settings.prune,
                                  strategy=settings.strategy)
     request = _pass_request(settings, camera, data.accel.origin)
+    passes = None
     if request.empty:
         L = radiance(data, o, d, t_max, keys, path_settings).reshape(n_smp, n_pix, 3)
-        return L.sum(axis=0), (L * L).sum(axis=0), n_smp, None
-    acc = radiance(data, o, d, t_max, keys, path_settings, request)
-    L = acc.L.reshape(n_smp, n_pix, 3)
-    passes = {name: value.reshape(n_smp, n_pix, -1).sum(axis=0) for name, value in acc.aov.items()}
-    for i, name in enumerate(bounce_pass_names(request.bounces)):
-        passes[name] = acc.terms[:, i].reshape(n_smp, n_pix, 3).sum(axis=0)
-    return L.sum(axis=0), (L * L).sum(axis=0), n_smp, passes
+    else:
+        acc = radiance(data, o, d, t_max, keys, path_settings, request)
+        L = acc.L.reshape(n_smp, n_pix, 3)
+        passes = {name: value.reshape(n_smp, n_pix, -1).sum(axis=0) for name, value in acc.aov.items()}
+        for i, name in enumerate(bounce_pass_names(request.bounces)):
+            passes[name] = acc.terms[:, i].reshape(n_smp, n_pix, 3).sum(axis=0)
+    b = max(1, settings.error_batches)
+    batch_of = np.arange(s0, s1) % b                                     # sample s belongs to batch s mod B
+    batch_sum = np.stack([L[batch_of == j].sum(axis=0) for j in range(b)], axis=1)   # (n_pix, B, 3)
+    batch_count = np.bincount(batch_of, minlength=b)
+    return L.sum(axis=0), (L * L).sum(axis=0), n_smp, passes, batch_sum, batch_count
 
 
 def _pass_request(settings, camera, origin):
@@ -126,7 +133,7 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     """
     start = time.perf_counter()
     data = prepare(scene, camera, settings.prune)
-    film = Film(camera.width, camera.height)
+    film = Film(camera.width, camera.height, batches=settings.error_batches)
     stats = RenderStats(triangles_dropped=data.accel.n_dropped)
     n_pixels = camera.width * camera.height
     total = n_pixels * settings.samples
@@ -155,8 +162,8 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
             wait([pending[0][0]], timeout=0.1, return_when=FIRST_COMPLETED)
             while pending and pending[0][0].done():   # accumulate strictly in submission order
                 f, (p0, p1, s0, s1) = pending.pop(0)
-                L_sum, L_sq, n, passes = f.result()
-                film.add(slice(p0, p1), L_sum, L_sq, n, passes)
+                L_sum, L_sq, n, passes, batch_sum, batch_count = f.result()
+                film.add(slice(p0, p1), L_sum, L_sq, n, passes, batch_sum, batch_count)
                 stats.paths += (p1 - p0) * n
             now = time.perf_counter()
             if on_progress is not None and now - last_report >= progress_interval:

@@ -25,16 +25,26 @@ class SampleKeys:
 
 
 class Sampler:
-    def __init__(self, stratified=True, stratified_dims=14):
+    """``batches`` = B splits a pixel's samples into B interleaved sequences (sample s belongs to batch s mod B, at
+    index s // B), each with its own scramble: B independent randomized-QMC estimates of the pixel, whose spread
+    gives an honest standard error (one scramble's samples are not independent, so their sample variance
+    overstates the error of a stratified mean)."""
+
+    def __init__(self, stratified=True, stratified_dims=14, batches=1):
         self.stratified = bool(stratified)
         self.stratified_dims = int(stratified_dims) if stratified else 0   # dims [0, n) come from Sobol
+        self.batches = max(1, int(batches))
 
     def keys(self, seed, pixel, sample):
         sample = np.asarray(sample, np.uint64)
-        hi = (sample >> np.uint64(32)).astype(np.uint32)
+        batch = sample % np.uint64(self.batches)
+        index = sample // np.uint64(self.batches)
+        hi = (index >> np.uint64(32)).astype(np.uint32)
         pixel_key = rng.pcg(rng.pcg(np.uint32(seed & 0xFFFFFFFF) ^ np.uint32(0x2545F491))
                             ^ np.asarray(pixel, np.uint32)) ^ rng.pcg(hi)
-        return SampleKeys(pixel_key, (sample & np.uint64(0xFFFFFFFF)).astype(np.uint32),
+        if self.batches > 1:
+            pixel_key = rng.pcg(pixel_key ^ rng.pcg(batch.astype(np.uint32) + np.uint32(0x51ED27)))
+        return SampleKeys(pixel_key, (index & np.uint64(0xFFFFFFFF)).astype(np.uint32),
                           rng.path_keys(seed, pixel, sample))
 
     def get1d(self, keys, dim):

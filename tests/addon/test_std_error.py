@@ -1,0 +1,53 @@
+"""Std Error is calibrated: on scenes with a Cycles reference, RMS(true error) / RMS(Std Error) is in [0.75, 1.33];
+the relative error reaches the stats and the EXR header."""
+import bpy
+import numpy as np
+import pytest
+
+from kajiya_testing import REPO
+
+
+def _calibration(name, size, batches):
+    import OpenEXR
+    from kajiya.addon.export import export_scene
+    from kajiya.engine_core import RenderSettings, render
+    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / f"{name}.blend"))
+    scene, camera, _ = export_scene(bpy.context.evaluated_depsgraph_get(), *size)
+    with OpenEXR.File(str(REPO / "tests" / "refs" / f"{name}_cycles.exr")) as f:
+        ref = np.asarray(f.channels()["RGB"].pixels, np.float64)
+        ref_se = np.asarray(f.channels()["stderr"].pixels, np.float64)
+    film, _ = render(scene, camera, RenderSettings(samples=64, max_bounces=bpy.context.scene.kajiya.max_bounces,
+                                                   seed=3, error_batches=batches))
+    true_ms = np.mean((film.mean() - ref) ** 2) - np.mean(ref_se ** 2)      # the reference's noise removed
+    return np.sqrt(true_ms) / np.sqrt(np.mean(film.std_error() ** 2))
+
+
+@pytest.mark.parametrize("name,size", [("cornell_box", (256, 256)), ("spheres", (128, 96))])
+def test_std_error_is_calibrated(kajiya, name, size):
+    ratio = _calibration(name, size, batches=2)
+    # measured: 1.01 (Cornell box), 1.02 (spheres)
+    assert 0.75 <= ratio <= 1.33, ratio
+
+
+def test_iid_formula_on_stratified_samples_is_not_calibrated(kajiya):
+    # negative control: one scramble's sample variance overstates the error of the stratified mean (measured 0.32)
+    assert _calibration("cornell_box", (256, 256), batches=1) < 0.75
+
+
+def test_relative_error_in_exr_header(kajiya, tmp_path):
+    import OpenEXR
+    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / "furnace.blend"))
+    scene = bpy.context.scene
+    scene.render.engine = 'KAJIYA'
+    scene.kajiya.samples, scene.kajiya.seed = 8, 42
+    scene.view_layers[0].kajiya.use_pass_std_error = True
+    scene.render.image_settings.file_format = 'OPEN_EXR'
+    scene.render.use_stamp = True
+    scene.render.filepath = str(tmp_path / "stamped.exr")
+    scene.render.use_file_extension = False
+    bpy.ops.render.render(write_still=True)
+    with OpenEXR.File(str(tmp_path / "stamped.exr")) as f:
+        header = {k: str(v) for k, v in f.header().items()}
+    joined = " ".join(f"{k}={v}" for k, v in header.items())
+    assert "Kajiya Seed" in joined and "42" in header.get("Kajiya Seed", joined), joined[:500]
+    assert "Kajiya Relative Error" in joined, joined[:500]
