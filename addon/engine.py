@@ -79,6 +79,7 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
             output.write_combined(result, film, window)
             self.update_result(result)
             self.update_progress(min(fraction, 1.0))
+            self.update_memory_stats(*_memory_mb())
             self.update_stats("", f"Kajiya | Sample {film.samples_min}/{settings.samples} | {summary}")
 
         film, stats = render(scene, camera, settings, should_stop=self.test_break, on_progress=on_progress)
@@ -97,6 +98,21 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
     def _fail(self, message):
         self.report({'ERROR'}, message)
         self.error_set(message)
+
+
+def _memory_mb():
+    """(used, peak) resident memory of this process in MiB, for Blender's status bar."""
+    try:
+        import resource
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0      # KiB on Linux
+    except (ImportError, ValueError):
+        return 0.0, 0.0
+    try:
+        with open("/proc/self/statm") as fh:
+            used = int(fh.read().split()[1]) * 4096 / 2 ** 20
+    except OSError:
+        used = peak
+    return float(used), float(peak)
 
 
 def render_size(b_scene):

@@ -16,12 +16,15 @@ def film_window(b_scene, width, height, result):
 
 
 def write_combined(result, film, window=(0, 0)):
-    """Write the film's pixel means as the Combined pass (RGBA, alpha 1: geometry or world is seen everywhere)."""
+    """Write the film's pixel means as the Combined pass (RGBA, premultiplied). Alpha is 1 where geometry or the
+    world is seen; with a transparent film it is the fraction of samples that hit geometry."""
     w, h = result.resolution_x, result.resolution_y
     x0, y0 = window
     rgb = film.mean()[::-1]                                   # film rows run top down, Blender's bottom up
     rgba = np.ones((h, w, 4), np.float32)
     rgba[..., :3] = rgb[y0:y0 + h, x0:x0 + w]
+    if "Alpha" in film.passes:
+        rgba[..., 3] = film.pass_mean("Alpha")[::-1][y0:y0 + h, x0:x0 + w, 0]
     combined = result.layers[0].passes["Combined"]
     combined.rect.foreach_set(np.ascontiguousarray(rgba).ravel())
 

@@ -47,7 +47,8 @@ class KajiyaRenderSettings(bpy.types.PropertyGroup):
         return RenderSettings(samples=self.samples, max_bounces=self.max_bounces, seed=self.seed,
                               time_limit=self.time_limit, threads=threads or _cpu_count(),
                               light_samples=self.light_samples, estimator=self.estimator,
-                              stratified=self.sampling_pattern == 'SOBOL_BURLEY')
+                              stratified=self.sampling_pattern == 'SOBOL_BURLEY',
+                              transparent=bool(b_scene.render.film_transparent))
 
 
 def _cpu_count():

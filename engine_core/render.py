@@ -35,6 +35,7 @@ class RenderSettings:
     aovs: tuple = ()           # first-hit passes to compute (names in integrators/passes.py AOV_CHANNELS)
     bounce_passes: int = 0     # Neumann-term passes (Bounce 0 .. Bounce k-1+), 0 = none
     error_batches: int = 1     # independent sample batches per pixel (B > 1: an honest Std Error, see Film)
+    transparent: bool = False  # transparent film: the world seen directly goes to alpha 0 (an "Alpha" film pass)
     strategy: str = "MIS"      # MIS; LIGHT = light sampling alone (for strategy tests); BSDF = use_nee False
     seed: int = 0
     time_limit: float = 0.0    # seconds, 0 = none
@@ -111,6 +112,8 @@ def trace_wave(data, camera, settings, p0, p1, s0, s1):
         passes = {name: value.reshape(n_smp, n_pix, -1).sum(axis=0) for name, value in acc.aov.items()}
         for i, name in enumerate(bounce_pass_names(request.bounces)):
             passes[name] = acc.terms[:, i].reshape(n_smp, n_pix, 3).sum(axis=0)
+        if request.transparent:
+            passes["Alpha"] = acc.alpha.reshape(n_smp, n_pix, 1).sum(axis=0)
     b = max(1, settings.error_batches)
     batch_of = np.arange(s0, s1) % b                                     # sample s belongs to batch s mod B
     batch_sum = np.stack([L[batch_of == j].sum(axis=0) for j in range(b)], axis=1)   # (n_pix, B, 3)
@@ -121,7 +124,8 @@ def trace_wave(data, camera, settings, p0, p1, s0, s1):
 def _pass_request(settings, camera, origin):
     m = np.asarray(camera.world_from_camera, np.float64)
     return PassRequest(aovs=tuple(settings.aovs), bounces=int(settings.bounce_passes),
-                       eye=m[:3, 3] - np.asarray(origin, np.float64), forward=-m[:3, 2] / np.linalg.norm(m[:3, 2]))
+                       eye=m[:3, 3] - np.asarray(origin, np.float64), forward=-m[:3, 2] / np.linalg.norm(m[:3, 2]),
+                       transparent=bool(settings.transparent))
 
 
 def render(scene, camera, settings, should_stop=None, on_progress=None, progress_interval=1.0):

@@ -34,10 +34,11 @@ class PassRequest:
     bounces: int = 0          # number of Neumann-term passes (0 = none)
     eye: np.ndarray = field(default_factory=lambda: np.zeros(3))       # camera position, accelerator frame
     forward: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))  # view axis (unit)
+    transparent: bool = False  # Blender's Film > Transparent: the world seen directly is alpha 0, not in Combined
 
     @property
     def empty(self):
-        return not self.aovs and not self.bounces
+        return not self.aovs and not self.bounces and not self.transparent
 
 
 class Accumulator:
@@ -46,6 +47,7 @@ class Accumulator:
     def __init__(self, n, request):
         self.request = request
         self.L = np.zeros((n, 3))
+        self.alpha = np.ones(n)                 # coverage: 0 where the camera ray saw the (transparent) world
         k = request.bounces
         self.terms = np.zeros((n, k, 3)) if k else None
         self.aov = {name: np.zeros((n, AOV_CHANNELS[name])) for name in request.aovs}

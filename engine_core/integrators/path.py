@@ -256,9 +256,12 @@ def _gather_escaped(table, acc, path, d, escaped, mis, depth):
         Le = world_light.eval_radiance(table.world, d_esc)
         if mis:
             Le = Le * mis.bsdf_weight(sub, selection.pdf_escape(table, d_esc))[:, None]
-        acc.add(path.row[rows], beta * Le, depth)
         if depth == 0:
             acc.set("Environment", path.row[rows], Le)
+        if not (depth == 0 and acc.request.transparent):
+            acc.add(path.row[rows], beta * Le, depth)
+    if depth == 0 and acc.request.transparent:
+        acc.alpha[path.row[rows]] = 0.0
     if len(table.lights):
         sun_idx, Le_sun = analytic.escaped_radiance(table.lights, d_esc)       # (S,), (n, S, 3)
         for j, s in enumerate(sun_idx):

@@ -58,6 +58,8 @@ def test_cancel_returns_within_a_wave_and_normalises_per_pixel():
     # pixels may hold different sample counts; each is normalised by its own count
     assert np.all(img <= 1.0 / (1 - 0.7) * 3)
     assert time.perf_counter() - start < 30
+    import threading
+    assert not [t for t in threading.enumerate() if t.name.startswith("kajiya")]    # no worker left behind
 
 
 def test_time_limit_stops_the_render():
