@@ -79,7 +79,8 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
             output.write_combined(result, film, window)
             self.update_result(result)
             self.update_progress(min(fraction, 1.0))
-            self.update_memory_stats(*_memory_mb())
+            used, peak = _memory_mb()
+            self.update_memory_stats(memory_used=used, memory_peak=peak)
             self.update_stats("", f"Kajiya | Sample {film.samples_min}/{settings.samples} | {summary}")
 
         film, stats = render(scene, camera, settings, should_stop=self.test_break, on_progress=on_progress)
