@@ -88,6 +88,10 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
         output.write_passes(result, film, specs, window)
         self._stamp = {"Kajiya Seed": str(settings.seed), "Kajiya Samples": str(stats.samples_done)}
         line = f"Kajiya | Sample {stats.samples_done}/{settings.samples} | {summary}"
+        if stats.nan_samples:
+            message = f"{stats.nan_samples} non-finite samples dropped (NaN firewall)"
+            self.report({'WARNING'}, message)
+            line += f" | {message}"
         if settings.error_batches > 1:
             rel, rel_se = film.relative_error()
             self._stamp["Kajiya Relative Error"] = f"{rel:.5f} +- {rel_se:.5f}"

@@ -36,6 +36,7 @@ class Accel:
         self.normals = n / np.where(length > 0.0, length, 1.0)  # (T', 3) float64 unit geometric normals
         self.n_dropped = int(len(tri) - len(self.tri_idx))
         self.rays = 0                 # rays traced so far (closest-hit and shadow)
+        self.bad_rays = 0             # non-finite rays kept from Embree
         self.seconds = 0.0            # thread-seconds spent inside Embree's run()
         self._lock = threading.Lock()
         self._scene = None
@@ -54,11 +55,14 @@ class Accel:
         if self._scene is None or n == 0:
             return Hits.misses(n)
         far = _t_far(n, t_max)
-        o, d = np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32)
+        o, d, ok = self._finite_rays(o, d)
         start = time.perf_counter()
         r = self._scene.run(o, d, dists=far, output=1)
         self._count(n, start)
-        return Hits(t=r["tfar"], prim=r["primID"].astype(np.int64), u=r["u"], v=r["v"])
+        prim = r["primID"].astype(np.int64)
+        if ok is not None:
+            prim[~ok] = -1
+        return Hits(t=r["tfar"], prim=prim, u=r["u"], v=r["v"])
 
     def occluded(self, o, d, t_max):
         """True where anything blocks o + t d for t in (0, t_max); (N,) bool."""
@@ -66,11 +70,25 @@ class Accel:
         if self._scene is None or n == 0:
             return np.zeros(n, bool)
         far = _t_far(n, t_max)
-        o, d = np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32)
+        o, d, ok = self._finite_rays(o, d)
         start = time.perf_counter()
         r = self._scene.run(o, d, dists=far, query="OCCLUDED")
         self._count(n, start)
-        return r != -1
+        return (r != -1) if ok is None else (r != -1) & ok
+
+    def _finite_rays(self, o, d):
+        """Contiguous float32 rays with every non-finite one replaced by a harmless ray (it never reaches Embree);
+        returns (o, d, ok) with ok None when all were finite."""
+        o, d = np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32)
+        ok = np.isfinite(o).all(axis=1) & np.isfinite(d).all(axis=1)
+        if ok.all():
+            return o, d, None
+        with self._lock:
+            self.bad_rays += int(np.count_nonzero(~ok))
+        o, d = o.copy(), d.copy()
+        o[~ok] = 0.0
+        d[~ok] = (0.0, 0.0, 1.0)
+        return o, d, ok
 
     def _count(self, n, start):
         elapsed = time.perf_counter() - start

@@ -27,7 +27,7 @@ class Film:
             self.batch_count[pixels] += batch_count
         self.sum[pixels] += L_sum
         self.sum_sq[pixels] += L_sq_sum
-        self.count[pixels] += n_samples
+        self.count[pixels] += n_samples          # a scalar, or (n_pixels,) per-pixel counts
         for name, value in (passes or {}).items():
             if name not in self.passes:
                 self.passes[name] = np.zeros((len(self.count), value.shape[1]))

@@ -36,6 +36,7 @@ class RenderSettings:
     bounce_passes: int = 0     # Neumann-term passes (Bounce 0 .. Bounce k-1+), 0 = none
     error_batches: int = 1     # independent sample batches per pixel (B > 1: an honest Std Error, see Film)
     transparent: bool = False  # transparent film: the world seen directly goes to alpha 0 (an "Alpha" film pass)
+    debug_nan: bool = False    # raise NonFiniteSample at the first non-finite sample (pixel and sample ids)
     strategy: str = "MIS"      # MIS; LIGHT = light sampling alone (for strategy tests); BSDF = use_nee False
     seed: int = 0
     time_limit: float = 0.0    # seconds, 0 = none
@@ -51,6 +52,8 @@ class RenderStats:
     cancelled: bool = False
     triangles_dropped: int = 0  # degenerate or non-finite triangles left out of the BVH
     rays: int = 0              # Embree queries (closest hit + shadow)
+    nan_samples: int = 0       # non-finite samples dropped by the NaN firewall
+    bad_rays: int = 0          # non-finite rays kept from Embree (treated as misses / unoccluded)
     embree_seconds: float = 0.0  # thread-seconds inside Embree's run()
 
 
@@ -89,8 +92,16 @@ def waves(n_pixels, n_samples, wave_size):
             yield 0, n_pixels, s, min(s + per, n_samples)
 
 
+class NonFiniteSample(FloatingPointError):
+    """Raised by the NaN firewall in debug mode (RenderSettings.debug_nan) at the first non-finite sample."""
+
+
 def trace_wave(data, camera, settings, p0, p1, s0, s1):
-    """Trace samples [s0, s1) of pixels [p0, p1); returns per-pixel (sum L, sum L², n) float64."""
+    """Trace samples [s0, s1) of pixels [p0, p1).
+
+    Returns a WaveResult: per-pixel sums of L and L² (float64), sample counts, other passes, batch sums and counts.
+    The NaN firewall: a sample whose radiance is not finite is dropped (its pixel does not count it) and counted.
+    """
     n_pix, n_smp = p1 - p0, s1 - s0
     pixel = np.tile(np.arange(p0, p1, dtype=np.int64), n_smp)
     sample = np.repeat(np.arange(s0, s1, dtype=np.uint64), n_pix)
@@ -103,22 +114,49 @@ def trace_wave(data, camera, settings, p0, p1, s0, s1):
                                  light_samples=max(1, settings.light_samples), prune=settings.prune,
                                  strategy=settings.strategy)
     request = _pass_request(settings, camera, data.accel.origin)
-    passes = None
-    if request.empty:
-        L = radiance(data, o, d, t_max, keys, path_settings).reshape(n_smp, n_pix, 3)
-    else:
-        acc = radiance(data, o, d, t_max, keys, path_settings, request)
-        L = acc.L.reshape(n_smp, n_pix, 3)
-        passes = {name: value.reshape(n_smp, n_pix, -1).sum(axis=0) for name, value in acc.aov.items()}
-        for i, name in enumerate(bounce_pass_names(request.bounces)):
-            passes[name] = acc.terms[:, i].reshape(n_smp, n_pix, 3).sum(axis=0)
-        if request.transparent:
-            passes["Alpha"] = acc.alpha.reshape(n_smp, n_pix, 1).sum(axis=0)
+    acc = radiance(data, o, d, t_max, keys, path_settings, request)
+    finite = np.all(np.isfinite(acc.L), axis=1)
+    n_bad = int(np.count_nonzero(~finite))
+    if n_bad:
+        if settings.debug_nan:
+            first = int(np.flatnonzero(~finite)[0])
+            raise NonFiniteSample(f"non-finite radiance {acc.L[first]} at pixel {int(pixel[first])}, "
+                                  f"sample {int(sample[first])}")
+        _drop_rows(acc, ~finite)
+    valid = finite.reshape(n_smp, n_pix)
+    L = acc.L.reshape(n_smp, n_pix, 3)
+    passes = {name: value.reshape(n_smp, n_pix, -1).sum(axis=0) for name, value in acc.aov.items()}
+    for i, name in enumerate(bounce_pass_names(request.bounces)):
+        passes[name] = acc.terms[:, i].reshape(n_smp, n_pix, 3).sum(axis=0)
+    if request.transparent:
+        passes["Alpha"] = acc.alpha.reshape(n_smp, n_pix, 1).sum(axis=0)
     b = max(1, settings.error_batches)
     batch_of = np.arange(s0, s1) % b                                     # sample s belongs to batch s mod B
-    batch_sum = np.stack([L[batch_of == j].sum(axis=0) for j in range(b)], axis=1)   # (n_pix, B, 3)
-    batch_count = np.bincount(batch_of, minlength=b)
-    return L.sum(axis=0), (L * L).sum(axis=0), n_smp, passes, batch_sum, batch_count
+    batch_sum = np.stack([L[batch_of == j].sum(axis=0) for j in range(b)], axis=1)           # (n_pix, B, 3)
+    batch_count = np.stack([valid[batch_of == j].sum(axis=0) for j in range(b)], axis=1)     # (n_pix, B)
+    return WaveResult(L.sum(axis=0), (L * L).sum(axis=0), valid.sum(axis=0), passes or None, batch_sum,
+                      batch_count, n_bad)
+
+
+@dataclass
+class WaveResult:
+    L_sum: np.ndarray        # (n_pix, 3) sum of L over the wave's valid samples
+    L_sq_sum: np.ndarray     # (n_pix, 3) sum of L^2
+    count: np.ndarray        # (n_pix,) valid samples per pixel
+    passes: dict             # name -> (n_pix, C) sums, or None
+    batch_sum: np.ndarray    # (n_pix, B, 3)
+    batch_count: np.ndarray  # (n_pix, B)
+    n_bad: int               # non-finite samples dropped
+
+
+def _drop_rows(acc, bad):
+    """Zero every output of the paths in ``bad``: they reach neither the film nor any pass."""
+    acc.L[bad] = 0.0
+    if acc.terms is not None:
+        acc.terms[bad] = 0.0
+    for value in acc.aov.values():
+        value[bad] = 0.0
+    acc.alpha[bad] = 0.0
 
 
 def _pass_request(settings, camera, origin):
@@ -166,15 +204,17 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
             wait([pending[0][0]], timeout=0.1, return_when=FIRST_COMPLETED)
             while pending and pending[0][0].done():   # accumulate strictly in submission order
                 f, (p0, p1, s0, s1) = pending.pop(0)
-                L_sum, L_sq, n, passes, batch_sum, batch_count = f.result()
-                film.add(slice(p0, p1), L_sum, L_sq, n, passes, batch_sum, batch_count)
-                stats.paths += (p1 - p0) * n
+                w = f.result()
+                film.add(slice(p0, p1), w.L_sum, w.L_sq_sum, w.count, w.passes, w.batch_sum, w.batch_count)
+                stats.paths += (p1 - p0) * (s1 - s0)
+                stats.nan_samples += w.n_bad
             now = time.perf_counter()
             if on_progress is not None and now - last_report >= progress_interval:
                 last_report = now
                 on_progress(film, stats.paths / max(total, 1))
     stats.samples_done = film.samples_min
     stats.rays, stats.embree_seconds = data.accel.rays, data.accel.seconds
+    stats.bad_rays = data.accel.bad_rays
     stats.seconds = time.perf_counter() - start
     if on_progress is not None:
         on_progress(film, stats.paths / max(total, 1))

@@ -168,6 +168,14 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
     light_hits = len(table.lights) > 0 and analytic.hittable(table.lights).any()
     path = _Path(len(o), keys)
     for depth in range(max_bounces + 2):
+        ok = np.isfinite(o).all(axis=1) & np.isfinite(d).all(axis=1)
+        if not ok.all():        # a non-finite ray poisons its sample (the NaN firewall drops it) and stops here
+            acc.L[path.row[~ok]] = np.nan
+            path.take(ok)
+            o, d = o[ok], d[ok]
+            t_max = None if t_max is None else t_max[ok]
+            if len(path) == 0:
+                break
         hits = scene.accel.intersect(o, d, t_max)
         hit = hits.hit
         if light_hits:
@@ -217,6 +225,7 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
         if len(path) == 0:
             break
     return acc if request is not None else acc.L
+
 
 
 def _record_first_hit(scene, acc, rows, si, hits, bsdf, Le):

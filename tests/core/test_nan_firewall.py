@@ -1,0 +1,66 @@
+"""The NaN firewall: non-finite samples are counted exactly, dropped per pixel, never reach the film or Embree."""
+import numpy as np
+import pytest
+
+import importlib
+
+render_module = importlib.import_module("engine_core.render")   # the package exports a function of that name
+from engine_core import RenderSettings, render
+from engine_core.render import NonFiniteSample
+
+from analytic_scenes import closed_box_scene, look_at_camera
+
+render_module = importlib.import_module("engine_core.render")   # the package exports a function of that name
+
+
+def _poisoned_generate_rays(every=7):
+    real = render_module.generate_rays
+    injected = []
+
+    def generate(camera, pixel, u_film, origin):
+        o, d, t_max = real(camera, pixel, u_film, origin)
+        bad = (pixel % every == 0) & (u_film[:, 0] < 0.5)        # about half the samples of every 7th pixel
+        d = d.copy()
+        d[bad] = np.nan
+        injected.append(int(bad.sum()))
+        return o, d, t_max
+    return generate, injected
+
+
+def test_bad_samples_are_counted_exactly_and_dropped(monkeypatch):
+    generate, injected = _poisoned_generate_rays()
+    monkeypatch.setattr(render_module, "generate_rays", generate)
+    camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(16, 16))
+    film, stats = render(closed_box_scene(), camera, RenderSettings(samples=8, use_nee=False, rr_depth=1 << 30,
+                                                                    max_bounces=2))
+    assert sum(injected) > 50
+    assert stats.nan_samples == sum(injected)
+    assert film.count.sum() == 16 * 16 * 8 - sum(injected)
+    img = film.mean()
+    assert np.all(np.isfinite(img))
+    # the surviving samples still give the exact series value: dropped samples did not bias their pixels
+    assert np.allclose(img[film.count.reshape(16, 16) > 0], 1.0 - 0.8 ** 4, atol=1e-12)
+    assert stats.bad_rays == 0                                    # none reached Embree
+
+
+def test_debug_setting_raises_at_the_first_bad_sample(monkeypatch):
+    generate, _ = _poisoned_generate_rays()
+    monkeypatch.setattr(render_module, "generate_rays", generate)
+    camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), size=(8, 8))
+    with pytest.raises(NonFiniteSample, match=r"at pixel \d+, sample \d+") as info:
+        render(closed_box_scene(), camera, RenderSettings(samples=2, debug_nan=True, threads=1))
+    pixel = int(str(info.value).split("at pixel ")[1].split(",")[0])
+    assert pixel % 7 == 0                                         # one of the poisoned pixels
+
+
+def test_non_finite_rays_never_reach_embree():
+    from engine_core.accel import Accel
+    from analytic_scenes import cube
+    v, t = cube()
+    accel = Accel(v, t, origin=np.zeros(3))
+    o = np.array([[0, 0, 0], [np.nan, 0, 0], [0, 0, 0]], np.float32)
+    d = np.array([[0, 0, 1], [0, 0, 1], [np.inf, 0, 0]], np.float32)
+    hits = accel.intersect(o, d)
+    assert hits.prim[0] >= 0 and hits.prim[1] == -1 and hits.prim[2] == -1
+    assert accel.bad_rays == 2
+    assert not accel.occluded(o, d, 10.0)[1:].any()
