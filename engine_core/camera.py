@@ -21,9 +21,15 @@ def generate_rays(camera, pixel, u_film, origin):
     row = (pixel // camera.width).astype(np.float64) + u_film[:, 1]
     x = x0 + (x1 - x0) * (col / camera.width)
     y = y1 - (y1 - y0) * (row / camera.height)
+    m = np.asarray(camera.world_from_camera, np.float64)
+    if camera.orthographic:
+        start = np.stack([x, y, np.zeros_like(x)], axis=-1) @ m[:3, :3].T + (m[:3, 3] - np.asarray(origin))
+        d = np.broadcast_to(normalize(-m[:3, 2][None, :]), start.shape)
+        t_max = np.full(len(x), min(camera.clip_end - camera.clip_start, 3.0e38))
+        o = start + d * camera.clip_start
+        return o.astype(np.float32), np.ascontiguousarray(d, np.float32), t_max.astype(np.float32)
     local = np.stack([x, y, -np.ones_like(x)], axis=-1)
     cos_axis = 1.0 / np.sqrt(dot(local, local))            # cosine between the ray and the view axis
-    m = np.asarray(camera.world_from_camera, np.float64)
     d = (local @ m[:3, :3].T) * cos_axis[:, None]
     d = normalize(d)
     t_min = camera.clip_start / cos_axis

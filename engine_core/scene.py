@@ -77,13 +77,15 @@ class Materials:
 
 @dataclass
 class Camera:
-    """A pinhole camera; the image plane sits at z = -1 in camera space (Blender's camera looks down -z)."""
+    """A pinhole camera (image plane at z = -1 in camera space, Blender's camera looking down -z) or an
+    orthographic one (rays parallel to -z from the plane z = 0, ``frame`` in meters)."""
     world_from_camera: np.ndarray  # (4, 4) float64, rigid transform (scale removed)
     frame: tuple                   # (x_min, x_max, y_min, y_max) of the image plane at z = -1, camera space
     width: int                     # pixels
     height: int                    # pixels
     clip_start: float = 0.0        # meters along the view axis
     clip_end: float = np.inf       # meters along the view axis
+    orthographic: bool = False     # parallel rays along -z; ``frame`` is then the view's extent in meters
 
     @property
     def position(self):

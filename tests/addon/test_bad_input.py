@@ -1,0 +1,104 @@
+"""Cameras, resolutions and meshes at their extremes through bpy: each renders, or fails with a clear error."""
+import bpy
+import numpy as np
+import pytest
+
+from kajiya_testing import REPO, render_cycles, render_to_exr
+
+
+def _furnace(samples=2):
+    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / "furnace.blend"))
+    scene = bpy.context.scene
+    scene.render.engine = 'KAJIYA'
+    scene.kajiya.samples = samples
+    return scene
+
+
+def test_orthographic_camera_matches_cycles(kajiya, tmp_path):
+    scene = _furnace(samples=16)
+    scene.camera.data.type = 'ORTHO'
+    scene.camera.data.ortho_scale = 3.0
+    kaj = render_to_exr(scene, tmp_path / "k.exr")[..., :3]
+    cyc = render_cycles(scene, tmp_path / "c.exr", 16)[..., :3]
+    sphere = np.abs(kaj - 0.8).max(axis=2) < 1e-4
+    assert sphere.mean() > 0.2
+    assert np.mean(np.abs(kaj - cyc).max(axis=2) < 0.02) > 0.97       # the same silhouette, pixel for pixel
+
+
+@pytest.mark.parametrize("fov_deg", [1.0, 175.0])
+def test_extreme_fields_of_view_render_finite(kajiya, tmp_path, fov_deg):
+    scene = _furnace()
+    scene.camera.data.angle = np.radians(fov_deg)
+    img = render_to_exr(scene, tmp_path / "fov.exr")
+    assert np.all(np.isfinite(img))
+    assert img[..., :3].min() >= 0.8 - 1e-5                        # sphere (0.8) or world (1.0) only
+
+
+def test_clip_start_and_end_are_honoured(kajiya, tmp_path):
+    scene = _furnace()
+    base = render_to_exr(scene, tmp_path / "base.exr")[..., 0]
+    distance = (scene.camera.location - scene.objects["Sphere"].location).length if "Sphere" in scene.objects \
+        else scene.camera.location.length
+    scene.camera.data.clip_end = distance - 1.5                       # the sphere lies beyond clip_end
+    far = render_to_exr(scene, tmp_path / "far.exr")[..., 0]
+    scene.camera.data.clip_end = 1000.0
+    scene.camera.data.clip_start = distance + 1.5                      # the sphere lies before clip_start
+    near = render_to_exr(scene, tmp_path / "near.exr")[..., 0]
+    assert base.min() < 0.81 and np.all(far == 1.0) and np.all(near == 1.0)
+
+
+@pytest.mark.parametrize("size", [(4, 4), (4, 8192)])        # Blender's smallest is 4 x 4
+def test_tiny_and_extreme_aspect_resolutions(kajiya, tmp_path, size):
+    scene = _furnace(samples=1)
+    scene.render.resolution_x, scene.render.resolution_y = size
+    img = render_to_exr(scene, tmp_path / "r.exr")
+    assert img.shape[:2] == (size[1], size[0]) and np.all(np.isfinite(img))
+
+
+def test_camera_inside_a_closed_unlit_box_is_exactly_black(kajiya, tmp_path):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.engine = 'KAJIYA'
+    scene.render.resolution_x = scene.render.resolution_y = 16
+    scene.kajiya.samples = 4
+    bpy.ops.mesh.primitive_cube_add(size=4.0)
+    bpy.ops.object.camera_add(location=(0, 0, 0), rotation=(1.2, 0.0, 0.3))
+    scene.camera = bpy.context.active_object
+    world = bpy.data.worlds.new("bright")
+    scene.world = world
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 10.0
+    img = render_to_exr(scene, tmp_path / "box.exr")
+    assert np.all(img[..., :3] == 0.0)
+
+
+def test_mirrored_cube_renders_like_the_original(kajiya, tmp_path):
+    scene = _furnace(samples=4)
+    sphere = next(o for o in scene.objects if o.type == 'MESH')
+    a = render_to_exr(scene, tmp_path / "a.exr")
+    sphere.scale = (-1.0, 1.0, 1.0)                                  # negative scale flips the winding
+    b = render_to_exr(scene, tmp_path / "b.exr")
+    assert np.mean(np.abs(a - b) < 1e-4) > 0.98
+
+
+def test_mesh_without_faces_and_with_nan_vertices(kajiya, tmp_path):
+    scene = _furnace()
+    empty = bpy.data.meshes.new("empty")
+    empty.from_pydata([(0, 0, 0), (1, 0, 0)], [(0, 1)], [])
+    scene.collection.objects.link(bpy.data.objects.new("edges_only", empty))
+    bad = bpy.data.meshes.new("bad")
+    bad.from_pydata([(0, 0, 5), (1, 0, 5), (float("nan"), 1, 5)], [], [(0, 1, 2)])
+    scene.collection.objects.link(bpy.data.objects.new("nan_tri", bad))
+    img = render_to_exr(scene, tmp_path / "bad.exr")
+    assert np.all(np.isfinite(img)) and np.isclose(img[..., 0].min(), 0.8, atol=1e-5)
+
+
+def test_zero_resolution_after_percentage_is_a_clear_error(kajiya, tmp_path):
+    scene = _furnace()
+    scene.render.resolution_x = scene.render.resolution_y = 4
+    scene.render.resolution_percentage = 1                           # 4 px at 1 % is 0 px
+    scene.render.filepath = str(tmp_path / "zero.exr")
+    # Blender itself refuses before calling the engine ("Image too small"); the engine has its own check too
+    with pytest.raises(RuntimeError, match="too small|Resolution 0x0 after percentage"):
+        bpy.ops.render.render(write_still=True)
+    scene.render.resolution_percentage = 100                          # and the next render works
+    assert np.all(np.isfinite(render_to_exr(scene, tmp_path / "next.exr")))
