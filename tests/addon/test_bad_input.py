@@ -102,3 +102,47 @@ def test_zero_resolution_after_percentage_is_a_clear_error(kajiya, tmp_path):
         bpy.ops.render.render(write_still=True)
     scene.render.resolution_percentage = 100                          # and the next render works
     assert np.all(np.isfinite(render_to_exr(scene, tmp_path / "next.exr")))
+
+
+def test_bad_materials_render_with_one_warning_each(kajiya, tmp_path):
+    """NaN and out-of-range socket values, an empty slot, a Subsurface Scattering node: the render completes, each
+    material warns once."""
+    from kajiya.addon.export import export_scene
+    scene = _furnace()
+    sphere = next(o for o in scene.objects if o.type == 'MESH')
+    nan_mat = bpy.data.materials.new("nan_values")
+    bsdf = nan_mat.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Roughness"].default_value = float("nan")
+    bsdf.inputs["Base Color"].default_value = (5.0, -1.0, 0.5, 1.0)           # clamped to [0, 1]
+    sss = bpy.data.materials.new("sss")
+    node = sss.node_tree.nodes.new("ShaderNodeSubsurfaceScattering")
+    sss.node_tree.links.new(node.outputs[0], sss.node_tree.get_output_node('ALL').inputs["Surface"])
+    sphere.data.materials.clear()
+    for m in (nan_mat, None, sss):
+        sphere.data.materials.append(m)
+    for i, poly in enumerate(sphere.data.polygons):
+        poly.material_index = i % 3
+    core_scene, _, report = export_scene(bpy.context.evaluated_depsgraph_get(), 64, 64)
+    text = "\n".join(report.warnings)
+    assert "nan_values" in text and "finite" in text
+    assert "without material" in text
+    assert "sss" in text and "Subsurface Scattering" in text
+    assert len([w for w in report.warnings if "'sss'" in w]) == 1
+    assert np.all(core_scene.materials.albedo <= 1.0) and np.all(core_scene.materials.albedo >= 0.0)
+    img = render_to_exr(scene, tmp_path / "bad_materials.exr")
+    assert np.all(np.isfinite(img))
+
+
+def test_no_world_zero_strength_and_many_lights(kajiya, tmp_path):
+    scene = _furnace()
+    scene.world = None
+    dark = render_to_exr(scene, tmp_path / "no_world.exr")
+    assert np.all(dark[..., :3] == 0.0)
+    for i in range(1000):                                          # a thousand small point lights
+        data = bpy.data.lights.new(f"p{i}", 'POINT')
+        data.energy = 0.5 if i % 10 else 0.0                       # some with zero power
+        obj = bpy.data.objects.new(f"p{i}", data)
+        obj.location = (np.cos(i) * 3, np.sin(i) * 3, 2 + (i % 7) * 0.1)
+        scene.collection.objects.link(obj)
+    lit = render_to_exr(scene, tmp_path / "lights.exr")
+    assert np.all(np.isfinite(lit)) and lit[..., :3].max() > 0.0
