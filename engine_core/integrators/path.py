@@ -211,6 +211,10 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
         wi, weight, pdf, is_delta = principled.sample(bsdf, sampler.get1d(path.keys, dim + DIM_LOBE),
                                                       sampler.get2d(path.keys, dim + DIM_BSDF))
         path.beta = path.beta * weight
+        poisoned = ~np.isfinite(path.beta).all(axis=1)
+        if poisoned.any():      # a non-finite BSDF sample poisons its camera sample: the NaN firewall drops it
+            acc.L[path.row[poisoned]] = np.nan
+            path.beta[poisoned] = 0.0
         path.eta_scale = path.eta_scale * principled.eta_scale(bsdf, wi)
         path.pdf_prev, path.delta_prev, path.final = pdf, is_delta, path.final | ~is_delta
         # A direction on different sides of the shading and the geometric surface would leak light: it ends.

@@ -146,3 +146,24 @@ def test_no_world_zero_strength_and_many_lights(kajiya, tmp_path):
         scene.collection.objects.link(obj)
     lit = render_to_exr(scene, tmp_path / "lights.exr")
     assert np.all(np.isfinite(lit)) and lit[..., :3].max() > 0.0
+
+
+@pytest.mark.parametrize("kind,setup", [
+    ("SPOT", lambda d: setattr(d, "spot_size", np.radians(1.0))),        # Blender's smallest cone
+    ("SPOT", lambda d: setattr(d, "spot_size", np.pi)),                   # 180 degrees
+    ("SUN", lambda d: setattr(d, "angle", 0.0)),
+    ("SUN", lambda d: setattr(d, "angle", np.pi)),
+    ("AREA", lambda d: setattr(d, "size", 0.0)),
+    ("POINT", lambda d: setattr(d, "energy", -100.0)),                    # negative power: skipped, warned
+])
+def test_light_extremes_render_finite(kajiya, tmp_path, kind, setup):
+    scene = _furnace()
+    scene.world = None
+    data = bpy.data.lights.new("extreme", kind)
+    data.energy = 100.0 if kind != 'SUN' else 3.0
+    setup(data)
+    obj = bpy.data.objects.new("extreme", data)
+    obj.location = (0.0, -2.0, 3.0)
+    scene.collection.objects.link(obj)
+    img = render_to_exr(scene, tmp_path / "light.exr")
+    assert np.all(np.isfinite(img)) and img[..., :3].min() >= 0.0

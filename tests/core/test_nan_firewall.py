@@ -64,3 +64,24 @@ def test_non_finite_rays_never_reach_embree():
     assert hits.prim[0] >= 0 and hits.prim[1] == -1 and hits.prim[2] == -1
     assert accel.bad_rays == 2
     assert not accel.occluded(o, d, 10.0)[1:].any()
+
+
+def test_one_bsdf_sample_in_ten_thousand_poisoned_is_counted_exactly(monkeypatch):
+    from engine_core.bsdfs import principled
+    from engine_core.integrators import path as path_module
+    real = principled.sample
+    injected = []
+
+    def poisoned(rec, u_lobe, u):
+        wi, weight, pdf, delta = real(rec, u_lobe, u)
+        bad = u[:, 0] < 1e-4                                       # about one sample in ten thousand
+        weight = weight.copy()
+        weight[bad] = np.nan
+        injected.append(int(bad.sum()))
+        return wi, weight, pdf, delta
+    monkeypatch.setattr(path_module.principled, "sample", poisoned)
+    camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(32, 32))
+    film, stats = render(closed_box_scene(), camera, RenderSettings(samples=64, max_bounces=6))
+    assert sum(injected) > 10
+    assert stats.nan_samples == sum(injected)       # a poisoned path dies at once: one poisoning per sample
+    assert np.all(np.isfinite(film.mean()))
