@@ -191,13 +191,15 @@ def test_smooth_shaded_furnace_stays_at_albedo():
     assert abs(img.mean() - 0.8) < 0.004 and img.max() <= 0.8 + 1e-9
 
 
-def test_shading_normals_never_leak_light_through_the_surface():
-    """A floor whose shading normals tilt 80 degrees, lit only from below: the top side must stay exactly black."""
+@pytest.mark.parametrize("tilt_deg", [80.0, 180.0])
+def test_shading_normals_never_leak_light_through_the_surface(tilt_deg):
+    """A floor whose shading normals tilt 80 degrees (or point opposite the geometric normal), lit only from
+    below: the top side must stay exactly black."""
     from engine_core import Materials, Scene
     floor = np.array([[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]], np.float64)
     lamp = np.array([[-1, -1, -0.5], [1, -1, -0.5], [1, 1, -0.5], [-1, 1, -0.5]], np.float64)
     tri = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
-    tilted = np.array([np.sin(np.radians(80)), 0.0, np.cos(np.radians(80))])
+    tilted = np.array([np.sin(np.radians(tilt_deg)), 0.0, np.cos(np.radians(tilt_deg))])
     normals = np.zeros((4, 3, 3))
     normals[:2] = tilted
     normals[2:] = (0, 0, 1)
