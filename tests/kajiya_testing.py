@@ -51,3 +51,13 @@ def render_cycles(scene, path, samples, seed=0, max_bounces=None):
         return render_to_exr(scene, path)
     finally:
         scene.render.engine = old
+
+
+def open_with_kajiya(name, samples=2):
+    """Open blend_scenes/<name>.blend with Kajiya selected at ``samples`` spp; returns the scene."""
+    import bpy
+    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / f"{name}.blend"))
+    scene = bpy.context.scene
+    scene.render.engine = 'KAJIYA'
+    scene.kajiya.samples = samples
+    return scene

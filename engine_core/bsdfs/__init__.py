@@ -1,11 +1,10 @@
 """BSDFs: each knows f, pdf and sample for its lobe; none knows about paths.
 
-    diffuse.py     Lambertian
     microfacet.py  GGX distribution, Smith masking, visible-normal sampling
     fresnel.py     dielectric Fresnel, Schlick, reflect/refract
     conductor.py   GGX reflection (metal, specular layer), mirror below alpha 1e-4
     dielectric.py  rough and smooth glass (reflection + refraction, radiance-scaled)
-    principled.py  a material row's lobes summed, one lobe sampled per vertex (what the integrator calls)
+    principled.py  a material row's lobes summed (Lambertian diffuse included), one lobe sampled per vertex
 
 Adding a material kind: a lobe module here with eval_f/pdf/sample, its weights and parameters in scene.Materials
 and its stage in principled.py (prepare, _eval_local, sample, active_lobes), the exporter mapping in

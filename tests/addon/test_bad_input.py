@@ -3,15 +3,11 @@ import bpy
 import numpy as np
 import pytest
 
-from kajiya_testing import REPO, render_cycles, render_to_exr
+from kajiya_testing import open_with_kajiya, render_cycles, render_to_exr
 
 
 def _furnace(samples=2):
-    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / "furnace.blend"))
-    scene = bpy.context.scene
-    scene.render.engine = 'KAJIYA'
-    scene.kajiya.samples = samples
-    return scene
+    return open_with_kajiya("furnace", samples)
 
 
 def test_orthographic_camera_matches_cycles(kajiya, tmp_path):

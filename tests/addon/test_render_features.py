@@ -2,15 +2,11 @@
 import bpy
 import numpy as np
 
-from kajiya_testing import REPO, read_exr, render_to_exr
+from kajiya_testing import open_with_kajiya, read_exr, render_to_exr
 
 
 def _furnace(samples=2):
-    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / "furnace.blend"))
-    scene = bpy.context.scene
-    scene.render.engine = 'KAJIYA'
-    scene.kajiya.samples = samples
-    return scene
+    return open_with_kajiya("furnace", samples)
 
 
 def test_transparent_film(kajiya, tmp_path):
