@@ -75,13 +75,18 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
         if report.warnings:
             summary += f" | {len(report.warnings)} warnings"
 
-        def on_progress(film, fraction):
+        def on_progress(film, fraction, stats):
             output.write_combined(result, film, window)
             self.update_result(result)
             self.update_progress(min(fraction, 1.0))
             used, peak = _memory_mb()
             self.update_memory_stats(memory_used=used, memory_peak=peak)
-            self.update_stats("", f"Kajiya | Sample {film.samples_min}/{settings.samples} | {summary}")
+            line = f"Kajiya | Sample {film.samples_min}/{settings.samples} | {summary}"
+            if settings.noise_threshold > 0 and stats.relative_error > 0:
+                line += f" | rel. error {100 * stats.relative_error:.2f} % (target {100 * settings.noise_threshold:.2f} %)"
+                if stats.predicted_seconds > 0:
+                    line += f", about {stats.predicted_seconds:.0f} s / {stats.predicted_samples} spp to reach it"
+            self.update_stats("", line)
 
         film, stats = render(scene, camera, settings, should_stop=self.test_break, on_progress=on_progress)
         output.write_combined(result, film, window)
@@ -92,7 +97,7 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
             message = f"{stats.nan_samples} non-finite samples dropped (NaN firewall)"
             self.report({'WARNING'}, message)
             line += f" | {message}"
-        if settings.error_batches > 1:
+        if film.batches > 1:
             rel, rel_se = film.relative_error()
             self._stamp["Kajiya Relative Error"] = f"{rel:.5f} +- {rel_se:.5f}"
             line += f" | rel. error {100 * rel:.2f} % (± {100 * rel_se:.2f} %)"

@@ -23,6 +23,10 @@ class KajiyaRenderSettings(bpy.types.PropertyGroup):
         description="Stop rendering after this many seconds (0 means no limit); each pixel is normalised by its "
                     "own sample count")
 
+    noise_threshold: FloatProperty(
+        name="Noise Threshold", default=0.0, min=0.0, max=1.0, precision=4, step=0.1,
+        description="Stop when the image's estimated relative error (RMS standard error over mean radiance) falls "
+                    "below this (0 = off). After a short pilot the status bar predicts the time to reach it")
     light_samples: IntProperty(
         name="Light Samples", default=1, min=1, max=64,
         description="Shadow rays toward emitters at every path vertex (splitting): less noise from lights, "
@@ -48,7 +52,8 @@ class KajiyaRenderSettings(bpy.types.PropertyGroup):
                               time_limit=self.time_limit, threads=threads or _cpu_count(),
                               light_samples=self.light_samples, estimator=self.estimator,
                               stratified=self.sampling_pattern == 'SOBOL_BURLEY',
-                              transparent=bool(b_scene.render.film_transparent))
+                              transparent=bool(b_scene.render.film_transparent),
+                              noise_threshold=self.noise_threshold)
 
 
 def _cpu_count():

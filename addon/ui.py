@@ -34,6 +34,7 @@ class KAJIYA_RENDER_PT_sampling(KajiyaButtonsPanel, bpy.types.Panel):
         col = layout.column(align=True)
         col.prop(settings, "samples")
         col.prop(settings, "time_limit")
+        col.prop(settings, "noise_threshold")
         layout.prop(settings, "seed")
         layout.prop(settings, "sampling_pattern")
         layout.prop(settings, "light_samples")

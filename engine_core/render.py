@@ -4,6 +4,7 @@ Waves hold about ``wave_size`` paths each: a range of pixels for one sample, or 
 samples over all pixels. Waves are accumulated in submission order, so the image is the same bit for bit whatever
 the thread count. Memory stays bounded: at most ``2 * threads`` waves are in flight.
 """
+import dataclasses
 import time
 from concurrent.futures import ThreadPoolExecutor, wait, FIRST_COMPLETED
 from dataclasses import dataclass
@@ -37,6 +38,8 @@ class RenderSettings:
     error_batches: int = 1     # independent sample batches per pixel (B > 1: an honest Std Error, see Film)
     transparent: bool = False  # transparent film: the world seen directly goes to alpha 0 (an "Alpha" film pass)
     debug_nan: bool = False    # raise NonFiniteSample at the first non-finite sample (pixel and sample ids)
+    noise_threshold: float = 0.0  # stop once the image's relative RMS error (calibrated Std Error) is below this
+    pilot_samples: int = 4     # spp after which the time to reach noise_threshold is predicted
     strategy: str = "MIS"      # MIS; LIGHT = light sampling alone (for strategy tests); BSDF = use_nee False
     seed: int = 0
     time_limit: float = 0.0    # seconds, 0 = none
@@ -53,6 +56,10 @@ class RenderStats:
     triangles_dropped: int = 0  # degenerate or non-finite triangles left out of the BVH
     rays: int = 0              # Embree queries (closest hit + shadow)
     nan_samples: int = 0       # non-finite samples dropped by the NaN firewall
+    relative_error: float = 0.0   # last relative RMS error estimate (when measured: noise_threshold or batches > 1)
+    predicted_seconds: float = 0.0  # after the pilot: time to reach noise_threshold (error ~ 1 / sqrt(spp))
+    predicted_samples: int = 0  # after the pilot: spp to reach noise_threshold
+    converged: bool = False    # stopped because noise_threshold was reached
     bad_rays: int = 0          # non-finite rays kept from Embree (treated as misses / unoccluded)
     embree_seconds: float = 0.0  # thread-seconds inside Embree's run()
 
@@ -80,7 +87,7 @@ def _scene_radius(accel):
     return max(float(np.sqrt(np.max(np.sum((v - center) ** 2, axis=1)))), 1e-6)
 
 
-def waves(n_pixels, n_samples, wave_size):
+def waves(n_pixels, n_samples, wave_size, max_samples_per_wave=None):
     """Yield (pixel_start, pixel_stop, sample_start, sample_stop) covering every pair once, sample-major."""
     if n_pixels >= wave_size:
         for s in range(n_samples):
@@ -88,6 +95,8 @@ def waves(n_pixels, n_samples, wave_size):
                 yield p, min(p + wave_size, n_pixels), s, s + 1
     else:
         per = max(1, wave_size // max(n_pixels, 1))
+        if max_samples_per_wave:
+            per = min(per, max_samples_per_wave)
         for s in range(0, n_samples, per):
             yield 0, n_pixels, s, min(s + per, n_samples)
 
@@ -166,28 +175,49 @@ def _pass_request(settings, camera, origin):
                        transparent=bool(settings.transparent))
 
 
+def _check_noise(film, stats, settings, elapsed):
+    """Measure the relative error; after the pilot predict the spp and time to reach the target (error ~ n^-1/2).
+    Returns True when the target is met."""
+    rel, _ = film.relative_error()
+    stats.relative_error = rel
+    n = film.samples_min
+    if n >= settings.pilot_samples and stats.predicted_samples == 0 and rel > 0:
+        stats.predicted_samples = int(np.ceil(n * (rel / settings.noise_threshold) ** 2))
+        stats.predicted_seconds = elapsed * stats.predicted_samples / n
+    return 0 < rel <= settings.noise_threshold
+
+
 def render(scene, camera, settings, should_stop=None, on_progress=None, progress_interval=1.0):
     """Render ``scene`` through ``camera``; returns (Film, RenderStats).
 
     should_stop(): polled about every 0.1 s; when it returns True the render returns within one wave, with each
-    pixel normalised by its own sample count. on_progress(film, fraction): called from this thread about every
-    ``progress_interval`` seconds and once at the end.
+    pixel normalised by its own sample count. on_progress(film, fraction, stats): called from this thread about
+    every ``progress_interval`` seconds and once at the end. With ``noise_threshold`` the render also stops once
+    the film's relative error is below it, and stats carries the pilot's prediction of the time that takes.
     """
     start = time.perf_counter()
+    if settings.noise_threshold > 0 and settings.error_batches < 2:
+        # a halting rule needs an honest error: two independently scrambled batches (see Film.std_error)
+        settings = dataclasses.replace(settings, error_batches=2)
     data = prepare(scene, camera, settings.prune)
     film = Film(camera.width, camera.height, batches=settings.error_batches)
     stats = RenderStats(triangles_dropped=data.accel.n_dropped)
     n_pixels = camera.width * camera.height
     total = n_pixels * settings.samples
-    work = waves(n_pixels, settings.samples, settings.wave_size)
+    # a halting rule looks at the film after every couple of samples, so small images get thin waves
+    work = waves(n_pixels, settings.samples, settings.wave_size, 2 if settings.noise_threshold > 0 else None)
     last_report = start
+    checked_spp = 0                  # samples_min at the last noise check
     pending = []                     # futures in submission order
     with ThreadPoolExecutor(max_workers=max(1, settings.threads), thread_name_prefix="kajiya") as pool:
         exhausted = False
         while True:
             stop = should_stop is not None and should_stop()
             out_of_time = settings.time_limit > 0 and time.perf_counter() - start >= settings.time_limit
-            if stop or out_of_time:
+            if settings.noise_threshold > 0 and film.samples_min > checked_spp and film.samples_min >= 2:
+                checked_spp = film.samples_min
+                stats.converged = _check_noise(film, stats, settings, time.perf_counter() - start)
+            if stop or out_of_time or stats.converged:
                 stats.cancelled = bool(stop)
                 for f, _ in pending:
                     f.cancel()
@@ -211,11 +241,13 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
             now = time.perf_counter()
             if on_progress is not None and now - last_report >= progress_interval:
                 last_report = now
-                on_progress(film, stats.paths / max(total, 1))
+                on_progress(film, stats.paths / max(total, 1), stats)
     stats.samples_done = film.samples_min
+    if film.batches > 1 and film.samples_min >= film.batches:
+        stats.relative_error = film.relative_error()[0]
     stats.rays, stats.embree_seconds = data.accel.rays, data.accel.seconds
     stats.bad_rays = data.accel.bad_rays
     stats.seconds = time.perf_counter() - start
     if on_progress is not None:
-        on_progress(film, stats.paths / max(total, 1))
+        on_progress(film, stats.paths / max(total, 1), stats)
     return film, stats

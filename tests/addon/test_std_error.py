@@ -51,3 +51,22 @@ def test_relative_error_in_exr_header(kajiya, tmp_path):
     joined = " ".join(f"{k}={v}" for k, v in header.items())
     assert "Kajiya Seed" in joined and "42" in header.get("Kajiya Seed", joined), joined[:500]
     assert "Kajiya Relative Error" in joined, joined[:500]
+
+
+def test_noise_threshold_stops_an_f12_render_early(kajiya, tmp_path):
+    import OpenEXR
+    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / "cornell_box.blend"))
+    scene = bpy.context.scene
+    scene.render.engine = 'KAJIYA'
+    scene.render.resolution_percentage = 25
+    scene.kajiya.samples, scene.kajiya.noise_threshold = 4096, 0.05
+    scene.render.image_settings.file_format = 'OPEN_EXR'
+    scene.render.use_stamp = True
+    scene.render.filepath = str(tmp_path / "halted.exr")
+    scene.render.use_file_extension = False
+    bpy.ops.render.render(write_still=True)
+    with OpenEXR.File(str(tmp_path / "halted.exr")) as f:
+        header = {k: str(v) for k, v in f.header().items()}
+    spp = int(header["Kajiya Samples"])
+    rel = float(header["Kajiya Relative Error"].split()[0])
+    assert 2 <= spp < 4096 and rel <= 0.05, (spp, rel)

@@ -73,7 +73,7 @@ def test_time_limit_stops_the_render():
 def test_progress_reports_arrive():
     scene, camera = furnace_scene(), look_at_camera(eye=(0, -4, 0), target=(0, 0, 0), size=(16, 16))
     seen = []
-    render(scene, camera, RenderSettings(samples=4), on_progress=lambda film, f: seen.append(f),
+    render(scene, camera, RenderSettings(samples=4), on_progress=lambda film, f, stats: seen.append(f),
            progress_interval=0.0)
     assert seen and seen[-1] == 1.0
 
@@ -94,3 +94,18 @@ def test_std_error_of_constant_is_zero_and_of_known_variance_is_right():
     se = film.std_error()
     assert np.allclose(se[0, 0], 0.0, atol=1e-9)
     assert np.allclose(se[0, 1], np.sqrt(x.var(ddof=1) / len(x)))
+
+
+def test_noise_threshold_halts_at_the_target_and_predicts_the_cost():
+    """Halting on a target relative error: the render stops once the calibrated estimate meets it, with fewer
+    samples than allowed; the true relative error (against an 8x longer render) is near the target, and the
+    pilot's prediction of the samples needed (error ~ 1/sqrt(n)) is within a factor 2."""
+    scene, camera = _cornellish()
+    target = 0.03
+    film, stats = render(scene, camera, RenderSettings(samples=4096, noise_threshold=target, seed=4))
+    assert stats.converged and film.samples_min < 4096
+    assert stats.relative_error <= target
+    ref, _ = render(scene, camera, RenderSettings(samples=8 * film.samples_min, seed=99))
+    true_rel = np.sqrt(np.mean((film.mean() - ref.mean()) ** 2)) / np.mean(np.abs(ref.mean()))
+    assert 0.5 * target < true_rel < 1.5 * target, true_rel
+    assert 0.5 < stats.predicted_samples / film.samples_min < 2.0, (stats.predicted_samples, film.samples_min)
