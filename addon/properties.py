@@ -27,6 +27,14 @@ class KajiyaRenderSettings(bpy.types.PropertyGroup):
         name="Noise Threshold", default=0.0, min=0.0, max=1.0, precision=4, step=0.1,
         description="Stop when the image's estimated relative error (RMS standard error over mean radiance) falls "
                     "below this (0 = off). After a short pilot the status bar predicts the time to reach it")
+    sample_clamp_direct: FloatProperty(
+        name="Clamp Direct", default=0.0, min=0.0,
+        description="As Cycles: limit the brightest channel of each direct-light contribution (0 = off). Less "
+                    "noise from bright lights, darker than the truth (biased)")
+    sample_clamp_indirect: FloatProperty(
+        name="Clamp Indirect", default=0.0, min=0.0,
+        description="As Cycles: limit each indirect-light contribution (0 = off). Removes fireflies at the cost of "
+                    "bias, measured in tests/core/test_clamp.py")
     light_samples: IntProperty(
         name="Light Samples", default=1, min=1, max=64,
         description="Shadow rays toward emitters at every path vertex (splitting): less noise from lights, "
@@ -53,7 +61,8 @@ class KajiyaRenderSettings(bpy.types.PropertyGroup):
                               light_samples=self.light_samples, estimator=self.estimator,
                               stratified=self.sampling_pattern == 'SOBOL_BURLEY',
                               transparent=bool(b_scene.render.film_transparent),
-                              noise_threshold=self.noise_threshold)
+                              noise_threshold=self.noise_threshold, clamp_direct=self.sample_clamp_direct,
+                              clamp_indirect=self.sample_clamp_indirect)
 
 
 def _cpu_count():

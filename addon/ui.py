@@ -49,6 +49,9 @@ class KAJIYA_RENDER_PT_light_paths(KajiyaButtonsPanel, bpy.types.Panel):
         layout.use_property_decorate = False
         layout.prop(context.scene.kajiya, "estimator")
         layout.prop(context.scene.kajiya, "max_bounces", text="Total")
+        col = layout.column(align=True)
+        col.prop(context.scene.kajiya, "sample_clamp_direct")
+        col.prop(context.scene.kajiya, "sample_clamp_indirect")
 
 
 class KAJIYA_VIEWLAYER_PT_passes(KajiyaButtonsPanel, bpy.types.Panel):

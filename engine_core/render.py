@@ -39,6 +39,8 @@ class RenderSettings:
     transparent: bool = False  # transparent film: the world seen directly goes to alpha 0 (an "Alpha" film pass)
     debug_nan: bool = False    # raise NonFiniteSample at the first non-finite sample (pixel and sample ids)
     noise_threshold: float = 0.0  # stop once the image's relative RMS error (calibrated Std Error) is below this
+    clamp_direct: float = 0.0  # Cycles' sample_clamp_direct: max channel of a direct-light contribution (0 = off)
+    clamp_indirect: float = 0.0  # Cycles' sample_clamp_indirect (0 = off)
     pilot_samples: int = 4     # spp after which the time to reach noise_threshold is predicted
     strategy: str = "MIS"      # MIS; LIGHT = light sampling alone (for strategy tests); BSDF = use_nee False
     seed: int = 0
@@ -172,7 +174,8 @@ def _pass_request(settings, camera, origin):
     m = np.asarray(camera.world_from_camera, np.float64)
     return PassRequest(aovs=tuple(settings.aovs), bounces=int(settings.bounce_passes),
                        eye=m[:3, 3] - np.asarray(origin, np.float64), forward=-m[:3, 2] / np.linalg.norm(m[:3, 2]),
-                       transparent=bool(settings.transparent))
+                       transparent=bool(settings.transparent), clamp_direct=float(settings.clamp_direct),
+                       clamp_indirect=float(settings.clamp_indirect))
 
 
 def _check_noise(film, stats, settings, elapsed):
