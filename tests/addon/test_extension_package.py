@@ -137,12 +137,26 @@ for name in ("embreex", "OpenEXR"):
         out[name] = __import__(name).__file__
     except Exception as ex:
         out[name] = "ImportError: " + repr(ex)
+blend = os.environ.get("KAJIYA_TEST_BLEND")
+if phase == "reuse" and blend:      # render with the installed extension, as `blender -b scene.blend -E KAJIYA`
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    scene = bpy.context.scene
+    scene.render.engine = "KAJIYA"
+    scene.kajiya.samples = 2
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.filepath = os.environ["KAJIYA_TEST_OUT"]
+    scene.render.use_file_extension = False
+    bpy.ops.render.render(write_still=True)
+    import OpenEXR
+    with OpenEXR.File(scene.render.filepath) as f:
+        rgba = f.channels()["RGBA"].pixels
+    out["render_min"], out["render_max"] = float(rgba[..., 0].min()), float(rgba[..., 0].max())
 print("RESULT:" + json.dumps(out))
 """
 
 
-def _run_bpy(phase, arg, user_resources):
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(user_resources))
+def _run_bpy(phase, arg, user_resources, **extra_env):
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(user_resources), **extra_env)
     proc = subprocess.run([sys.executable, "-c", _BPY_SCRIPT, phase, str(arg)], env=env,
                           capture_output=True, text=True, timeout=180)
     log = f"--- stdout\n{proc.stdout}\n--- stderr\n{proc.stderr}"
@@ -166,8 +180,12 @@ def test_headless_install_registers_engine_with_bundled_wheels(built_zips, tmp_p
     assert result["scene_engine"] == "KAJIYA", log
     assert not result["embreex"].startswith("ImportError"), log
 
-    # A second process, as after a Blender restart, with the bundled wheels ahead of the venv's.
-    result, log = _run_bpy("reuse", site, user_resources)
+    # A second process, as after a Blender restart, with the bundled wheels ahead of the venv's: it also renders
+    # the furnace with the installed extension (sphere 0.8, world 1.0).
+    result, log = _run_bpy("reuse", site, user_resources,
+                           KAJIYA_TEST_BLEND=str(REPO / "blend_scenes" / "furnace.blend"),
+                           KAJIYA_TEST_OUT=str(tmp_path / "installed_render.exr"))
     assert result["enabled"] and "KAJIYA" in result["engines"] and result["scene_engine"] == "KAJIYA", log
+    assert abs(result["render_min"] - 0.8) < 1e-4 and result["render_max"] == 1.0, log
     for name in ("embreex", "OpenEXR"):
         assert Path(result[name]).is_relative_to(site), f"{name} came from {result[name]}, not {site}\n{log}"
