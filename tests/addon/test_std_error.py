@@ -4,7 +4,7 @@ import bpy
 import numpy as np
 import pytest
 
-from kajiya_testing import REPO
+from kajiya_testing import REPO, open_with_kajiya
 
 
 def _calibration(name, size, batches):
@@ -34,39 +34,32 @@ def test_iid_formula_on_stratified_samples_is_not_calibrated(kajiya):
     assert _calibration("cornell_box", (256, 256), batches=1) < 0.75
 
 
-def test_relative_error_in_exr_header(kajiya, tmp_path):
+def _render_stamped(scene, path):
+    """Render ``scene`` to an EXR with metadata and return its header as strings."""
     import OpenEXR
-    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / "furnace.blend"))
-    scene = bpy.context.scene
-    scene.render.engine = 'KAJIYA'
-    scene.kajiya.samples, scene.kajiya.seed = 8, 42
-    scene.view_layers[0].kajiya.use_pass_std_error = True
     scene.render.image_settings.file_format = 'OPEN_EXR'
     scene.render.use_stamp = True
-    scene.render.filepath = str(tmp_path / "stamped.exr")
+    scene.render.filepath = str(path)
     scene.render.use_file_extension = False
     bpy.ops.render.render(write_still=True)
-    with OpenEXR.File(str(tmp_path / "stamped.exr")) as f:
-        header = {k: str(v) for k, v in f.header().items()}
-    joined = " ".join(f"{k}={v}" for k, v in header.items())
-    assert "Kajiya Seed" in joined and "42" in header.get("Kajiya Seed", joined), joined[:500]
-    assert "Kajiya Relative Error" in joined, joined[:500]
+    with OpenEXR.File(str(path)) as f:
+        return {k: str(v) for k, v in f.header().items()}
+
+
+def test_relative_error_in_exr_header(kajiya, tmp_path):
+    scene = open_with_kajiya("furnace", samples=8)
+    scene.kajiya.seed = 42
+    scene.view_layers[0].kajiya.use_pass_std_error = True
+    header = _render_stamped(scene, tmp_path / "stamped.exr")
+    assert header["Kajiya Seed"] == "42" and header["Kajiya Samples"] == "8", header
+    assert float(header["Kajiya Relative Error"].split()[0]) > 0, header
 
 
 def test_noise_threshold_stops_an_f12_render_early(kajiya, tmp_path):
-    import OpenEXR
-    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / "cornell_box.blend"))
-    scene = bpy.context.scene
-    scene.render.engine = 'KAJIYA'
+    scene = open_with_kajiya("cornell_box", samples=4096)
     scene.render.resolution_percentage = 25
-    scene.kajiya.samples, scene.kajiya.noise_threshold = 4096, 0.05
-    scene.render.image_settings.file_format = 'OPEN_EXR'
-    scene.render.use_stamp = True
-    scene.render.filepath = str(tmp_path / "halted.exr")
-    scene.render.use_file_extension = False
-    bpy.ops.render.render(write_still=True)
-    with OpenEXR.File(str(tmp_path / "halted.exr")) as f:
-        header = {k: str(v) for k, v in f.header().items()}
+    scene.kajiya.noise_threshold = 0.05
+    header = _render_stamped(scene, tmp_path / "halted.exr")
     spp = int(header["Kajiya Samples"])
     rel = float(header["Kajiya Relative Error"].split()[0])
     assert 2 <= spp < 4096 and rel <= 0.05, (spp, rel)

@@ -83,15 +83,19 @@ def chi2_directions(wi, pdf_fn, n_theta=21, n_phi=41, n_quad=8, theta_max=np.pi,
     observed = np.bincount(it * n_phi + ip, minlength=n_theta * n_phi).astype(float)
     cells = cell_integrals(pdf_fn, np.linspace(0, theta_max, n_theta + 1), np.linspace(0, 2 * np.pi, n_phi + 1),
                            n_quad, theta_peaks, phi_peaks).ravel()
-    expected = n * cells / (cells.sum() if normalise else 1.0)
+    return chi2_cells(observed, n * cells / (cells.sum() if normalise else 1.0))
+
+
+def chi2_cells(observed, expected):
+    """Pearson chi-square with cells below 5 expected counts pooled into one; (statistic, dof)."""
+    observed, expected = np.ravel(observed).astype(float), np.ravel(expected)
     small = expected < 5
     obs = np.append(observed[~small], observed[small].sum())
     exp = np.append(expected[~small], expected[small].sum())
     keep = exp > 0
     if np.any(obs[~keep] > 0):
         return np.inf, 1
-    stat = np.sum((obs[keep] - exp[keep]) ** 2 / exp[keep])
-    return stat, keep.sum() - 1
+    return np.sum((obs[keep] - exp[keep]) ** 2 / exp[keep]), keep.sum() - 1
 
 
 def chi2_quantile(dof, alpha=ALPHA):

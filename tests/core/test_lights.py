@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 import light_closed_forms as cf
+from chi2 import chi2_cells, chi2_quantile
 from engine_core.lights import analytic, light_set
 from engine_core.lights.light_set import AREA, DISK, ELLIPSE, POINT, RECTANGLE, SPOT, SQUARE, SUN, make_light
 from engine_core.sampling import rng
-from test_warps import chi2_quantile
 
 Z = np.array([0.0, 0.0, 1.0])
 
@@ -241,18 +241,6 @@ def test_area_light_is_one_sided():
 # own support instead, with edges on its boundary: (1 - cos theta) / (1 - cos theta_max) and phi about the axis
 # for spheres and disks, the light's (u, v) for rectangles, (rho^2, phi) for ellipses. The expected count of a
 # cell is N x the integral of pdf_li over it (in solid angle), by a midpoint rule on a smooth integrand.
-
-def chi2_cells(observed, expected):
-    """Pearson chi-square with cells below 5 expected counts pooled; (statistic, dof)."""
-    observed, expected = observed.ravel().astype(float), expected.ravel()
-    small = expected < 5
-    obs = np.append(observed[~small], observed[small].sum())
-    exp = np.append(expected[~small], expected[small].sum())
-    keep = exp > 0
-    if np.any(obs[~keep] > 0):
-        return np.inf, 1
-    return np.sum((obs[keep] - exp[keep]) ** 2 / exp[keep]), keep.sum() - 1
-
 
 def _cone_chart(p, center, one_minus_cos_max):
     """Map (a, phi) in [0, 1) x [0, 2 pi) <-> directions in the cone about p -> center; dw = omc da dphi."""
