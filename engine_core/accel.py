@@ -14,6 +14,7 @@ from embreex import rtcore_scene as rtcs
 from embreex.mesh_construction import TriangleMesh
 
 from .records import Hits
+from .vec import finite_rows
 
 
 class Accel:
@@ -80,8 +81,8 @@ class Accel:
         """Contiguous float32 rays with every non-finite one replaced by a harmless ray (it never reaches Embree);
         returns (o, d, ok) with ok None when all were finite."""
         o, d = np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32)
-        ok = np.isfinite(o).all(axis=1) & np.isfinite(d).all(axis=1)
-        if ok.all():
+        ok = finite_rows(o, d)
+        if ok is None:
             return o, d, None
         with self._lock:
             self.bad_rays += int(np.count_nonzero(~ok))

@@ -7,7 +7,7 @@ interpolation), and the origin pushed along the geometric normal past that bound
 import numpy as np
 
 from .records import SurfaceInteraction
-from .vec import dot, normalize
+from .vec import dot, max_rgb, normalize
 
 _EPS32 = 2.0 ** -24                         # float32 unit roundoff (vertices are float32)
 GAMMA7 = 7 * _EPS32 / (1 - 7 * _EPS32)
@@ -53,6 +53,6 @@ def offset_origin(p, p_error, ng, w):
     point's magnitude, so it works at any scene scale.
     """
     dist = _SAFETY * dot(np.abs(ng), p_error)
-    dist = np.maximum(dist, _REL_FLOOR * np.abs(p).max(axis=1))
+    dist = np.maximum(dist, _REL_FLOOR * max_rgb(np.abs(p)))
     side = np.where(dot(ng, w) < 0.0, -1.0, 1.0)
     return (p + (side * dist)[:, None] * ng).astype(np.float32)

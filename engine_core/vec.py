@@ -16,3 +16,14 @@ def normalize(a):
 def max_rgb(a):
     """Largest channel of each (N, 3) row."""
     return np.maximum(np.maximum(a[:, 0], a[:, 1]), a[:, 2])
+
+
+def finite_rows(*arrays):
+    """None when every element of the (N, k) arrays is finite (one fast pass), else the (N,) mask of rows whose
+    elements are all finite in every array."""
+    if all(np.isfinite(a).all() for a in arrays):
+        return None
+    ok = np.ones(len(arrays[0]), bool)
+    for a in arrays:
+        ok &= np.isfinite(a).all(axis=1)
+    return ok

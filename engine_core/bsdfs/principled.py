@@ -230,6 +230,8 @@ def sample(rec, u_lobe, u):
     u_lobe (N,) picks the lobe and is reused, rescaled, by the glass lobe for reflect-or-refract; u (N, 2).
     Rows that choose nothing (all lobe weights 0) get weight 0.
     """
+    if rec.active == (DIFFUSE,):
+        return _sample_diffuse(rec, u)
     n = len(u_lobe)
     u_lobe = np.asarray(u_lobe, np.float64)
     cdf = np.cumsum(rec.p, axis=1)
@@ -294,6 +296,15 @@ def sample(rec, u_lobe, u):
         weight[rough_rows] = np.where(ok[:, None], f * (cos_i / np.where(ok, pdf, 1.0))[:, None], 0.0)
         pdf_out[rough_rows] = pdf
     return _world(rec, wi), weight, pdf_out, is_delta
+
+
+def _sample_diffuse(rec, u):
+    """``sample`` for scenes whose only lobe is the diffuse one: a cosine-weighted wi, weight = rho exactly."""
+    wi = sample_cosine_hemisphere(u)
+    up = (rec.wo[:, 2] > 0.0) & (wi[:, 2] > 0.0) & (rec.p[:, DIFFUSE] > 0.0)
+    weight = rec.diffuse * up[:, None]
+    pdf = np.where(up, wi[:, 2] * INV_PI, 0.0)
+    return _world(rec, wi), weight, pdf, np.zeros(len(wi), bool)
 
 
 class _Rows:

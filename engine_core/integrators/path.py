@@ -34,7 +34,7 @@ from ..bsdfs import principled
 from ..lights import analytic, selection
 from ..lights import world as world_light
 from ..sampling.sampler import Sampler
-from ..vec import dot, max_rgb
+from ..vec import dot, finite_rows, max_rgb
 from .passes import Accumulator, PassRequest
 
 ESTIMATORS = ("PATH", "DIRECT", "WHITTED")
@@ -166,10 +166,11 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
     mis = _MIS(n_light, settings.strategy)
     use_nee = settings.use_nee and not (settings.prune and table.empty)
     light_hits = len(table.lights) > 0 and analytic.hittable(table.lights).any()
+    emissive = max_rgb(scene.emission) > 0.0            # (M,) materials with an emission lobe
     path = _Path(len(o), keys)
     for depth in range(max_bounces + 2):
-        ok = np.isfinite(o).all(axis=1) & np.isfinite(d).all(axis=1)
-        if not ok.all():        # a non-finite ray poisons its sample (the NaN firewall drops it) and stops here
+        ok = finite_rows(o, d)
+        if ok is not None:      # a non-finite ray poisons its sample (the NaN firewall drops it) and stops here
             acc.L[path.row[~ok]] = np.nan
             path.take(ok)
             o, d = o[ok], d[ok]
@@ -187,11 +188,7 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
             break
         si = geometry.surface_interaction(scene.accel, hits, d, scene.material_idx, scene.corner_normals)
         # Emission found by the BSDF strategy: a = Le at vertex `depth`, MIS-weighted against light sampling.
-        Le = scene.emission[si.material]
-        if mis and not table.emitters.empty:
-            pdf_light = selection.pdf_emitter_hit(table, hits.prim, hits.t.astype(np.float64) ** 2, si.ng, si.wo)
-            Le = Le * mis.bsdf_weight(path, pdf_light)[:, None]
-        acc.add(path.row, path.beta * Le, depth)
+        _gather_emission(scene, acc, path, si, hits, np.flatnonzero(emissive[si.material]), depth, mis)
         if depth == max_bounces + 1:
             break
         if whitted and path.final.any():
@@ -204,15 +201,16 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
         bsdf = principled.prepare(scene.materials, si.material, si.ns, si.wo, si.front, scene.active_lobes,
                                   ng=si.ng if scene.corner_normals is not None else None)
         if depth == 0 and acc.aov:
-            _record_first_hit(scene, acc, path.row, si, hits, bsdf, Le)
+            _record_first_hit(scene, acc, path.row, si, hits, bsdf, scene.emission[si.material])
         if use_nee:
             acc.add(path.row, path.beta * direct_light(scene, si, bsdf, sampler, path.keys, dim, mis), depth + 1)
         # Scatter: sample omega_{i+1} from the BSDF; beta *= m_i / p = f |cos| / pdf.
         wi, weight, pdf, is_delta = principled.sample(bsdf, sampler.get1d(path.keys, dim + DIM_LOBE),
                                                       sampler.get2d(path.keys, dim + DIM_BSDF))
         path.beta = path.beta * weight
-        poisoned = ~np.isfinite(path.beta).all(axis=1)
-        if poisoned.any():      # a non-finite BSDF sample poisons its camera sample: the NaN firewall drops it
+        finite = finite_rows(path.beta)
+        if finite is not None:  # a non-finite BSDF sample poisons its camera sample: the NaN firewall drops it
+            poisoned = ~finite
             acc.L[path.row[poisoned]] = np.nan
             path.beta[poisoned] = 0.0
         path.eta_scale = path.eta_scale * principled.eta_scale(bsdf, wi)
@@ -230,6 +228,20 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
             break
     return acc if request is not None else acc.L
 
+
+
+def _gather_emission(scene, acc, path, si, hits, rows, depth, mis):
+    """Surface emission Le the BSDF strategy found at vertex ``depth`` (rows: the vertices on emissive
+    materials), weighted by beta and by MIS against the light strategy."""
+    if len(rows) == 0:
+        return
+    Le = scene.emission[si.material[rows]]
+    table = scene.lights
+    if mis and not table.emitters.empty:
+        pdf_light = selection.pdf_emitter_hit(table, hits.prim[rows], hits.t[rows].astype(np.float64) ** 2,
+                                              si.ng[rows], si.wo[rows])
+        Le = Le * mis.bsdf_weight(_Subset(path, rows), pdf_light)[:, None]
+    acc.add(path.row[rows], path.beta[rows] * Le, depth)
 
 
 def _record_first_hit(scene, acc, rows, si, hits, bsdf, Le):
@@ -326,29 +338,37 @@ def direct_light(scene, si, bsdf, sampler, keys, dim, mis):
     (and at an emissive triangle). The MIS weights count the M light samples against the one BSDF sample:
     w_light = (M p_l)^2 / ((M p_l)^2 + p_b^2); delta lights have weight 1.
     """
-    contrib = np.zeros((len(si.p), 3))
-    rows = np.flatnonzero(bsdf.has_rough)              # a vertex with only delta lobes cannot use a light sample
-    if scene.lights.empty or len(rows) == 0:
-        return contrib
-    all_rows = len(rows) == len(si.p)
-    si_r, bsdf_r, keys_r = (si, bsdf, keys) if all_rows else (si.take(rows), bsdf.take(rows), keys.take(rows))
-    acc = np.zeros((len(rows), 3))
+    n = len(si.p)
+    rough = bsdf.has_rough                  # a vertex with only delta lobes (or none) cannot use a light sample
+    n_rough = int(np.count_nonzero(rough))
+    if scene.lights.empty or n_rough == 0:
+        return np.zeros((n, 3))
+    if n_rough >= 0.75 * n:                 # mostly rough: mask the others out rather than gather every record
+        rows, si_r, bsdf_r, keys_r, mask = slice(None), si, bsdf, keys, (None if n_rough == n else rough)
+    else:
+        rows = np.flatnonzero(rough)
+        si_r, bsdf_r, keys_r, mask = si.take(rows), bsdf.take(rows), keys.take(rows), None
+    acc = 0.0
     n_samples = mis.n_light
     for j in range(n_samples):
         base = dim if j == 0 else DIM_SPLIT_BASE + DIMS_PER_BOUNCE * (dim * 64 + j)
         u_select = sampler.get1d(keys_r, base + DIM_LIGHT_SELECT)
         u_point = sampler.get2d(keys_r, base + DIM_LIGHT_POINT)
-        acc += _one_light_sample(scene, si_r, bsdf_r, u_select, u_point, mis)
+        acc = acc + _one_light_sample(scene, si_r, bsdf_r, u_select, u_point, mis, mask)
+    contrib = np.zeros((n, 3))
     contrib[rows] = acc / n_samples
     return contrib
 
 
-def _one_light_sample(scene, si, bsdf, u_select, u_point, mis):
+def _one_light_sample(scene, si, bsdf, u_select, u_point, mis, mask=None):
+    """One light sample per row (rows outside ``mask`` contribute 0): f |cos| Li V w / pdf, (N, 3)."""
     ls, source, target = selection.sample(scene.lights, scene.accel, si.p, u_select, u_point)
     wi = ls.wi
     cos_x = np.abs(dot(bsdf.n, wi))
     # the light must be on one side of both the shading and the geometric surface (no light through it)
     ok = consistent_side(wi, si.ng, bsdf.n) & (ls.pdf > 0.0) & (max_rgb(ls.Li) > 0.0)
+    if mask is not None:
+        ok &= mask
     contrib = np.zeros((len(wi), 3))
     idx = np.flatnonzero(ok)
     if len(idx) == 0:
@@ -369,9 +389,9 @@ def _one_light_sample(scene, si, bsdf, u_select, u_point, mis):
     if len(test):
         blocked[test] = scene.accel.occluded(o[test], d[test].astype(np.float32),
                                              np.minimum(t_max[test], _FAR).astype(np.float32))
-    idx, wi_ok = idx[~blocked], wi_ok[~blocked]
-    f, pdf_bsdf = principled.evaluate(bsdf.take(idx), wi_ok)
-    delta = ls.is_delta[idx]
-    w = mis.light_weight(ls.pdf[idx], pdf_bsdf, delta)
-    contrib[idx] = f * (cos_x[idx] * w / ls.pdf[idx])[:, None] * ls.Li[idx]
+    idx = idx[~blocked]
+    # f and the BSDF pdf for every row at once: cheaper than gathering the BSDF record of the unblocked rows
+    f, pdf_bsdf = principled.evaluate(bsdf, wi)
+    w = mis.light_weight(ls.pdf[idx], pdf_bsdf[idx], ls.is_delta[idx])
+    contrib[idx] = f[idx] * (cos_x[idx] * w / ls.pdf[idx])[:, None] * ls.Li[idx]
     return contrib

@@ -18,8 +18,9 @@ class EmitterTable:
     prim: np.ndarray        # (E,) int64, accelerator primitive of each emitter
     cdf: np.ndarray         # (E,) float64, inclusive CDF of the selection probabilities, cdf[-1] == 1
     pdf_area: np.ndarray    # (T',) float64 per accelerator primitive: P_j / A_j (0 for non-emitters)
-    radiance: np.ndarray = None  # (T',, 3) float64 per accelerator primitive: emitted radiance Le
+    radiance: np.ndarray = None  # (T', 3) float64 per accelerator primitive: emitted radiance Le
     total_weight: float = 0.0    # sum_j A_j lum(Le_j), the group's selection weight (x 2 pi = its power)
+    vertices: np.ndarray = None  # (E, 3, 3) float64 corners of each emitter (the accelerator's float32 values)
 
     @property
     def empty(self):
@@ -44,7 +45,7 @@ def build(accel, material_idx, emission):
     cdf = np.cumsum(weight[prim]) / total
     cdf[-1] = 1.0
     pdf_area[prim] = (weight[prim] / total) / area[prim]
-    return EmitterTable(prim, cdf, pdf_area, Le, float(total))
+    return EmitterTable(prim, cdf, pdf_area, Le, float(total), v[prim])
 
 
 def sample(table, accel, u_select, u_point):
@@ -54,7 +55,7 @@ def sample(table, accel, u_select, u_point):
     """
     j = np.minimum(np.searchsorted(table.cdf, u_select, side="right"), len(table.cdf) - 1)
     prim = table.prim[j]
-    v = accel.vertices[prim].astype(np.float64)
+    v = table.vertices[j]
     su = np.sqrt(u_point[:, 0].astype(np.float64))[:, None]
     b1 = 1.0 - su
     b2 = u_point[:, 1].astype(np.float64)[:, None] * su

@@ -78,8 +78,8 @@ def sample(table, accel, p, u_select, u_point):
     k = len(table.lights)
     source = np.where(entry == 0, GROUP_MESH, np.where(entry == k + 1, GROUP_WORLD, entry - 1))
 
-    rows = np.flatnonzero(source == GROUP_MESH)
-    if len(rows):
+    rows = _rows(source == GROUP_MESH)
+    if rows is not None:
         prim, y, n_y, pdf_area = mesh_emitters.sample(table.emitters, accel, u_rescaled[rows], u_point[rows])
         to_light = y - p[rows]
         dist2 = np.einsum("ij,ij->i", to_light, to_light)
@@ -90,19 +90,27 @@ def sample(table, accel, p, u_select, u_point):
         out.wi[rows], out.dist[rows] = wi, dist
         out.pdf[rows] = table.p_mesh * mesh_emitters.solid_angle_pdf(pdf_area, dist2, n_y, wi)
         out.Li[rows] = table.emitters.radiance[prim]
-    rows = np.flatnonzero(source >= 0)
-    if len(rows):
+    rows = _rows(source >= 0)
+    if rows is not None:
         s = analytic.sample_li(table.lights, source[rows], p[rows], u_point[rows])
         out.wi[rows], out.dist[rows], out.Li[rows], out.is_delta[rows] = s.wi, s.dist, s.Li, s.is_delta
         out.pdf[rows] = s.pdf * table.p_lights[source[rows]]
-    rows = np.flatnonzero(source == GROUP_WORLD)
-    if len(rows):
+    rows = _rows(source == GROUP_WORLD)
+    if rows is not None:
         wi, L, pdf = world_light.sample(table.world, u_point[rows])
         out.wi[rows], out.dist[rows], out.Li[rows], out.pdf[rows] = wi, np.inf, L, pdf * table.p_world
     bad = ~(np.isfinite(out.pdf) & (out.pdf > 0.0))
     out.pdf[bad] = 0.0
     out.Li[bad] = 0.0
     return out, source, target
+
+
+def _rows(mask):
+    """The rows of ``mask`` as an index: a slice when it is every row (no gather, no scatter), None when empty."""
+    if mask.all():
+        return slice(None)
+    rows = np.flatnonzero(mask)
+    return rows if len(rows) else None
 
 
 def pdf_emitter_hit(table, prim, dist2, n_y, wi):
