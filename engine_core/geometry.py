@@ -43,16 +43,25 @@ def surface_interaction(accel, hits, d, material_idx, corner_normals=None):
         ns = np.where((dot(ns, ns) > 0.0)[:, None], ns, ng)        # degenerate interpolation: fall back to ng
     tri = accel.tri_idx[prim]
     return SurfaceInteraction(p=p, p_error=p_error, ng=ng, ns=ns, front=front, wo=wo, material=material_idx[tri],
-                              prim=tri)
+                              prim=tri, offset=spawn_offset(p, p_error, ng))
 
 
-def offset_origin(p, p_error, ng, w):
-    """Ray origin above the surface on the side of direction w; (N, 3) float32.
+def spawn_offset(p, p_error, ng):
+    """The push off the surface that a spawned ray needs, toward ng's side: (N, 3) float64 = dist ng.
 
-    The offset distance is SAFETY * (|ng| . p_error), floored at a few ulps of |p|; it scales with the hit
-    point's magnitude, so it works at any scene scale.
+    dist = SAFETY * (|ng| . p_error), floored at a few ulps of |p|; it scales with the hit point's magnitude, so it
+    works at any scene scale. Computed once per vertex and shared by its shadow and continuation rays.
     """
     dist = _SAFETY * dot(np.abs(ng), p_error)
     dist = np.maximum(dist, _REL_FLOOR * max_rgb(np.abs(p)))
-    side = np.where(dot(ng, w) < 0.0, -1.0, 1.0)
-    return (p + (side * dist)[:, None] * ng).astype(np.float32)
+    return dist[:, None] * ng
+
+
+def spawn_origin(p, offset, ng, w):
+    """Ray origin above the surface on the side of direction w: p +- offset (spawn_offset); (N, 3) float32."""
+    return (p + np.where((dot(ng, w) < 0.0)[:, None], -offset, offset)).astype(np.float32)
+
+
+def offset_origin(p, p_error, ng, w):
+    """Ray origin above the surface on the side of direction w; (N, 3) float32 (spawn_offset, spawn_origin)."""
+    return spawn_origin(p, spawn_offset(p, p_error, ng), ng, w)

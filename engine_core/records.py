@@ -37,8 +37,10 @@ class SurfaceInteraction:
     wo: np.ndarray        # (N, 3) float64, unit direction toward the previous vertex
     material: np.ndarray  # (N,) int64, material row
     prim: np.ndarray      # (N,) int64, scene triangle index
+    offset: np.ndarray = None  # (N, 3) float64, push off the surface along ng for spawned rays (geometry.py)
 
     def take(self, idx):
         return SurfaceInteraction(p=self.p[idx], p_error=self.p_error[idx], ng=self.ng[idx], ns=self.ns[idx],
                                   front=self.front[idx], wo=self.wo[idx],
-                                  material=self.material[idx], prim=self.prim[idx])
+                                  material=self.material[idx], prim=self.prim[idx],
+                                  offset=None if self.offset is None else self.offset[idx])

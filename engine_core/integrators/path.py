@@ -221,7 +221,7 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
             survive, path.beta = russian_roulette(path.beta, sampler.get1d(path.keys, dim + DIM_RR), path.eta_scale)
             alive &= survive
         path.take(alive)
-        o = geometry.offset_origin(si.p[alive], si.p_error[alive], si.ng[alive], wi[alive])
+        o = geometry.spawn_origin(si.p[alive], si.offset[alive], si.ng[alive], wi[alive])
         d = wi[alive].astype(np.float32)
         t_max = None
         if len(path) == 0:
@@ -374,7 +374,7 @@ def _one_light_sample(scene, si, bsdf, u_select, u_point, mis, mask=None):
     if len(idx) == 0:
         return contrib
     wi_ok = wi[idx]
-    o = geometry.offset_origin(si.p[idx], si.p_error[idx], si.ng[idx], wi_ok)
+    o = geometry.spawn_origin(si.p[idx], si.offset[idx], si.ng[idx], wi_ok)
     seg = np.where(np.isfinite(target[idx]), target[idx] - o, wi_ok)
     seg_len = np.sqrt(dot(seg, seg))
     mesh = np.isfinite(target[idx, 0])

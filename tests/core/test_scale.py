@@ -66,9 +66,9 @@ def test_gap_test_detects_rays_spawned_beyond_the_wall(monkeypatch):
     # negative control: spawning 1 % of |p| on the wrong side of the surface puts rays outside both shells
     from engine_core import geometry
 
-    def wrong_side(p, p_error, ng, w):
+    def wrong_side(p, offset, ng, w):
         side = -np.sign(np.sum(ng * w, axis=1))[:, None]           # away from the side the ray leaves on
         return (p + side * 1e-2 * np.abs(p).max(axis=1)[:, None] * ng).astype(np.float32)
-    monkeypatch.setattr(geometry, "offset_origin", wrong_side)
+    monkeypatch.setattr(geometry, "spawn_origin", wrong_side)
     with pytest.raises(AssertionError):
         test_no_light_through_a_gap_of_a_thousandth(1.0)
