@@ -7,7 +7,7 @@ interpolation), and the origin pushed along the geometric normal past that bound
 import numpy as np
 
 from .records import SurfaceInteraction
-from .vec import dot, max_rgb, normalize
+from .vec import dot, max_rgb, normalize, take
 
 _EPS32 = 2.0 ** -24                         # float32 unit roundoff (vertices are float32)
 GAMMA7 = 7 * _EPS32 / (1 - 7 * _EPS32)
@@ -23,7 +23,7 @@ def surface_interaction(accel, hits, d, material_idx, corner_normals=None):
     interpolation of the corner normals, normalised and turned to the side of the (wo-facing) geometric normal.
     """
     prim = hits.prim
-    verts = accel.vertices[prim]                          # (N, 3, 3) float32
+    verts = take(accel.vertices, prim)                    # (N, 3, 3) float32
     b1 = hits.u.astype(np.float64)[:, None]
     b2 = hits.v.astype(np.float64)[:, None]
     b0 = 1.0 - b1 - b2
@@ -31,13 +31,13 @@ def surface_interaction(accel, hits, d, material_idx, corner_normals=None):
     p = t0 + t1 + t2
     p_error = GAMMA7 * (np.abs(t0) + np.abs(t1) + np.abs(t2))
     wo = -np.asarray(d, np.float64)
-    ng = accel.normals[prim]
+    ng = take(accel.normals, prim)
     front = dot(ng, wo) >= 0.0
     ng = np.where(front[:, None], ng, -ng)
     if corner_normals is None:
         ns = ng
     else:
-        cn = corner_normals[prim]
+        cn = take(corner_normals, prim)
         ns = normalize(b0 * cn[:, 0] + b1 * cn[:, 1] + b2 * cn[:, 2])
         ns = np.where((dot(ns, ng) < 0.0)[:, None], -ns, ns)
         ns = np.where((dot(ns, ns) > 0.0)[:, None], ns, ng)        # degenerate interpolation: fall back to ng
@@ -59,7 +59,8 @@ def spawn_offset(p, p_error, ng):
 
 def spawn_origin(p, offset, ng, w):
     """Ray origin above the surface on the side of direction w: p +- offset (spawn_offset); (N, 3) float32."""
-    return (p + np.where((dot(ng, w) < 0.0)[:, None], -offset, offset)).astype(np.float32)
+    side = np.where(dot(ng, w) < 0.0, -1.0, 1.0)
+    return (p + offset * side[:, None]).astype(np.float32)
 
 
 def offset_origin(p, p_error, ng, w):

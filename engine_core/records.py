@@ -3,6 +3,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .vec import take
+
 
 @dataclass
 class Hits:
@@ -23,7 +25,7 @@ class Hits:
 
     def take(self, idx):
         """The rows ``idx`` (a mask or index array) as a new Hits."""
-        return Hits(t=self.t[idx], prim=self.prim[idx], u=self.u[idx], v=self.v[idx])
+        return Hits(t=take(self.t, idx), prim=take(self.prim, idx), u=take(self.u, idx), v=take(self.v, idx))
 
 
 @dataclass
@@ -40,7 +42,5 @@ class SurfaceInteraction:
     offset: np.ndarray = None  # (N, 3) float64, push off the surface along ng for spawned rays (geometry.py)
 
     def take(self, idx):
-        return SurfaceInteraction(p=self.p[idx], p_error=self.p_error[idx], ng=self.ng[idx], ns=self.ns[idx],
-                                  front=self.front[idx], wo=self.wo[idx],
-                                  material=self.material[idx], prim=self.prim[idx],
-                                  offset=None if self.offset is None else self.offset[idx])
+        return SurfaceInteraction(**{name: None if value is None else take(value, idx)
+                                     for name, value in self.__dict__.items()})

@@ -1,4 +1,5 @@
-"""Row-wise vector helpers for (N, 3) arrays (numpy's axis-1 reductions over 3 elements are slow)."""
+"""Row-wise vector helpers for (N, 3) arrays (numpy's axis-1 reductions over 3 elements are slow, and so is fancy
+indexing of 2-D arrays: ``take`` gathers rows 2-3x faster by np.take / np.compress)."""
 import numpy as np
 
 
@@ -27,3 +28,14 @@ def finite_rows(*arrays):
     for a in arrays:
         ok &= np.isfinite(a).all(axis=1)
     return ok
+
+
+def take(a, idx):
+    """a[idx] along the first axis, for an index array or a boolean mask (np.take / np.compress: the same values,
+    2-3x faster than fancy indexing on (N, k) arrays)."""
+    if isinstance(idx, slice):
+        return a[idx]
+    idx = np.asarray(idx)
+    if idx.dtype == bool:
+        return np.compress(idx, a, axis=0)
+    return np.take(a, idx, axis=0)

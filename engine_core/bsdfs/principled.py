@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..sampling.warps import INV_PI, orthonormal_basis, sample_cosine_hemisphere
-from ..vec import dot
+from ..vec import dot, take
 from . import conductor, dielectric
 from .fresnel import fresnel_dielectric
 
@@ -56,7 +56,7 @@ class BSDFRecord:
 
     def take(self, idx):
         """The record of the rows ``idx``."""
-        kw = {name: (value[idx] if isinstance(value, np.ndarray) else value)
+        kw = {name: (take(value, idx) if isinstance(value, np.ndarray) else value)
               for name, value in self.__dict__.items()}
         return BSDFRecord(**kw)
 
@@ -134,13 +134,13 @@ def prepare(materials, row, ns, wo, front, active, ng=None):
     m = materials
 
     def gather(lobe, *arrays):             # lobes absent from the scene carry no arrays at all (pruning)
-        return [a[row] if lobe in active else None for a in arrays]
+        return [take(a, row) if lobe in active else None for a in arrays]
 
     spec, spec_alpha, spec_eta = gather(SPECULAR, m.specular_tint, m.specular_alpha, m.specular_eta)
     metal_f0, metal_f90, metal_alpha = gather(METAL, m.metal_f0, m.metal_f90, m.metal_alpha)
     glass, glass_alpha, glass_eta = gather(GLASS, m.glass_tint, m.glass_alpha, m.glass_eta)
     (transparent,) = gather(TRANSPARENT, m.transparent)
-    rec = BSDFRecord(s=s, t=t, n=ns, flip=np.where(front, 1.0, -1.0), wo=None, diffuse=m.albedo[row],
+    rec = BSDFRecord(s=s, t=t, n=ns, flip=np.where(front, 1.0, -1.0), wo=None, diffuse=take(m.albedo, row),
                      spec=spec, spec_alpha=spec_alpha, spec_eta=spec_eta, metal_f0=metal_f0, metal_f90=metal_f90,
                      metal_alpha=metal_alpha, glass=glass, glass_alpha=glass_alpha, glass_eta=glass_eta,
                      transparent=transparent, p=None, active=tuple(active))
@@ -314,5 +314,5 @@ class _Rows:
         for name in ("diffuse", "spec", "spec_alpha", "spec_eta", "metal_f0", "metal_f90", "metal_alpha", "glass",
                      "glass_alpha", "glass_eta", "p", "flip"):
             value = getattr(rec, name)
-            setattr(self, name, None if value is None else value[rows])
+            setattr(self, name, None if value is None else take(value, rows))
         self.active = rec.active

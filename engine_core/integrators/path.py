@@ -34,7 +34,7 @@ from ..bsdfs import principled
 from ..lights import analytic, selection
 from ..lights import world as world_light
 from ..sampling.sampler import Sampler
-from ..vec import dot, finite_rows, max_rgb
+from ..vec import dot, finite_rows, max_rgb, take
 from .passes import Accumulator, PassRequest
 
 ESTIMATORS = ("PATH", "DIRECT", "WHITTED")
@@ -117,9 +117,9 @@ class _Path:
         self.eta_scale = np.ones(n)             # product of etap^2 over refractions (for Russian roulette)
 
     def take(self, idx):
-        self.row, self.beta, self.keys = self.row[idx], self.beta[idx], self.keys.take(idx)
-        self.pdf_prev, self.delta_prev, self.final = self.pdf_prev[idx], self.delta_prev[idx], self.final[idx]
-        self.eta_scale = self.eta_scale[idx]
+        self.row, self.beta, self.keys = take(self.row, idx), take(self.beta, idx), self.keys.take(idx)
+        self.pdf_prev, self.delta_prev = take(self.pdf_prev, idx), take(self.delta_prev, idx)
+        self.final, self.eta_scale = take(self.final, idx), take(self.eta_scale, idx)
 
     def __len__(self):
         return len(self.row)
@@ -183,7 +183,7 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
             _gather_light_hits(table, acc, path, o, d, np.where(hit, hits.t, np.inf), depth, mis)
         _gather_escaped(table, acc, path, d, ~hit, mis, depth)
         path.take(hit)
-        d, hits = d[hit], hits.take(hit)
+        d, hits = take(d, hit), hits.take(hit)
         if len(path) == 0:
             break
         si = geometry.surface_interaction(scene.accel, hits, d, scene.material_idx, scene.corner_normals)
@@ -221,8 +221,9 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
             survive, path.beta = russian_roulette(path.beta, sampler.get1d(path.keys, dim + DIM_RR), path.eta_scale)
             alive &= survive
         path.take(alive)
-        o = geometry.spawn_origin(si.p[alive], si.offset[alive], si.ng[alive], wi[alive])
-        d = wi[alive].astype(np.float32)
+        wi = take(wi, alive)
+        o = geometry.spawn_origin(take(si.p, alive), take(si.offset, alive), take(si.ng, alive), wi)
+        d = wi.astype(np.float32)
         t_max = None
         if len(path) == 0:
             break
@@ -235,13 +236,13 @@ def _gather_emission(scene, acc, path, si, hits, rows, depth, mis):
     materials), weighted by beta and by MIS against the light strategy."""
     if len(rows) == 0:
         return
-    Le = scene.emission[si.material[rows]]
+    Le = take(scene.emission, si.material[rows])
     table = scene.lights
     if mis and not table.emitters.empty:
         pdf_light = selection.pdf_emitter_hit(table, hits.prim[rows], hits.t[rows].astype(np.float64) ** 2,
-                                              si.ng[rows], si.wo[rows])
+                                              take(si.ng, rows), take(si.wo, rows))
         Le = Le * mis.bsdf_weight(_Subset(path, rows), pdf_light)[:, None]
-    acc.add(path.row[rows], path.beta[rows] * Le, depth)
+    acc.add(path.row[rows], take(path.beta, rows) * Le, depth)
 
 
 def _record_first_hit(scene, acc, rows, si, hits, bsdf, Le):
@@ -373,25 +374,28 @@ def _one_light_sample(scene, si, bsdf, u_select, u_point, mis, mask=None):
     idx = np.flatnonzero(ok)
     if len(idx) == 0:
         return contrib
-    wi_ok = wi[idx]
-    o = geometry.spawn_origin(si.p[idx], si.offset[idx], si.ng[idx], wi_ok)
-    seg = np.where(np.isfinite(target[idx]), target[idx] - o, wi_ok)
+    wi_ok, target_ok = take(wi, idx), take(target, idx)
+    o = geometry.spawn_origin(take(si.p, idx), take(si.offset, idx), take(si.ng, idx), wi_ok)
+    mesh = np.isfinite(target_ok[:, 0])
+    seg = np.where(mesh[:, None], target_ok - o, wi_ok)
     seg_len = np.sqrt(dot(seg, seg))
-    mesh = np.isfinite(target[idx, 0])
-    d = seg / np.where(seg_len > 0.0, seg_len, 1.0)[:, None]
-    t_max = np.where(mesh, seg_len, ls.dist[idx] * (1.0 - 1e-6))
-    shadowed = source[idx] >= 0
+    d = (seg / np.where(seg_len > 0.0, seg_len, 1.0)[:, None]).astype(np.float32)
+    t_max = np.minimum(np.where(mesh, seg_len, ls.dist[idx] * (1.0 - 1e-6)), _FAR).astype(np.float32)
+    source_ok = source[idx]
+    shadowed = source_ok >= 0
     casts = np.ones(len(idx), bool)
     if shadowed.any():
-        casts[shadowed] = scene.lights.lights.cast_shadow[source[idx][shadowed]]
-    blocked = np.zeros(len(idx), bool)
-    test = np.flatnonzero(casts)
-    if len(test):
-        blocked[test] = scene.accel.occluded(o[test], d[test].astype(np.float32),
-                                             np.minimum(t_max[test], _FAR).astype(np.float32))
+        casts[shadowed] = scene.lights.lights.cast_shadow[source_ok[shadowed]]
+    if casts.all():
+        blocked = scene.accel.occluded(o, d, t_max)
+    else:
+        blocked = np.zeros(len(idx), bool)
+        test = np.flatnonzero(casts)
+        if len(test):
+            blocked[test] = scene.accel.occluded(take(o, test), take(d, test), t_max[test])
     idx = idx[~blocked]
     # f and the BSDF pdf for every row at once: cheaper than gathering the BSDF record of the unblocked rows
     f, pdf_bsdf = principled.evaluate(bsdf, wi)
     w = mis.light_weight(ls.pdf[idx], pdf_bsdf[idx], ls.is_delta[idx])
-    contrib[idx] = f[idx] * (cos_x[idx] * w / ls.pdf[idx])[:, None] * ls.Li[idx]
+    contrib[idx] = take(f, idx) * (cos_x[idx] * w / ls.pdf[idx])[:, None] * take(ls.Li, idx)
     return contrib

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..vec import dot
+from ..vec import dot, take
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])   # Rec.709 weights for the selection only (any positive works)
 
@@ -55,12 +55,12 @@ def sample(table, accel, u_select, u_point):
     """
     j = np.minimum(np.searchsorted(table.cdf, u_select, side="right"), len(table.cdf) - 1)
     prim = table.prim[j]
-    v = table.vertices[j]
+    v = take(table.vertices, j)
     su = np.sqrt(u_point[:, 0].astype(np.float64))[:, None]
     b1 = 1.0 - su
     b2 = u_point[:, 1].astype(np.float64)[:, None] * su
     y = v[:, 0] * (1.0 - b1 - b2) + v[:, 1] * b1 + v[:, 2] * b2
-    return prim, y, accel.normals[prim], table.pdf_area[prim]
+    return prim, y, take(accel.normals, prim), table.pdf_area[prim]
 
 
 def solid_angle_pdf(pdf_area, dist2, n_y, wi):

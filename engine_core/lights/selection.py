@@ -89,7 +89,7 @@ def sample(table, accel, p, u_select, u_point):
         target[rows] = geometry.offset_origin(y, np.abs(y) * geometry.GAMMA7, n_y, -wi)
         out.wi[rows], out.dist[rows] = wi, dist
         out.pdf[rows] = table.p_mesh * mesh_emitters.solid_angle_pdf(pdf_area, dist2, n_y, wi)
-        out.Li[rows] = table.emitters.radiance[prim]
+        out.Li[rows] = np.take(table.emitters.radiance, prim, axis=0)
     rows = _rows(source >= 0)
     if rows is not None:
         s = analytic.sample_li(table.lights, source[rows], p[rows], u_point[rows])

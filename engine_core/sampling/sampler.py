@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import rng, sobol
+from ..vec import take
 
 
 @dataclass
@@ -21,7 +22,7 @@ class SampleKeys:
     path_key: np.ndarray    # (N,) uint32 hash of (seed, pixel, sample) for independent dimensions
 
     def take(self, idx):
-        return SampleKeys(self.pixel_key[idx], self.index[idx], self.path_key[idx])
+        return SampleKeys(take(self.pixel_key, idx), take(self.index, idx), take(self.path_key, idx))
 
 
 class Sampler:
