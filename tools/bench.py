@@ -1,23 +1,37 @@
-"""Kajiya's benchmark: speed on the scenes of blend_scenes/, against Cycles in the same process and run.
+"""Kajiya's benchmark: one command, several parts, Kajiya against Cycles in the same process and run.
 
-    ./kajiya bench [--scene cornell_box] [--samples 64] [--threads 2]
+    ./kajiya bench [--quick] [--skip PART,...]     every part, in order (about 25 minutes on 2 cores; --quick: a
+                                                   smoke run of each, written to out/bench_quick/)
+    ./kajiya bench PART [args]                     one part; `./kajiya bench PART --help` lists its options
 
-Prints and writes docs/benchmarks/speed.md: paths per second for Kajiya and for Cycles (CPU, matched settings from
-the scene's sidecar), the ratio, Embree's share of Kajiya's time, and the 1 -> N thread scaling. Figures are ratios
-from one run on one machine; absolute seconds depend on the machine and its load.
+Parts (each writes its table into docs/benchmarks/, or out/bench_quick/ with --quick):
+
+    speed        paths/s of Kajiya (1 and N threads) and Cycles on one scene, Embree's share   -> speed.md
+    convergence  error against time and spp, both engines, equal-time ratios, slopes   -> convergence.md/.png
+                 (tools/bench_convergence.py; references from tools/make_bench_refs.py)
+    engine       engine rays/s against raw embreex, memory, time to first pixel, profile  (tools/bench_engine.py)
+    knobs        bias and variance per setting over K seeds                             (tools/bench_knobs.py)
+    presets      measured time and error of the Preview / Production / Reference presets (tools/bench_presets.py)
+
+Figures are from one run on one machine: quote the ratios; absolute seconds depend on the machine and its load.
 """
 import argparse
+import importlib
 import json
 import pathlib
 import platform
 import sys
 import tempfile
 import time
+import traceback
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import addon_loader  # noqa: E402
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+TOOLS = pathlib.Path(__file__).resolve().parent
+REPO = TOOLS.parent
+PARTS = {"speed": None, "convergence": "bench_convergence", "engine": "bench_engine", "knobs": "bench_knobs",
+         "presets": "bench_presets"}
 
 
 def kajiya_speed(name, samples, threads):
@@ -61,13 +75,17 @@ def cycles_speed(name, samples, threads):
     return {"seconds": seconds, "paths_per_s": pixels * samples / seconds}
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def speed_main(argv=None):
+    """The speed part: paths/s, Kajiya/Cycles ratio, thread scaling, Embree share -> speed.md."""
+    ap = argparse.ArgumentParser(prog="bench speed", description=speed_main.__doc__)
     ap.add_argument("--scene", default="cornell_box")
-    ap.add_argument("--samples", type=int, default=64)
+    ap.add_argument("--samples", type=int, help="samples per pixel (default 64; 8 with --quick)")
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--out", default=str(REPO / "docs" / "benchmarks" / "speed.md"))
+    ap.add_argument("--quick", action="store_true", help="8 spp, written to out/bench_quick/speed.md")
+    ap.add_argument("--out", help="default docs/benchmarks/speed.md (out/bench_quick/speed.md with --quick)")
     args = ap.parse_args(argv)
+    args.samples = args.samples or (8 if args.quick else 64)
+    args.out = args.out or str(REPO / ("out/bench_quick" if args.quick else "docs/benchmarks") / "speed.md")
     addon_loader.register()
 
     k1 = kajiya_speed(args.scene, args.samples, 1)
@@ -88,7 +106,8 @@ def main(argv=None):
     ]
     head = (f"# Speed: {args.scene}, {kn['pixels']} pixels, {args.samples} spp\n\n"
             f"Machine: {platform.machine()}, {platform.python_version()}, threads {args.threads}. "
-            f"Command: `./kajiya bench --scene {args.scene} --samples {args.samples}`\n\n"
+            f"Command: `./kajiya bench speed --scene {args.scene} --samples {args.samples}`"
+            f"{' (**quick smoke run**)' if args.quick else ''}\n\n"
             "| measure | value |\n|---|---|\n")
     table = head + "".join(f"| {k} | {v} |\n" for k, v in rows)
     print(table)
@@ -96,7 +115,53 @@ def main(argv=None):
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(table)
     print(f"wrote {out}")
+    return 0
+
+
+def run_part(name, argv):
+    """Run one part with ``argv``; returns (status, seconds): 'ok', 'failed' or 'missing' (its module is absent)."""
+    t0 = time.perf_counter()
+    module = PARTS[name]
+    if module is not None and not (TOOLS / f"{module}.py").exists():
+        print(f"[bench] {name}: skipped, tools/{module}.py is not there yet", flush=True)
+        return "missing", 0.0
+    print(f"[bench] {name} {' '.join(argv)}".rstrip(), flush=True)
+    try:
+        main_fn = speed_main if module is None else importlib.import_module(module).main
+        code = main_fn(list(argv))
+        status = "ok" if code in (None, 0) else "failed"
+    except SystemExit as exc:                   # argparse and parts that exit
+        status = "ok" if exc.code in (None, 0) else "failed"
+    except Exception:                           # one broken part must not cost the others' results
+        traceback.print_exc()
+        status = "failed"
+    seconds = time.perf_counter() - t0
+    print(f"[bench] {name}: {status} in {seconds:.0f} s", flush=True)
+    return status, seconds
+
+
+def main(argv=None):
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in PARTS:
+        status, _ = run_part(argv[0], argv[1:])
+        return 0 if status != "failed" else 1
+    ap = argparse.ArgumentParser(prog="bench", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="a fast smoke run of every part, to out/bench_quick/")
+    ap.add_argument("--skip", default="", help=f"comma-separated parts to leave out ({', '.join(PARTS)})")
+    args = ap.parse_args(argv)
+    skip = {p for p in args.skip.split(",") if p}
+    unknown = skip - set(PARTS)
+    if unknown:
+        ap.error(f"unknown parts {sorted(unknown)}")
+    start, results = time.perf_counter(), {}
+    for name in PARTS:
+        if name not in skip:
+            results[name] = run_part(name, ["--quick"] if args.quick else [])
+    print("[bench] summary: " + ", ".join(f"{n} {s} ({t:.0f} s)" for n, (s, t) in results.items())
+          + f"; total {time.perf_counter() - start:.0f} s", flush=True)
+    return 1 if any(s == "failed" for s, _ in results.values()) else 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

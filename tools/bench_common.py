@@ -1,0 +1,385 @@
+"""Shared helpers of the benchmark parts (tools/bench_*.py): scenes, matched renders, references and error metrics.
+
+Everything that needs Blender imports bpy inside the function, so the metrics and the reference reader load in a
+plain Python (the unit tests in tests/tools/ use them without bpy).
+
+Conventions: images are (H, W, 3) float64 linear radiance (Rec.709 scene-linear, W m^-2 sr^-1 in Blender's units),
+row 0 = top of the picture, for Kajiya's film.mean() and for Cycles' EXR alike. Times are wall-clock seconds from
+time.perf_counter(). A reference is a per-pixel mean plus the variance of that mean (0 where it is analytic); pixels
+that have no exact value (the furnace's silhouette) are NaN and left out of every metric.
+
+Metrics (over the finite pixels of the reference and all three channels):
+
+    MSE    = mean((x - r)^2)
+    RMSE   = sqrt(MSE)
+    relMSE = mean((x - r)^2 / (r^2 + 0.01))
+
+The reference r is itself an estimate with variance v per pixel. Independent of x, E[(x - r)^2] = (x - r_true)^2
++ v, so ``ref_var=v`` subtracts v from every squared error (and from r^2 in relMSE's denominator): unbiased for MSE;
+for relMSE the remaining relative bias is of order 4 v / (r^2 + 0.01): at most 4e-4 for a reference whose relative
+standard error is under 1 %.
+"""
+import dataclasses
+import json
+import os
+import pathlib
+import platform
+import re
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+TOOLS = pathlib.Path(__file__).resolve().parent
+REPO = TOOLS.parent
+SCENES = REPO / "blend_scenes"
+BENCH_DOCS = REPO / "docs" / "benchmarks"
+REFS = BENCH_DOCS / "refs"
+QUICK_OUT = REPO / "out" / "bench_quick"         # --quick runs write here, never over the committed docs
+REL_EPS = 0.01                                    # relMSE's denominator offset (TESTING.md section E)
+sys.path.insert(0, str(TOOLS))
+
+# Cycles as a plain path tracer: box filter 1 px, no denoising, no adaptive sampling, no clamping, no guiding
+# (tests/kajiya_testing.CYCLES_MATCHED); the scene's sidecar adds its bounce limits and light sampling mode.
+CYCLES_MATCHED = {
+    "device": "CPU", "pixel_filter_type": "BOX", "filter_width": 1.0, "use_denoising": False,
+    "use_adaptive_sampling": False, "sample_clamp_direct": 0.0, "sample_clamp_indirect": 0.0,
+    "light_sampling_threshold": 0.0, "blur_glossy": 0.0, "use_guiding": False, "sampling_pattern": "TABULATED_SOBOL",
+    "use_animated_seed": False,
+}
+SIDECAR_NOT_CYCLES = {"seeds", "max_bounces_series", "samples", "seed", "time_limit"}
+
+
+# --- scenes -------------------------------------------------------------------------------------------------------
+
+def load_sidecar(name):
+    """blend_scenes/<name>.json as a dict."""
+    with open(SCENES / f"{name}.json") as fh:
+        return json.load(fh)
+
+
+def register_addon():
+    """Load this repository as the ``kajiya`` extension in this process's bpy (idempotent); returns the module."""
+    import addon_loader
+    return addon_loader.register("kajiya")
+
+
+def open_scene(name):
+    """Open blend_scenes/<name>.blend in bpy; returns (bpy scene, sidecar dict)."""
+    import bpy
+    register_addon()
+    bpy.ops.wm.open_mainfile(filepath=str(SCENES / f"{name}.blend"))
+    return bpy.context.scene, load_sidecar(name)
+
+
+def export(b_scene=None):
+    """Export the open scene to the core: (core Scene, core Camera, export seconds) at the render size
+    (resolution x percentage)."""
+    import bpy
+    from kajiya.addon.export import export_scene
+    b_scene = b_scene or bpy.context.scene
+    r = b_scene.render
+    w, h = int(r.resolution_x * r.resolution_percentage / 100), int(r.resolution_y * r.resolution_percentage / 100)
+    t0 = time.perf_counter()
+    scene, camera, _ = export_scene(bpy.context.evaluated_depsgraph_get(), w, h)
+    return scene, camera, time.perf_counter() - t0
+
+
+def matched_settings(sidecar, **overrides):
+    """The core's RenderSettings matching the sidecar's Cycles block: same max_bounces; BSDF sampling only when
+    Cycles uses forward path tracing; no Russian roulette before Cycles' min_light_bounces. 2 threads unless
+    overridden. Any RenderSettings field may be overridden (samples, seed, time_limit, estimator, ...)."""
+    from kajiya.engine_core import RenderSettings
+    cycles = sidecar.get("cycles", {})
+    base = RenderSettings()
+    kw = {"threads": 2, "max_bounces": int(cycles.get("max_bounces", base.max_bounces)),
+          "use_nee": cycles.get("direct_light_sampling_type", "MULTIPLE_IMPORTANCE_SAMPLING")
+          != "FORWARD_PATH_TRACING",
+          "rr_depth": max(base.rr_depth, int(cycles.get("min_light_bounces", 0)))}
+    kw.update(overrides)
+    return RenderSettings(**kw)
+
+
+# --- renders ------------------------------------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class Run:
+    """One render. image (H, W, 3) float64 linear radiance, top row first; wall_s = export + render (Kajiya) or the
+    whole bpy.ops.render.render call (Cycles: sync, BVH build, render, EXR write); render_s = the engine's own render
+    time (Kajiya: RenderStats.seconds, which includes its BVH build; Cycles: the EXR's cycles.*.render_time);
+    spp = samples per pixel reached (Cycles under a time limit: None, Cycles does not report it); paths = camera
+    paths traced (0 when unknown); stats = Kajiya's RenderStats or Cycles' EXR header; film = Kajiya's Film."""
+    engine: str
+    image: np.ndarray
+    wall_s: float
+    render_s: float
+    spp: object
+    paths: int = 0
+    stats: object = None
+    film: object = None
+
+
+def render_kajiya(name, reuse=None, **overrides):
+    """Open (unless ``reuse`` = (core scene, camera, export_s) is given), export and render ``name`` with Kajiya's
+    core at the sidecar-matched settings plus ``overrides`` (RenderSettings fields, e.g. samples=16 or
+    samples=1 << 24, time_limit=5.0). Returns a Run."""
+    from kajiya.engine_core import render
+    sidecar = load_sidecar(name)
+    if reuse is None:
+        open_scene(name)
+        reuse = export()
+    scene, camera, export_s = reuse
+    settings = matched_settings(sidecar, **overrides)
+    t0 = time.perf_counter()
+    film, stats = render(scene, camera, settings)
+    wall = export_s + time.perf_counter() - t0
+    return Run("Kajiya", film.mean(), wall, stats.seconds, stats.samples_done, stats.paths, stats, film)
+
+
+def setup_cycles(b_scene, sidecar, threads=2):
+    """Switch the open scene to Cycles with matched settings (CYCLES_MATCHED + the sidecar's Cycles block) and a
+    float32 RGB EXR output."""
+    b_scene.render.engine = 'CYCLES'
+    for key, value in sidecar.get("cycles", {}).items():
+        if key not in SIDECAR_NOT_CYCLES and hasattr(b_scene.cycles, key):
+            setattr(b_scene.cycles, key, value)
+    for key, value in CYCLES_MATCHED.items():
+        setattr(b_scene.cycles, key, value)
+    b_scene.render.threads_mode = 'FIXED'
+    b_scene.render.threads = threads
+    settings = b_scene.render.image_settings
+    settings.media_type = 'IMAGE'
+    settings.file_format = 'OPEN_EXR'
+    settings.color_mode = 'RGB'
+    settings.color_depth = '32'
+    b_scene.render.use_file_extension = False
+
+
+def render_cycles(name, samples=16, seed=0, time_limit=0.0, threads=2, reopen=True, max_bounces=None):
+    """Render ``name`` with Cycles through bpy.ops.render.render at matched settings. With ``time_limit`` > 0 the
+    render runs until Cycles' own time limit (scene.cycles.time_limit, which excludes scene sync) with an
+    unbounded sample count. Returns a Run (image read back from the EXR, top row first)."""
+    import bpy
+    if reopen:
+        open_scene(name)
+    b_scene, sidecar = bpy.context.scene, load_sidecar(name)
+    setup_cycles(b_scene, sidecar, threads)
+    if max_bounces is not None:
+        b_scene.cycles.max_bounces = max_bounces
+    b_scene.cycles.seed = seed
+    b_scene.cycles.time_limit = float(time_limit)
+    b_scene.cycles.samples = (1 << 24) if time_limit > 0 else int(samples)
+    with tempfile.TemporaryDirectory(prefix="kajiya_bench_") as tmp:
+        path = pathlib.Path(tmp) / "cycles.exr"
+        b_scene.render.filepath = str(path)
+        t0 = time.perf_counter()
+        bpy.ops.render.render(write_still=True)
+        wall = time.perf_counter() - t0
+        if not path.exists():
+            raise RuntimeError(f"Cycles wrote no image for {name}")
+        image, header = read_exr_rgb(path)
+    render_s = _cycles_seconds(header, "render_time")
+    spp = None if time_limit > 0 else int(samples)
+    pixels = image.shape[0] * image.shape[1]
+    return Run("Cycles", image, wall, render_s if render_s is not None else wall, spp,
+               pixels * spp if spp else 0, header)
+
+
+def _cycles_seconds(header, key):
+    """Seconds from Cycles' EXR metadata 'cycles.<view layer>.<key>' ('[hh:]mm:ss.ff'), or None."""
+    for k, v in header.items():
+        if k.startswith("cycles.") and k.endswith("." + key):
+            parts = [float(p) for p in re.split("[:]", str(v))]
+            seconds = 0.0
+            for p in parts:
+                seconds = seconds * 60.0 + p
+            return seconds
+    return None
+
+
+# --- EXR and references -------------------------------------------------------------------------------------------
+
+def read_exr_rgb(path):
+    """(image (H, W, 3) float64 top row first, header dict) of an EXR's first part (RGB or RGBA layouts)."""
+    import OpenEXR
+    with OpenEXR.File(str(path)) as f:
+        header = dict(f.header())
+        ch = f.channels()
+        for key in ("RGBA", "RGB"):
+            if key in ch:
+                return np.asarray(ch[key].pixels, np.float64)[..., :3], header
+        return np.stack([np.asarray(ch[c].pixels, np.float64) for c in "RGB"], axis=-1), header
+
+
+@dataclasses.dataclass
+class Reference:
+    """A converged image to measure against: mean (H, W, 3) float64 (NaN = pixel left out), var (H, W, 3) the
+    variance of that mean (0 when analytic), kind 'cycles' or 'analytic', and the header's comment."""
+    name: str
+    mean: np.ndarray
+    var: np.ndarray
+    kind: str
+    comment: str = ""
+
+
+def reference_path(name, ref_dir=None):
+    return pathlib.Path(ref_dir or REFS) / f"{name}.exr"
+
+
+def write_reference(path, mean, var, kind, comment, software="tools/make_bench_refs.py"):
+    """Write a reference EXR: R, G, B = mean (float32; NaN marks pixels without a reference value), var.R/G/B =
+    per-pixel variance of the mean (half precision: a relative error of 5e-4, far below the estimate's own)."""
+    import OpenEXR
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage,
+              "comment": comment, "software": software, "kajiya.reference_kind": kind}
+    channels = {c: np.ascontiguousarray(mean[..., i], np.float32) for i, c in enumerate("RGB")}
+    channels.update({f"var.{c}": np.ascontiguousarray(var[..., i], np.float16) for i, c in enumerate("RGB")})
+    OpenEXR.File(header, channels).write(str(path))
+
+
+def load_reference(name, ref_dir=None):
+    """The converged reference of blend_scenes/<name> from docs/benchmarks/refs/<name>.exr (see
+    tools/make_bench_refs.py). Raises FileNotFoundError when it has not been made."""
+    import OpenEXR
+    path = reference_path(name, ref_dir)
+    if not path.exists():
+        raise FileNotFoundError(f"{path} is missing: run ./kajiya python tools/make_bench_refs.py {name}")
+    with OpenEXR.File(str(path), separate_channels=True) as f:
+        header, ch = dict(f.header()), f.channels()     # copies: the file's header is cleared on close
+        mean = np.stack([np.asarray(ch[c].pixels, np.float64) for c in "RGB"], axis=-1)
+        var = np.stack([np.asarray(ch[f"var.{c}"].pixels, np.float64) for c in "RGB"], axis=-1)
+    return Reference(name, mean, var, str(header.get("kajiya.reference_kind", "cycles")),
+                     str(header.get("comment", "")))
+
+
+# --- metrics ------------------------------------------------------------------------------------------------------
+
+def _squared_errors(x, ref, ref_var):
+    x, ref = np.asarray(x, np.float64), np.asarray(ref, np.float64)
+    if x.shape != ref.shape:
+        raise ValueError(f"image {x.shape} and reference {ref.shape} differ in shape")
+    valid = np.isfinite(ref)
+    d2 = (x[valid] - ref[valid]) ** 2
+    r2 = ref[valid] ** 2
+    if ref_var is not None:
+        v = np.asarray(ref_var, np.float64)[valid]
+        d2, r2 = d2 - v, r2 - v
+    return d2, r2
+
+
+def mse(x, ref, ref_var=None):
+    """mean((x - r)^2) over the finite pixels of ``ref`` and all channels; with ``ref_var`` (the per-pixel
+    variance of the reference mean) that variance is subtracted, which makes it unbiased for the error against the
+    true image (it can come out slightly negative when x is as noisy as the reference)."""
+    d2, _ = _squared_errors(x, ref, ref_var)
+    return float(d2.mean())
+
+
+def rmse(x, ref, ref_var=None):
+    """sqrt(MSE) in the image's radiance units (negative corrected MSE gives 0)."""
+    return float(np.sqrt(max(mse(x, ref, ref_var), 0.0)))
+
+
+def rel_mse(x, ref, ref_var=None, eps=REL_EPS):
+    """relMSE = mean((x - r)^2 / (r^2 + eps)), eps = 0.01, over finite reference pixels and channels (unitless).
+    With ``ref_var``: mean(((x - r)^2 - v) / (r^2 - v + eps)), the reference's own noise removed from numerator
+    and denominator; what bias remains is second order in the reference's noise (relative size ~4 v / (r^2 +
+    eps)). The denominator is kept >= eps / 2."""
+    d2, r2 = _squared_errors(x, ref, ref_var)
+    return float(np.mean(d2 / np.maximum(r2 + eps, 0.5 * eps)))
+
+
+def errors(image, reference, corrected=True):
+    """{'rmse', 'rel_mse', 'rmse_raw', 'rel_mse_raw'} of ``image`` against a Reference: corrected for the
+    reference's noise, and raw."""
+    var = reference.var if corrected else None
+    return {"rmse": rmse(image, reference.mean, var), "rel_mse": rel_mse(image, reference.mean, var),
+            "rmse_raw": rmse(image, reference.mean), "rel_mse_raw": rel_mse(image, reference.mean)}
+
+
+def loglog_fit(x, y):
+    """Least-squares line through (log x, log y) over positive pairs: (slope, intercept) with log = ln;
+    y ~ exp(intercept) * x^slope. (nan, nan) with fewer than two points."""
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    ok = (x > 0) & (y > 0) & np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 2:
+        return float("nan"), float("nan")
+    slope, intercept = np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)
+    return float(slope), float(intercept)
+
+
+def time_to_target(t, err, target):
+    """Time at which ``err`` falls to ``target``, from measured (t, err) pairs: ('measured', t*) interpolated
+    log-log between the two measured points that bracket the target (the first crossing in time order);
+    ('below', t_first) when the fastest measured point is already below the target (t* < t_first); else ('fit', t*)
+    from the log-log fit of all points (an extrapolation); else ('none', nan)."""
+    t, err = np.asarray(t, np.float64), np.asarray(err, np.float64)
+    ok = (t > 0) & (err > 0)
+    order = np.argsort(t[ok])
+    lt, le = np.log(t[ok][order]), np.log(err[ok][order])
+    lg = np.log(target)
+    below = np.flatnonzero(le <= lg)
+    if len(below) and below[0] == 0:
+        return "below", float(np.exp(lt[0]))
+    if len(below):
+        i = below[0]
+        f = (lg - le[i - 1]) / (le[i] - le[i - 1])
+        return "measured", float(np.exp(lt[i - 1] + f * (lt[i] - lt[i - 1])))
+    slope, intercept = loglog_fit(t[ok], err[ok])
+    if np.isfinite(slope) and slope < -0.05:                  # a flat curve never gets there
+        return "fit", float(np.exp((lg - intercept) / slope))
+    return "none", float("nan")
+
+
+# --- reporting ----------------------------------------------------------------------------------------------------
+
+def machine_line():
+    """One line naming the machine and software of this run, for the head of a benchmark table."""
+    try:
+        load = "load average %.2f %.2f %.2f" % os.getloadavg()
+    except OSError:
+        load = "load average n/a"
+    try:
+        import bpy
+        blender = f"Blender {bpy.app.version_string}"
+    except ImportError:
+        blender = "no bpy"
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return (f"{platform.machine()}, {cpus} CPUs ({_cpu_model()}), {platform.system()}, "
+            f"Python {platform.python_version()}, {blender}, {load} at the start, "
+            f"{time.strftime('%Y-%m-%d %H:%M')}")
+
+
+def _cpu_model():
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def md_table(headers, rows):
+    """A Markdown table (string) from header names and rows of already-formatted cells."""
+    out = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    out += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(out) + "\n"
+
+
+def fmt(x, digits=3):
+    """A number for a table: '—' for None/NaN, else ``digits`` significant figures."""
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return "—"
+    return f"{x:.{digits}g}"
+
+
+def out_dir(quick):
+    """Where a part writes: docs/benchmarks/ for a full run, out/bench_quick/ for --quick."""
+    d = QUICK_OUT if quick else BENCH_DOCS
+    d.mkdir(parents=True, exist_ok=True)
+    return d
