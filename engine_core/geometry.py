@@ -33,17 +33,28 @@ def surface_interaction(accel, hits, d, material_idx, corner_normals=None):
     wo = -np.asarray(d, np.float64)
     ng = take(accel.normals, prim)
     front = dot(ng, wo) >= 0.0
-    ng = np.where(front[:, None], ng, -ng)
+    ng = ng * np.where(front, 1.0, -1.0)[:, None]
     if corner_normals is None:
         ns = ng
     else:
         cn = take(corner_normals, prim)
         ns = normalize(b0 * cn[:, 0] + b1 * cn[:, 1] + b2 * cn[:, 2])
-        ns = np.where((dot(ns, ng) < 0.0)[:, None], -ns, ns)
-        ns = np.where((dot(ns, ns) > 0.0)[:, None], ns, ng)        # degenerate interpolation: fall back to ng
+        ns = ns * np.where(dot(ns, ng) < 0.0, -1.0, 1.0)[:, None]
+        degenerate = ~(dot(ns, ns) > 0.0)
+        if degenerate.any():                                       # degenerate interpolation: fall back to ng
+            ns[degenerate] = ng[degenerate]
     tri = accel.tri_idx[prim]
     return SurfaceInteraction(p=p, p_error=p_error, ng=ng, ns=ns, front=front, wo=wo, material=material_idx[tri],
                               prim=tri, offset=spawn_offset(p, p_error, ng))
+
+
+def shading_normals(accel, corner_normals):
+    """The accelerator's (T', 3, 3) corner normals, or None when every corner normal is its face's geometric normal
+    (flat shading everywhere): the estimator then skips the interpolation (model only what the scene needs)."""
+    if corner_normals is None or len(corner_normals) == 0:
+        return None
+    cosine = np.abs(np.einsum("tkj,tj->tk", corner_normals, accel.normals))
+    return None if np.all(cosine >= 1.0 - 1e-6) else corner_normals
 
 
 def spawn_offset(p, p_error, ng):

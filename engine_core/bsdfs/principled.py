@@ -227,7 +227,8 @@ def eta_scale(rec, wi):
 def sample(rec, u_lobe, u):
     """One direction per vertex: (wi world (N, 3), weight (N, 3) = f |cos θi| / pdf, pdf (N,), is_delta (N,)).
 
-    u_lobe (N,) picks the lobe and is reused, rescaled, by the glass lobe for reflect-or-refract; u (N, 2).
+    u_lobe (N,) picks the lobe and is reused, rescaled, by the glass lobe for reflect-or-refract (None when the
+    diffuse lobe is the only one); u (N, 2).
     Rows that choose nothing (all lobe weights 0) get weight 0.
     """
     if rec.active == (DIFFUSE,):

@@ -205,8 +205,8 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
         if use_nee:
             acc.add(path.row, path.beta * direct_light(scene, si, bsdf, sampler, path.keys, dim, mis), depth + 1)
         # Scatter: sample omega_{i+1} from the BSDF; beta *= m_i / p = f |cos| / pdf.
-        wi, weight, pdf, is_delta = principled.sample(bsdf, sampler.get1d(path.keys, dim + DIM_LOBE),
-                                                      sampler.get2d(path.keys, dim + DIM_BSDF))
+        u_lobe = None if bsdf.active == (principled.DIFFUSE,) else sampler.get1d(path.keys, dim + DIM_LOBE)
+        wi, weight, pdf, is_delta = principled.sample(bsdf, u_lobe, sampler.get2d(path.keys, dim + DIM_BSDF))
         path.beta = path.beta * weight
         finite = finite_rows(path.beta)
         if finite is not None:  # a non-finite BSDF sample poisons its camera sample: the NaN firewall drops it
@@ -377,7 +377,8 @@ def _one_light_sample(scene, si, bsdf, u_select, u_point, mis, mask=None):
     wi_ok, target_ok = take(wi, idx), take(target, idx)
     o = geometry.spawn_origin(take(si.p, idx), take(si.offset, idx), take(si.ng, idx), wi_ok)
     mesh = np.isfinite(target_ok[:, 0])
-    seg = np.where(mesh[:, None], target_ok - o, wi_ok)
+    seg = wi_ok.copy()
+    seg[mesh] = target_ok[mesh] - o[mesh]
     seg_len = np.sqrt(dot(seg, seg))
     d = (seg / np.where(seg_len > 0.0, seg_len, 1.0)[:, None]).astype(np.float32)
     t_max = np.minimum(np.where(mesh, seg_len, ls.dist[idx] * (1.0 - 1e-6)), _FAR).astype(np.float32)

@@ -9,6 +9,7 @@ pixel. Its solid-angle pdf is  p(w) = P_pixel W H / (2 pi^2 sin theta).  A const
 the sphere, p(w) = 1 / (4 pi).
 """
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -25,8 +26,9 @@ class World:
     col_cdf: np.ndarray = None    # (H, W) inclusive conditional CDFs, each ending at 1 (rows of zero weight: uniform)
     pixel_p: np.ndarray = None    # (H, W) probability of each pixel
 
-    @property
+    @cached_property
     def black(self):
+        """No radiance anywhere (computed once: the world does not change during a render)."""
         if self.image is None:
             return not np.any(self.radiance > 0.0)
         return not np.any(self.image > 0.0)
