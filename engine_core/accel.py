@@ -22,20 +22,23 @@ class Accel:
 
     def __init__(self, positions, triangles, origin):
         self.origin = np.asarray(origin, np.float64)          # (3,) world position of the frame's origin
-        tri = np.asarray(positions, np.float64)[triangles] - self.origin  # (T, 3, 3) float64
-        finite = np.all(np.isfinite(tri), axis=(1, 2))
-        tri = np.where(finite[:, None, None], tri, 0.0)
-        cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        area2 = np.linalg.norm(cross, axis=1)
-        valid = finite & (area2 > 0.0)
+        with np.errstate(over="ignore", invalid="ignore"):    # beyond float32's range is non-finite: dropped
+            rebased = (np.asarray(positions, np.float64).reshape(-1, 3) - self.origin).astype(np.float32)
+        finite = np.isfinite(rebased).all(axis=1)
+        rebased[~finite] = 0.0
+        tris = np.asarray(triangles, np.int64).reshape(-1, 3)
+        # Validity and normals from the float32 vertices Embree sees, so the side of a surface is judged
+        # consistently and a triangle that collapses in float32 is dropped too.
+        v = np.take(rebased, tris, axis=0).astype(np.float64)              # (T, 3, 3)
+        e1, e2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
+        n = np.stack([e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1], e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2],
+                      e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]], axis=1)
+        length = np.sqrt(np.einsum("ij,ij->i", n, n))
+        valid = np.take(finite, tris).all(axis=1) & (length > 0.0)
         self.tri_idx = np.flatnonzero(valid)                   # (T',) int64, scene triangle of each Embree prim
-        self.vertices = np.ascontiguousarray(tri[valid], np.float32)  # (T', 3, 3) float32, rebased
-        # Normals from the float32 vertices Embree sees, so the side of a surface is judged consistently.
-        v = self.vertices.astype(np.float64)
-        n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
-        length = np.linalg.norm(n, axis=1, keepdims=True)
-        self.normals = n / np.where(length > 0.0, length, 1.0)  # (T', 3) float64 unit geometric normals
-        self.n_dropped = int(len(tri) - len(self.tri_idx))
+        self.vertices = np.ascontiguousarray(v[valid], np.float32)        # (T', 3, 3) float32, rebased
+        self.normals = n[valid] / length[valid][:, None]       # (T', 3) float64 unit geometric normals
+        self.n_dropped = int(len(tris) - len(self.tri_idx))
         self.rays = 0                 # rays traced so far (closest-hit and shadow)
         self.bad_rays = 0             # non-finite rays kept from Embree
         self.seconds = 0.0            # thread-seconds spent inside Embree's run()
@@ -43,7 +46,8 @@ class Accel:
         self._scene = None
         if len(self.tri_idx):
             self._scene = rtcs.EmbreeScene(rtc.EmbreeDevice(), robust=True)
-            TriangleMesh(self._scene, self.vertices)
+            # indexed (shared vertices): a faster build and less memory than a triangle soup, same primitives
+            TriangleMesh(self._scene, rebased, np.ascontiguousarray(tris[valid], np.int32))
             # Commit now: run() commits lazily and two threads must not race to do it.
             self._scene.run(np.zeros((1, 3), np.float32), np.array([[0, 0, 1]], np.float32))
 

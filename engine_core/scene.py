@@ -100,7 +100,7 @@ class Scene:
     material_idx: np.ndarray   # (T,) int, row of ``materials`` per triangle
     materials: Materials
     world_radiance: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (3,) float64 background radiance
-    normals: np.ndarray = None  # (T, 3, 3) float64 world-space corner normals per triangle, or None (flat)
+    normals: np.ndarray = None  # (T, 3, 3) float32/64 world-space corner normals per triangle, or None (flat)
     lights: object = None       # lights.light_set.LightSet of Blender lights (rebased to the camera), or None
     world: object = None        # lights.world.World (e.g. an environment image); None: constant world_radiance
     object_index: np.ndarray = None  # (T,) Blender's object pass index per triangle (Object Index pass)
@@ -112,10 +112,13 @@ class Scene:
         self.material_idx = np.asarray(self.material_idx, np.int64).reshape(-1)
         self.world_radiance = np.maximum(np.nan_to_num(np.asarray(self.world_radiance, np.float64).reshape(3)), 0.0)
         if self.normals is not None:
-            self.normals = np.asarray(self.normals, np.float64).reshape(-1, 3, 3)
+            normals = np.asarray(self.normals)
+            self.normals = normals.astype(np.float32 if normals.dtype == np.float32 else np.float64,
+                                          copy=False).reshape(-1, 3, 3)
             if len(self.normals) != len(self.triangles):
                 raise ValueError(f"normals has {len(self.normals)} rows for {len(self.triangles)} triangles")
-            self.normals = np.where(np.isfinite(self.normals), self.normals, 0.0)
+            if not np.isfinite(self.normals).all():
+                self.normals = np.where(np.isfinite(self.normals), self.normals, 0.0)
         if len(self.material_idx) != len(self.triangles):
             raise ValueError(f"material_idx has {len(self.material_idx)} rows for {len(self.triangles)} triangles")
         if len(self.triangles) and (self.triangles.min() < 0 or self.triangles.max() >= len(self.positions)):

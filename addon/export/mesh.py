@@ -13,9 +13,11 @@ class MeshArrays:
     positions: np.ndarray      # (V, 3) float64 world space
     triangles: np.ndarray      # (T, 3) int64
     material_idx: np.ndarray   # (T,) int64 rows of the MaterialTable
-    normals: np.ndarray        # (T, 3, 3) float64 world-space corner normals (Blender's, with flat/smooth/sharp)
+    normals: np.ndarray        # (T, 3, 3) float32 world-space corner normals (Blender's, with flat/smooth/sharp);
+                               #   None when every face is flat (the core then shades with the geometric normal)
     object_index: np.ndarray = None  # (T,) float64 the object's pass_index
-    uvs: np.ndarray = None           # (T, 3, 2) float32 active UV map per corner (0 without one)
+    uvs: np.ndarray = None           # (T, 3, 2) float32 active UV map per corner (0 without one), None if
+                                     #   no mesh has a UV map
 
 
 @dataclass
@@ -24,8 +26,8 @@ class _ObjectMesh:
     tri: np.ndarray            # (T, 3) int32
     slot: np.ndarray           # (T,) int32 material slot
     slot_rows: np.ndarray      # (S,) int64 MaterialTable row per slot
-    normals: np.ndarray        # (T, 3, 3) float32 object-space corner normals
-    uvs: np.ndarray            # (T, 3, 2) float32 active UV map per corner
+    normals: np.ndarray        # (T, 3, 3) float32 object-space corner normals, None for a flat-shaded mesh
+    uvs: np.ndarray            # (T, 3, 2) float32 active UV map per corner, None without a UV map
 
 
 def _read_mesh(b_obj, table):
@@ -44,16 +46,24 @@ def _read_mesh(b_obj, table):
         b_mesh.loop_triangles.foreach_get("vertices", tri)
         slot = np.empty(nt, np.int32)
         b_mesh.loop_triangles.foreach_get("material_index", slot)
-        loops = np.empty(nt * 3, np.int32)
-        b_mesh.loop_triangles.foreach_get("loops", loops)
-        corner = np.empty(len(b_mesh.loops) * 3, np.float32)
-        b_mesh.corner_normals.foreach_get("vector", corner)   # flat faces give their face normal
-        normals = corner.reshape(-1, 3)[loops].reshape(-1, 3, 3)
-        uvs = np.zeros((nt, 3, 2), np.float32)
-        if b_mesh.uv_layers.active is not None:
+        domain, uv_layer = b_mesh.normals_domain, b_mesh.uv_layers.active
+        if domain == 'CORNER' or uv_layer is not None:           # per-corner data: which loop each corner is
+            loops = np.empty(nt * 3, np.int32)
+            b_mesh.loop_triangles.foreach_get("loops", loops)
+        normals = None                                           # 'FACE': every face flat, none needed
+        if domain == 'POINT':                                    # smooth everywhere: one normal per vertex
+            vn = np.empty(nv * 3, np.float32)
+            b_mesh.vertex_normals.foreach_get("vector", vn)
+            normals = np.take(vn.reshape(-1, 3), tri, axis=0).reshape(-1, 3, 3)
+        elif domain == 'CORNER':                                 # mixed flat/smooth, sharp edges, custom normals
+            corner = np.empty(len(b_mesh.loops) * 3, np.float32)
+            b_mesh.corner_normals.foreach_get("vector", corner)  # flat faces give their face normal
+            normals = np.take(corner.reshape(-1, 3), loops, axis=0).reshape(-1, 3, 3)
+        uvs = None
+        if uv_layer is not None:
             uv = np.empty(len(b_mesh.loops) * 2, np.float32)
-            b_mesh.uv_layers.active.uv.foreach_get("vector", uv)
-            uvs = uv.reshape(-1, 2)[loops].reshape(-1, 3, 2)
+            uv_layer.uv.foreach_get("vector", uv)
+            uvs = np.take(uv.reshape(-1, 2), loops, axis=0).reshape(-1, 3, 2)
         slots = [s.material for s in b_obj.material_slots] or [None]
         slot_rows = np.array([table.row(m) for m in slots], np.int64)
         return _ObjectMesh(co.reshape(-1, 3), tri.reshape(-1, 3), slot, slot_rows, normals, uvs)
@@ -66,6 +76,7 @@ def export_meshes(b_depsgraph, table, report, test_break=None):
     cache = {}          # instanced objects share one read: key = original object name
     positions, triangles, material_idx, normals, object_index, uvs = [], [], [], [], [], []
     n_vertices = 0
+    split_at = []       # running triangle counts: where each instance's rows end
     for inst in b_depsgraph.object_instances:
         b_obj = inst.object
         if b_obj.type not in GEOMETRY_TYPES:
@@ -87,26 +98,53 @@ def export_meshes(b_depsgraph, table, report, test_break=None):
         report.n_instances += 1
         m = np.array(inst.matrix_world, np.float64)
         positions.append(data.co.astype(np.float64) @ m[:3, :3].T + m[:3, 3])
-        normals.append(_transform_normals(data.normals, m[:3, :3]))
+        normals.append(None if data.normals is None else _transform_normals(data.normals, m[:3, :3]))
         object_index.append(np.full(len(data.tri), float(b_obj.pass_index)))
         uvs.append(data.uvs)
         triangles.append(data.tri.astype(np.int64) + n_vertices)
+        split_at.append(split_at[-1] + len(data.tri) if split_at else len(data.tri))
         material_idx.append(data.slot_rows[np.clip(data.slot, 0, len(data.slot_rows) - 1)])
         n_vertices += len(data.co)
     if not positions:
         return MeshArrays(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64), np.zeros((0, 3, 3)))
-    geometry = MeshArrays(np.concatenate(positions), np.concatenate(triangles), np.concatenate(material_idx),
-                          np.concatenate(normals), np.concatenate(object_index), np.concatenate(uvs))
+    positions, triangles = np.concatenate(positions), np.concatenate(triangles)
+    if all(n is None for n in normals):
+        corner_normals = None
+    else:       # flat meshes beside smooth ones: their corners take the face normal
+        corner_normals = np.concatenate([_face_normals(positions, tri) if n is None else n
+                                         for n, tri in zip(normals, np.split(triangles, split_at[:-1]))])
+    corner_uvs = None
+    if any(uv is not None for uv in uvs):
+        corner_uvs = np.concatenate([np.zeros((len(tri), 3, 2), np.float32) if uv is None else uv
+                                     for uv, tri in zip(uvs, np.split(triangles, split_at[:-1]))])
+    geometry = MeshArrays(positions, triangles, np.concatenate(material_idx), corner_normals,
+                          np.concatenate(object_index), corner_uvs)
     report.n_triangles = len(geometry.triangles)
     return geometry
 
 
 def _transform_normals(normals, linear):
-    """Object-space unit normals (T, 3, 3) to world space by the inverse transpose of ``linear``; unit length."""
+    """Object-space unit normals (T, 3, 3) to world space by the inverse transpose of ``linear``; unit length,
+    float32. A rotation with uniform scale keeps their lengths equal, so one scalar renormalises them."""
     try:
         normal_matrix = np.linalg.inv(linear).T
     except np.linalg.LinAlgError:              # a zero scale: the geometry is flat anyway
         normal_matrix = np.eye(3)
-    n = normals.astype(np.float64) @ normal_matrix.T
-    length = np.linalg.norm(n, axis=-1, keepdims=True)
-    return n / np.where(length > 0.0, length, 1.0)
+    n = normals.reshape(-1, 3) @ normal_matrix.T.astype(np.float32)
+    gram = normal_matrix @ normal_matrix.T
+    scale2 = gram[0, 0]
+    if scale2 > 0.0 and np.allclose(gram, scale2 * np.eye(3), rtol=1e-6, atol=0.0):
+        n /= np.float32(np.sqrt(scale2))
+    else:
+        length = np.sqrt(np.einsum("ij,ij->i", n, n))[:, None]
+        n /= np.where(length > 0.0, length, 1.0)
+    return n.reshape(-1, 3, 3)
+
+
+def _face_normals(positions, tri):
+    """(T, 3, 3) float32: each triangle's unit geometric normal at its three corners (flat shading)."""
+    v = np.take(positions, tri, axis=0)
+    n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    n = (n / np.where(length > 0.0, length, 1.0)).astype(np.float32)
+    return np.repeat(n[:, None, :], 3, axis=1)

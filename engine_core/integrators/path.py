@@ -258,10 +258,12 @@ def _record_first_hit(scene, acc, rows, si, hits, bsdf, Le):
         acc.set("Object Index", rows, scene.object_index[si.prim])
     if acc.wants("Material Index"):
         acc.set("Material Index", rows, scene.materials.pass_index[si.material])
-    if acc.wants("UV") and scene.uvs is not None:
-        uv = scene.uvs[si.prim]                                 # (n, 3, 2) per scene triangle
-        b1, b2 = hits.u.astype(np.float64)[:, None], hits.v.astype(np.float64)[:, None]
-        st = (1.0 - b1 - b2) * uv[:, 0] + b1 * uv[:, 1] + b2 * uv[:, 2]
+    if acc.wants("UV"):                                         # (0, 0) on meshes without a UV map
+        st = np.zeros((len(rows), 2))
+        if scene.uvs is not None:
+            uv = take(scene.uvs, si.prim)                       # (n, 3, 2) per scene triangle
+            b1, b2 = hits.u.astype(np.float64)[:, None], hits.v.astype(np.float64)[:, None]
+            st = (1.0 - b1 - b2) * uv[:, 0] + b1 * uv[:, 1] + b2 * uv[:, 2]
         acc.set("UV", rows, np.concatenate([st, np.ones((len(rows), 1))], axis=1))
     if acc.wants("Diffuse Color", "Glossy Color", "Transmission Color", "Denoising Albedo"):
         diffuse, glossy, transmission = principled.lobe_colors(bsdf)

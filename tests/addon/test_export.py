@@ -45,6 +45,9 @@ def test_cornell_box_counts_and_transforms(open_scene, kajiya):
     assert len(emissive) == 1
     assert np.allclose(scene.materials.emission[emissive[0]], [15.0, 12.75, 9.0], rtol=1e-6)
     assert np.sum(scene.material_idx == emissive[0]) == 2
+    # every face is flat: no corner normals are exported (the core shades with the geometric normal)
+    assert all(obj.data.normals_domain == 'FACE' for obj in bpy.context.scene.objects if obj.type == 'MESH')
+    assert scene.normals is None
 
 
 def test_camera_projection_matches_blender(open_scene, kajiya):
