@@ -195,6 +195,11 @@ def _eval_local(rec, wo, wi):
 
 def evaluate(rec, wi):
     """f (N, 3) of the rough lobes and the pdf (N,) with which ``sample`` draws world direction wi."""
+    if rec.active == (DIFFUSE,):                  # Lambert alone needs only cos(theta_i): one dot, not a frame
+        cos_i = dot(wi, rec.n)
+        same_side = (rec.wo[:, 2] > 0.0) & (cos_i > 0.0)
+        return (rec.diffuse * (INV_PI * same_side)[:, None],
+                rec.p[:, DIFFUSE] * np.where(same_side, cos_i * INV_PI, 0.0))
     return _eval_local(rec, rec.wo, _local(rec, wi))
 
 

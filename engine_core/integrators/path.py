@@ -330,6 +330,9 @@ class _Subset:
 
 def consistent_side(wi, ng, ns):
     """(N,) True where wi is strictly on the same side of the geometric normal ng and of the shading normal ns."""
+    if ns is ng:                                  # flat shading: one dot product decides
+        cos = dot(wi, ng)
+        return cos * cos > 0.0
     return dot(wi, ng) * dot(wi, ns) > 0.0
 
 
