@@ -81,9 +81,10 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
             self.update_progress(min(fraction, 1.0))
             used, peak = _memory_mb()
             self.update_memory_stats(memory_used=used, memory_peak=peak)
-            line = f"Kajiya | Sample {film.samples_min}/{settings.samples} | {summary}"
+            line = f"Kajiya | {_sample_text(settings, stats)} | {summary}"
             if settings.noise_threshold > 0 and stats.relative_error > 0:
-                line += f" | rel. error {100 * stats.relative_error:.2f} % (target {100 * settings.noise_threshold:.2f} %)"
+                line += (f" | rel. error {100 * stats.relative_error:.2f} % "
+                         f"(target {100 * settings.noise_threshold:.2f} %)")
                 if stats.predicted_seconds > 0:
                     line += f", about {stats.predicted_seconds:.0f} s / {stats.predicted_samples} spp to reach it"
             self.update_stats("", line)
@@ -92,7 +93,10 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
         output.write_combined(result, film, window)
         output.write_passes(result, film, specs, window)
         self._stamp = {"Kajiya Seed": str(settings.seed), "Kajiya Samples": str(stats.samples_done)}
-        line = f"Kajiya | Sample {stats.samples_done}/{settings.samples} | {summary}"
+        if settings.use_adaptive:
+            self._stamp["Kajiya Adaptive"] = (f"threshold {settings.adaptive_threshold:g}, samples {stats.samples_done}"
+                                              f"..{stats.samples_max} mean {stats.samples_mean:.1f}")
+        line = f"Kajiya | {_sample_text(settings, stats)} | {summary}"
         if stats.nan_samples:
             message = f"{stats.nan_samples} non-finite samples dropped (NaN firewall)"
             self.report({'WARNING'}, message)
@@ -102,12 +106,30 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
             self._stamp["Kajiya Relative Error"] = f"{rel:.5f} +- {rel_se:.5f}"
             line += f" | rel. error {100 * rel:.2f} % (± {100 * rel_se:.2f} %)"
         self.update_stats("", line)
-        print(f"Kajiya: {stats.samples_done} spp, {stats.paths} paths in {stats.seconds:.2f} s "
+        print(f"Kajiya: {_sample_text(settings, stats)}, {stats.paths} paths in {stats.seconds:.2f} s "
               f"({stats.paths / max(stats.seconds, 1e-9):.0f} paths/s), {summary}")
 
     def _fail(self, message):
         self.report({'ERROR'}, message)
         self.error_set(message)
+
+
+def _sample_text(settings, stats):
+    """"Sample 12/64", or under adaptive sampling where the samples went and how many pixels still need more:
+    "Adaptive: 31 % of pixels sampling, 12..1024 spp (mean 87), round 5"."""
+    if not settings.use_adaptive:
+        return f"Sample {stats.samples_done}/{settings.samples}"
+    if stats.adaptive_rounds == 0:
+        return f"Adaptive: pilot, sample {stats.samples_done} of each pixel (max {settings.samples})"
+    pct = 100.0 / max(stats.pixels, 1)
+    if stats.adaptive_active:
+        state = f"{pct * stats.adaptive_active:.0f} % of pixels sampling"
+    else:
+        state = f"{100 - pct * stats.adaptive_capped:.0f} % of pixels below the threshold"
+        if stats.adaptive_capped:
+            state += f", {pct * stats.adaptive_capped:.0f} % at max samples"
+    return (f"Adaptive: {state}, {stats.samples_done}..{stats.samples_max} spp (mean {stats.samples_mean:.0f}), "
+            f"round {stats.adaptive_rounds}")
 
 
 def _memory_mb():

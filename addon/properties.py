@@ -6,13 +6,39 @@ carry over.
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty
 
+from . import presets
+
+
+def _edited(self, context):
+    presets.edited(self, context)
+
 
 class KajiyaRenderSettings(bpy.types.PropertyGroup):
+    preset: EnumProperty(
+        name="Preset", items=presets.ITEMS, get=presets.get_preset, set=presets.set_preset,
+        description="Sampling preset; editing any of its settings makes it Custom, and your Custom values come "
+                    "back when you pick Custom again")
     samples: IntProperty(
-        name="Samples", default=64, min=1, max=1 << 24,
-        description="Number of samples per pixel (paths traced through each pixel)")
+        name="Samples", default=64, min=1, max=1 << 24, update=_edited,
+        description="Number of samples per pixel (paths traced through each pixel); with adaptive sampling, the "
+                    "most any pixel gets")
+    use_adaptive_sampling: BoolProperty(
+        name="Adaptive Sampling", default=False, update=_edited,
+        description="As Cycles: spend samples where the noise is worst and stop each pixel once its relative "
+                    "error is below the threshold. Stopping on the samples' own noise darkens slightly: measured "
+                    "-0.1 % on the Cornell box, -0.5 % in a worst case (tests/core/test_adaptive.py)")
+    adaptive_threshold: FloatProperty(
+        name="Noise Threshold", default=0.01, min=0.0, max=1.0, precision=4, step=0.1, update=_edited,
+        description="Relative standard error of a pixel's luminance (measured over its 3x3 neighbourhood) at "
+                    "which it stops sampling; 0 keeps sampling the noisiest pixels first until Max Samples or the "
+                    "time limit")
+    adaptive_min_samples: IntProperty(
+        name="Min Samples", default=0, min=0, max=1 << 16, update=_edited,
+        description="Samples every pixel gets before adaptive sampling decides (rounded up to a power of two, at "
+                    "least 4); 0 picks about the square root of Max Samples. More is less likely to miss rare "
+                    "bright paths")
     max_bounces: IntProperty(
-        name="Max Bounces", default=12, min=0, max=1024,
+        name="Max Bounces", default=12, min=0, max=1024, update=_edited,
         description="Total maximum number of bounces, as in Cycles: a path reflects at most Max Bounces + 1 "
                     "times. Russian roulette ends most paths earlier without bias")
     seed: IntProperty(
@@ -24,30 +50,30 @@ class KajiyaRenderSettings(bpy.types.PropertyGroup):
                     "own sample count")
 
     noise_threshold: FloatProperty(
-        name="Noise Threshold", default=0.0, min=0.0, max=1.0, precision=4, step=0.1,
+        name="Halt at Image Noise", default=0.0, min=0.0, max=1.0, precision=4, step=0.1,
         description="Stop when the image's estimated relative error (RMS standard error over mean radiance) falls "
                     "below this (0 = off). After a short pilot the status bar predicts the time to reach it")
     sample_clamp_direct: FloatProperty(
-        name="Clamp Direct", default=0.0, min=0.0,
+        name="Clamp Direct", default=0.0, min=0.0, update=_edited,
         description="As Cycles: limit the brightest channel of each direct-light contribution (0 = off). Less "
                     "noise from bright lights, darker than the truth (biased)")
     sample_clamp_indirect: FloatProperty(
-        name="Clamp Indirect", default=0.0, min=0.0,
+        name="Clamp Indirect", default=0.0, min=0.0, update=_edited,
         description="As Cycles: limit each indirect-light contribution (0 = off). Removes fireflies at the cost of "
                     "bias, measured in tests/core/test_clamp.py")
     light_samples: IntProperty(
-        name="Light Samples", default=1, min=1, max=64,
+        name="Light Samples", default=1, min=1, max=64, update=_edited,
         description="Shadow rays toward emitters at every path vertex (splitting): less noise from lights, "
                     "more time per sample")
     estimator: EnumProperty(
-        name="Estimator", default='PATH',
+        name="Estimator", default='PATH', update=_edited,
         items=(('PATH', "Path Tracing", "Kajiya's estimator: every bounce, unbiased"),
                ('DIRECT', "Direct Light", "Emission plus light reflected once (the first two terms of the "
                                           "Neumann series): fast, biased dark"),
                ('WHITTED', "Whitted", "Mirror and glass chains plus direct light at the first rough surface")),
         description="Which terms of the rendering equation's Neumann series are estimated")
     sampling_pattern: EnumProperty(
-        name="Pattern", default='SOBOL_BURLEY',
+        name="Pattern", default='SOBOL_BURLEY', update=_edited,
         items=(('SOBOL_BURLEY', "Sobol-Burley", "Owen-scrambled Sobol: one sample per stratum, less noise"),
                ('INDEPENDENT', "Independent", "Independent random numbers (for comparison)")),
         description="Random number pattern (as Cycles' Pattern)")
@@ -62,7 +88,9 @@ class KajiyaRenderSettings(bpy.types.PropertyGroup):
                               stratified=self.sampling_pattern == 'SOBOL_BURLEY',
                               transparent=bool(b_scene.render.film_transparent),
                               noise_threshold=self.noise_threshold, clamp_direct=self.sample_clamp_direct,
-                              clamp_indirect=self.sample_clamp_indirect)
+                              clamp_indirect=self.sample_clamp_indirect,
+                              use_adaptive=self.use_adaptive_sampling, adaptive_threshold=self.adaptive_threshold,
+                              adaptive_min_samples=self.adaptive_min_samples)
 
 
 def _cpu_count():

@@ -26,18 +26,40 @@ class KajiyaButtonsPanel:
 class KAJIYA_RENDER_PT_sampling(KajiyaButtonsPanel, bpy.types.Panel):
     bl_label = "Sampling"
 
+    def draw_header_preset(self, context):
+        # where Cycles puts its sampling presets; the items' tooltips quote their measured time and error
+        self.layout.prop(context.scene.kajiya, "preset", text="")
+
     def draw(self, context):
         layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
         settings = context.scene.kajiya
         col = layout.column(align=True)
-        col.prop(settings, "samples")
+        col.prop(settings, "samples", text="Max Samples" if settings.use_adaptive_sampling else "Samples")
         col.prop(settings, "time_limit")
         col.prop(settings, "noise_threshold")
         layout.prop(settings, "seed")
         layout.prop(settings, "sampling_pattern")
         layout.prop(settings, "light_samples")
+
+
+class KAJIYA_RENDER_PT_sampling_adaptive(KajiyaButtonsPanel, bpy.types.Panel):
+    bl_label = "Adaptive Sampling"
+    bl_parent_id = "KAJIYA_RENDER_PT_sampling"
+
+    def draw_header(self, context):
+        self.layout.prop(context.scene.kajiya, "use_adaptive_sampling", text="")
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.scene.kajiya
+        col = layout.column(align=True)
+        col.active = settings.use_adaptive_sampling
+        col.prop(settings, "adaptive_threshold")
+        col.prop(settings, "adaptive_min_samples")
 
 
 class KAJIYA_RENDER_PT_light_paths(KajiyaButtonsPanel, bpy.types.Panel):
@@ -78,7 +100,8 @@ class KAJIYA_VIEWLAYER_PT_passes(KajiyaButtonsPanel, bpy.types.Panel):
         col.prop(settings, "use_pass_sample_count")
 
 
-classes = (KAJIYA_RENDER_PT_sampling, KAJIYA_RENDER_PT_light_paths, KAJIYA_VIEWLAYER_PT_passes)
+classes = (KAJIYA_RENDER_PT_sampling, KAJIYA_RENDER_PT_sampling_adaptive, KAJIYA_RENDER_PT_light_paths,
+           KAJIYA_VIEWLAYER_PT_passes)
 
 
 def get_panels():

@@ -2,7 +2,7 @@
 
 It never imports bpy or mathutils (a test enforces it): it takes plain arrays (scene.Scene, scene.Camera) and
 returns NumPy buffers (film.Film). Import ranks, one direction only:
-records -> sampling -> geometry/accel -> bsdfs/lights/camera -> integrators -> film -> render.
+records -> sampling -> geometry/accel -> bsdfs/lights/camera -> integrators -> film -> adaptive -> render.
 """
 from .film import Film
 from .render import RenderSettings, RenderStats, render

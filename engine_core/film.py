@@ -19,7 +19,8 @@ class Film:
         self.batch_count = np.zeros((n, self.batches), np.int64)
 
     def add(self, pixels, L_sum, L_sq_sum, n_samples, passes=None, batch_sum=None, batch_count=None):
-        """Accumulate per-pixel sums over ``n_samples`` samples for the contiguous pixel range/index ``pixels``;
+        """Accumulate per-pixel sums over ``n_samples`` samples for ``pixels`` (a slice, or an index array with
+        each pixel at most once);
         ``passes``: name -> (n_pixels, C) sums of other passes; batch_sum (n_pixels, B, 3) and batch_count (B,)
         the same samples split by batch (sampler.Sampler)."""
         if batch_sum is not None:

@@ -1,8 +1,11 @@
 """The render loop: splits (pixel, sample) pairs into waves, traces them on a thread pool, accumulates the film.
 
-Waves hold about ``wave_size`` paths each: a range of pixels for one sample, or (for small images) a block of
-samples over all pixels. Waves are accumulated in submission order, so the image is the same bit for bit whatever
-the thread count. Memory stays bounded: at most ``2 * threads`` waves are in flight.
+A wave (adaptive.Wave) is a set of pixels, each with its own run of consecutive sample indices, of about
+``wave_size`` paths. Uniform sampling cuts waves from a range of pixels for one sample or (small images) a block of
+samples over all pixels; adaptive sampling (adaptive.py) plans rounds of waves from the film's per-pixel error.
+Waves are accumulated in submission order and a planner decides only at BARRIERs, once every earlier wave is in
+the film, so the image is the same bit for bit whatever the thread count. Memory stays bounded: at most
+``2 * threads`` waves are in flight.
 """
 import dataclasses
 import time
@@ -11,7 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import adaptive
+from . import geometry
 from .accel import Accel
+from .adaptive import BARRIER, Wave
 from .camera import film_jitter, generate_rays
 from .film import Film
 from .bsdfs import principled
@@ -42,6 +48,10 @@ class RenderSettings:
     clamp_direct: float = 0.0  # Cycles' sample_clamp_direct: max channel of a direct-light contribution (0 = off)
     clamp_indirect: float = 0.0  # Cycles' sample_clamp_indirect (0 = off)
     pilot_samples: int = 4     # spp after which the time to reach noise_threshold is predicted
+    use_adaptive: bool = False  # adaptive sampling (adaptive.py): ``samples`` becomes the per-pixel cap
+    adaptive_threshold: float = 0.01  # per-pixel relative standard error (3x3 window) a pixel stops at
+    adaptive_min_samples: int = 0     # pilot spp (rounded up to a power of two, >= 4); 0 = about sqrt(samples)
+    adaptive_radius: int = 1   # half width of the window the error is measured over (0 = the pixel alone)
     strategy: str = "MIS"      # MIS; LIGHT = light sampling alone (for strategy tests); BSDF = use_nee False
     seed: int = 0
     time_limit: float = 0.0    # seconds, 0 = none
@@ -64,13 +74,20 @@ class RenderStats:
     converged: bool = False    # stopped because noise_threshold was reached
     bad_rays: int = 0          # non-finite rays kept from Embree (treated as misses / unoccluded)
     embree_seconds: float = 0.0  # thread-seconds inside Embree's run()
+    samples_mean: float = 0.0  # mean samples per pixel (differs from samples_done under adaptive sampling)
+    samples_max: int = 0       # most samples any pixel has
+    adaptive_rounds: int = 0   # adaptive decisions taken after the pilot
+    adaptive_active: int = 0   # pixels still above the threshold and below the cap at the last decision
+    adaptive_capped: int = 0   # pixels above the threshold that reached the cap (``samples``)
+    pixels: int = 0            # pixels in the film
+    adaptive_converged: bool = False  # adaptive sampling ended because every pixel met its threshold
 
 
 def prepare(scene, camera, prune=True):
     """Build the accelerator (camera-relative) and the arrays the estimator reads."""
     accel = Accel(scene.positions, scene.triangles, origin=camera.position)
     emitters = mesh_emitters.build(accel, scene.material_idx, scene.materials.emission)
-    normals = None if scene.normals is None else scene.normals[accel.tri_idx]
+    normals = None if scene.normals is None else geometry.shading_normals(accel, scene.normals[accel.tri_idx])
     world = scene.world if scene.world is not None else world_light.build_world(scene.world_radiance)
     lights = scene.lights if scene.lights is not None else LightSet.empty()
     table = selection.build(emitters, lights, world, scene_radius=_scene_radius(accel))
@@ -89,33 +106,39 @@ def _scene_radius(accel):
     return max(float(np.sqrt(np.max(np.sum((v - center) ** 2, axis=1)))), 1e-6)
 
 
-def waves(n_pixels, n_samples, wave_size, max_samples_per_wave=None):
-    """Yield (pixel_start, pixel_stop, sample_start, sample_stop) covering every pair once, sample-major."""
+def waves(n_pixels, n_samples, wave_size, max_samples_per_wave=None, first_sample=0):
+    """Yield Waves covering samples [first_sample, n_samples) of every pixel once, sample-major: a range of pixels
+    for one sample, or (small images) a block of samples over all pixels."""
+    def block(p0, p1, s0, s1):
+        n = p1 - p0
+        return Wave(np.arange(p0, p1, dtype=np.int64), np.full(n, s0, np.int64), np.full(n, s1 - s0, np.int64))
     if n_pixels >= wave_size:
-        for s in range(n_samples):
+        for s in range(first_sample, n_samples):
             for p in range(0, n_pixels, wave_size):
-                yield p, min(p + wave_size, n_pixels), s, s + 1
+                yield block(p, min(p + wave_size, n_pixels), s, s + 1)
     else:
         per = max(1, wave_size // max(n_pixels, 1))
         if max_samples_per_wave:
             per = min(per, max_samples_per_wave)
-        for s in range(0, n_samples, per):
-            yield 0, n_pixels, s, min(s + per, n_samples)
+        for s in range(first_sample, n_samples, per):
+            yield block(0, n_pixels, s, min(s + per, n_samples))
 
 
 class NonFiniteSample(FloatingPointError):
     """Raised by the NaN firewall in debug mode (RenderSettings.debug_nan) at the first non-finite sample."""
 
 
-def trace_wave(data, camera, settings, p0, p1, s0, s1):
-    """Trace samples [s0, s1) of pixels [p0, p1).
+def trace_wave(data, camera, settings, wave):
+    """Trace the samples of ``wave`` (adaptive.Wave: a run of consecutive sample indices per pixel).
 
-    Returns a WaveResult: per-pixel sums of L and L² (float64), sample counts, other passes, batch sums and counts.
+    Returns a WaveResult of per-pixel sums in the order of wave.pixels: L and L² (float64), valid sample counts,
+    other passes, batch sums and counts. A pixel's run is summed in sample order, whatever else the wave holds.
     The NaN firewall: a sample whose radiance is not finite is dropped (its pixel does not count it) and counted.
     """
-    n_pix, n_smp = p1 - p0, s1 - s0
-    pixel = np.tile(np.arange(p0, p1, dtype=np.int64), n_smp)
-    sample = np.repeat(np.arange(s0, s1, dtype=np.uint64), n_pix)
+    n_pix = len(wave.pixels)
+    start = np.cumsum(wave.count) - wave.count                          # (n_pix,) row of each run's first path
+    pixel = np.repeat(wave.pixels, wave.count)
+    sample = (np.repeat(wave.first - start, wave.count) + np.arange(int(wave.count.sum()))).astype(np.uint64)
     sampler = Sampler(stratified=settings.stratified, stratified_dims=STRATIFIED_DIMS,
                       batches=settings.error_batches)
     keys = sampler.keys(settings.seed, pixel, sample)
@@ -134,19 +157,21 @@ def trace_wave(data, camera, settings, p0, p1, s0, s1):
             raise NonFiniteSample(f"non-finite radiance {acc.L[first]} at pixel {int(pixel[first])}, "
                                   f"sample {int(sample[first])}")
         _drop_rows(acc, ~finite)
-    valid = finite.reshape(n_smp, n_pix)
-    L = acc.L.reshape(n_smp, n_pix, 3)
-    passes = {name: value.reshape(n_smp, n_pix, -1).sum(axis=0) for name, value in acc.aov.items()}
+
+    def per_pixel(x):                                                    # (N, C) -> (n_pix, C) run sums
+        return np.add.reduceat(x, start, axis=0)
+    passes = {name: per_pixel(value) for name, value in acc.aov.items()}
     for i, name in enumerate(bounce_pass_names(request.bounces)):
-        passes[name] = acc.terms[:, i].reshape(n_smp, n_pix, 3).sum(axis=0)
+        passes[name] = per_pixel(acc.terms[:, i])
     if request.transparent:
-        passes["Alpha"] = acc.alpha.reshape(n_smp, n_pix, 1).sum(axis=0)
+        passes["Alpha"] = per_pixel(acc.alpha[:, None])
     b = max(1, settings.error_batches)
-    batch_of = np.arange(s0, s1) % b                                     # sample s belongs to batch s mod B
-    batch_sum = np.stack([L[batch_of == j].sum(axis=0) for j in range(b)], axis=1)           # (n_pix, B, 3)
-    batch_count = np.stack([valid[batch_of == j].sum(axis=0) for j in range(b)], axis=1)     # (n_pix, B)
-    return WaveResult(L.sum(axis=0), (L * L).sum(axis=0), valid.sum(axis=0), passes or None, batch_sum,
-                      batch_count, n_bad)
+    slot = np.repeat(np.arange(n_pix), wave.count) * b + (sample % np.uint64(b)).astype(np.int64)  # s in s mod B
+    batch_sum = np.stack([np.bincount(slot, acc.L[:, c], n_pix * b) for c in range(3)], axis=1)
+    batch_sum = batch_sum.reshape(n_pix, b, 3)
+    batch_count = np.bincount(slot, finite, n_pix * b).astype(np.int64).reshape(n_pix, b)
+    return WaveResult(per_pixel(acc.L), per_pixel(acc.L * acc.L), per_pixel(finite.astype(np.int64)),
+                      passes or None, batch_sum, batch_count, n_bad)
 
 
 @dataclass
@@ -197,28 +222,27 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     pixel normalised by its own sample count. on_progress(film, fraction, stats): called from this thread about
     every ``progress_interval`` seconds and once at the end. With ``noise_threshold`` the render also stops once
     the film's relative error is below it, and stats carries the pilot's prediction of the time that takes.
+    With ``use_adaptive`` each pixel stops at ``adaptive_threshold`` or at ``samples`` (adaptive.py).
     """
     start = time.perf_counter()
-    if settings.noise_threshold > 0 and settings.error_batches < 2:
+    if (settings.noise_threshold > 0 or settings.use_adaptive) and settings.error_batches < 2:
         # a halting rule needs an honest error: two independently scrambled batches (see Film.std_error)
         settings = dataclasses.replace(settings, error_batches=2)
     data = prepare(scene, camera, settings.prune)
     film = Film(camera.width, camera.height, batches=settings.error_batches)
-    stats = RenderStats(triangles_dropped=data.accel.n_dropped)
-    n_pixels = camera.width * camera.height
-    total = n_pixels * settings.samples
-    # a halting rule looks at the film after every couple of samples, so small images get thin waves
-    work = waves(n_pixels, settings.samples, settings.wave_size, 2 if settings.noise_threshold > 0 else None)
+    stats = RenderStats(triangles_dropped=data.accel.n_dropped, pixels=camera.width * camera.height)
+    work, planner = _plan(film, settings)
     last_report = start
-    checked_spp = 0                  # samples_min at the last noise check
+    checked = None                   # (samples_min, adaptive round) at the last noise check
     pending = []                     # futures in submission order
     with ThreadPoolExecutor(max_workers=max(1, settings.threads), thread_name_prefix="kajiya") as pool:
-        exhausted = False
+        exhausted = at_barrier = False
         while True:
             stop = should_stop is not None and should_stop()
             out_of_time = settings.time_limit > 0 and time.perf_counter() - start >= settings.time_limit
-            if settings.noise_threshold > 0 and film.samples_min > checked_spp and film.samples_min >= 2:
-                checked_spp = film.samples_min
+            state = (film.samples_min, planner.rounds if planner else 0)
+            if settings.noise_threshold > 0 and state != checked and film.samples_min >= 2:
+                checked = state
                 stats.converged = _check_noise(film, stats, settings, time.perf_counter() - start)
             if stop or out_of_time or stats.converged:
                 stats.cancelled = bool(stop)
@@ -226,31 +250,63 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
                     f.cancel()
                 pending = [(f, w) for f, w in pending if not f.cancelled()]
                 exhausted = True
-            while not exhausted and len(pending) < 2 * max(1, settings.threads):
+            while not exhausted and not at_barrier and len(pending) < 2 * max(1, settings.threads):
                 w = next(work, None)
-                if w is None:
-                    exhausted = True
+                if w is None or w is BARRIER:
+                    exhausted, at_barrier = w is None, w is BARRIER
                     break
-                pending.append((pool.submit(trace_wave, data, camera, settings, *w), w))
+                pending.append((pool.submit(trace_wave, data, camera, settings, w), w))
             if not pending:
+                if at_barrier:               # the film now holds every wave so far: the planner may decide
+                    at_barrier = False
+                    continue
                 break
             wait([pending[0][0]], timeout=0.1, return_when=FIRST_COMPLETED)
             while pending and pending[0][0].done():   # accumulate strictly in submission order
-                f, (p0, p1, s0, s1) = pending.pop(0)
-                w = f.result()
-                film.add(slice(p0, p1), w.L_sum, w.L_sq_sum, w.count, w.passes, w.batch_sum, w.batch_count)
-                stats.paths += (p1 - p0) * (s1 - s0)
-                stats.nan_samples += w.n_bad
+                f, w = pending.pop(0)
+                r = f.result()
+                film.add(w.pixels, r.L_sum, r.L_sq_sum, r.count, r.passes, r.batch_sum, r.batch_count)
+                stats.paths += w.paths
+                stats.nan_samples += r.n_bad
             now = time.perf_counter()
             if on_progress is not None and now - last_report >= progress_interval:
                 last_report = now
-                on_progress(film, stats.paths / max(total, 1), stats)
-    stats.samples_done = film.samples_min
+                _fill_sample_stats(stats, film, planner)
+                on_progress(film, _fraction(stats, settings, planner), stats)
+    _fill_sample_stats(stats, film, planner)
     if film.batches > 1 and film.samples_min >= film.batches:
         stats.relative_error = film.relative_error()[0]
     stats.rays, stats.embree_seconds = data.accel.rays, data.accel.seconds
     stats.bad_rays = data.accel.bad_rays
     stats.seconds = time.perf_counter() - start
     if on_progress is not None:
-        on_progress(film, stats.paths / max(total, 1), stats)
+        on_progress(film, _fraction(stats, settings, planner), stats)
     return film, stats
+
+
+def _plan(film, settings):
+    """(generator of Waves and BARRIERs, adaptive.Planner or None): uniform sampling, or adaptive rounds."""
+    n_pixels = film.width * film.height
+    # a halting rule looks at the film after every couple of samples, so small images get thin waves
+    thin = 2 if settings.noise_threshold > 0 else None
+    if not settings.use_adaptive:
+        return waves(n_pixels, settings.samples, settings.wave_size, thin), None
+    planner = adaptive.Planner(film, settings.samples, settings.adaptive_threshold, settings.adaptive_min_samples,
+                               settings.adaptive_radius, settings.wave_size)
+    return planner.waves(waves(n_pixels, planner.n0, settings.wave_size, thin)), planner
+
+
+def _fraction(stats, settings, planner):
+    if planner is not None:
+        return planner.fraction
+    return stats.paths / max(stats.pixels * settings.samples, 1)
+
+
+def _fill_sample_stats(stats, film, planner):
+    stats.samples_done = film.samples_min
+    stats.samples_mean = float(film.count.mean()) if len(film.count) else 0.0
+    stats.samples_max = int(film.count.max()) if len(film.count) else 0
+    if planner is not None:
+        stats.adaptive_rounds, stats.adaptive_active = planner.rounds, planner.active
+        stats.adaptive_capped = planner.capped
+        stats.adaptive_converged = planner.converged
