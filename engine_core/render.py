@@ -220,7 +220,7 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
 
     should_stop(): polled about every 0.1 s; when it returns True the render returns within one wave, with each
     pixel normalised by its own sample count. on_progress(film, fraction, stats): called from this thread about
-    every ``progress_interval`` seconds and once at the end. With ``noise_threshold`` the render also stops once
+    every ``progress_interval`` seconds, as soon as the first wave is in the film, and once at the end. With ``noise_threshold`` the render also stops once
     the film's relative error is below it, and stats carries the pilot's prediction of the time that takes.
     With ``use_adaptive`` each pixel stops at ``adaptive_threshold`` or at ``samples`` (adaptive.py).
     """
@@ -232,7 +232,7 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     film = Film(camera.width, camera.height, batches=settings.error_batches)
     stats = RenderStats(triangles_dropped=data.accel.n_dropped, pixels=camera.width * camera.height)
     work, planner = _plan(film, settings)
-    last_report = start
+    last_report, shown_any = start, False
     checked = None                   # (samples_min, adaptive round) at the last noise check
     pending = []                     # futures in submission order
     with ThreadPoolExecutor(max_workers=max(1, settings.threads), thread_name_prefix="kajiya") as pool:
@@ -269,8 +269,9 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
                 stats.paths += w.paths
                 stats.nan_samples += r.n_bad
             now = time.perf_counter()
-            if on_progress is not None and now - last_report >= progress_interval:
-                last_report = now
+            first_pixels = stats.paths > 0 and not shown_any      # the first wave is shown as soon as it lands
+            if on_progress is not None and (first_pixels or now - last_report >= progress_interval):
+                last_report, shown_any = now, True
                 _fill_sample_stats(stats, film, planner)
                 on_progress(film, _fraction(stats, settings, planner), stats)
     _fill_sample_stats(stats, film, planner)

@@ -78,6 +78,17 @@ def test_progress_reports_arrive():
     assert seen and seen[-1] == 1.0
 
 
+def test_first_wave_is_shown_before_the_progress_interval():
+    # time to first pixel: the first accumulated wave is reported at once, not after progress_interval
+    scene, camera = furnace_scene(), look_at_camera(eye=(0, -4, 0), target=(0, 0, 0), size=(16, 16))
+    seen = []
+    render(scene, camera, RenderSettings(samples=64, wave_size=256),
+           on_progress=lambda film, f, stats: seen.append((f, int(film.count.sum()))), progress_interval=1e9)
+    assert len(seen) == 2                      # the first wave, then the end
+    assert 0 < seen[0][0] < 1.0 and 0 < seen[0][1] < 64 * 256
+    assert seen[-1] == (1.0, 64 * 256)
+
+
 def test_film_accumulates_in_float64():
     film = Film(1, 1)
     for _ in range(64):
