@@ -79,7 +79,10 @@ class KajiyaRenderSettings(bpy.types.PropertyGroup):
         description="Random number pattern (as Cycles' Pattern)")
 
     def to_core(self, b_scene):
-        """The core's RenderSettings for this scene (threads from Blender's Performance panel)."""
+        """The core's RenderSettings for this scene (threads from Blender's Performance panel). Batch renders
+        (``blender -b``, bpy scripts) trace on forked worker processes where the platform allows (faster:
+        engine_core/workers.py); the interactive application keeps threads, never forking its own UI process."""
+        import bpy
         from ..engine_core import RenderSettings
         threads = b_scene.render.threads if b_scene.render.threads_mode == 'FIXED' else 0
         return RenderSettings(samples=self.samples, max_bounces=self.max_bounces, seed=self.seed,
@@ -90,7 +93,8 @@ class KajiyaRenderSettings(bpy.types.PropertyGroup):
                               noise_threshold=self.noise_threshold, clamp_direct=self.sample_clamp_direct,
                               clamp_indirect=self.sample_clamp_indirect,
                               use_adaptive=self.use_adaptive_sampling, adaptive_threshold=self.adaptive_threshold,
-                              adaptive_min_samples=self.adaptive_min_samples)
+                              adaptive_min_samples=self.adaptive_min_samples,
+                              workers="AUTO" if bpy.app.background else "THREADS")
 
 
 def _cpu_count():

@@ -1,4 +1,5 @@
-"""The render loop: splits (pixel, sample) pairs into waves, traces them on a thread pool, accumulates the film.
+"""The render loop: splits (pixel, sample) pairs into waves, traces them on a pool of workers (threads or
+forked processes: workers.py), accumulates the film.
 
 A wave (adaptive.Wave) is a set of pixels, each with its own run of consecutive sample indices, of about
 ``wave_size`` paths. Uniform sampling cuts waves from a range of pixels for one sample or (small images) a block of
@@ -9,13 +10,12 @@ the film, so the image is the same bit for bit whatever the thread count. Memory
 """
 import dataclasses
 import time
-from concurrent.futures import ThreadPoolExecutor, wait, FIRST_COMPLETED
+from concurrent.futures import wait, FIRST_COMPLETED
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import adaptive
-from . import geometry
+from . import adaptive, geometry, workers
 from .accel import Accel
 from .adaptive import BARRIER, Wave
 from .camera import film_jitter, generate_rays
@@ -55,7 +55,8 @@ class RenderSettings:
     strategy: str = "MIS"      # MIS; LIGHT = light sampling alone (for strategy tests); BSDF = use_nee False
     seed: int = 0
     time_limit: float = 0.0    # seconds, 0 = none
-    threads: int = 2
+    threads: int = 2           # workers tracing waves at once
+    workers: str = "AUTO"      # THREADS, PROCESSES (forked, Linux) or AUTO (processes on Linux): workers.py
     wave_size: int = 1 << 16   # paths per wave
 
 
@@ -183,6 +184,7 @@ class WaveResult:
     batch_sum: np.ndarray    # (n_pix, B, 3)
     batch_count: np.ndarray  # (n_pix, B)
     n_bad: int               # non-finite samples dropped
+    counters: tuple = None   # (rays, Embree seconds, bad rays) of a forked worker for this wave (workers.py)
 
 
 def _drop_rows(acc, bad):
@@ -235,7 +237,8 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     last_report, shown_any = start, False
     checked = None                   # (samples_min, adaptive round) at the last noise check
     pending = []                     # futures in submission order
-    with ThreadPoolExecutor(max_workers=max(1, settings.threads), thread_name_prefix="kajiya") as pool:
+    forked = [0, 0.0, 0]             # Embree counters reported by forked workers
+    with workers.Pool(settings.workers, max(1, settings.threads), trace_wave, data, camera, settings) as pool:
         exhausted = at_barrier = False
         while True:
             stop = should_stop is not None and should_stop()
@@ -243,7 +246,7 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
             state = (film.samples_min, planner.rounds if planner else 0)
             if settings.noise_threshold > 0 and state != checked and film.samples_min >= 2:
                 checked = state
-                stats.converged = _check_noise(film, stats, settings, time.perf_counter() - start)
+                stats.converged = _check_noise(film, stats, settings, time.perf_counter() - start) or stats.converged
             if stop or out_of_time or stats.converged:
                 stats.cancelled = bool(stop)
                 for f, _ in pending:
@@ -255,7 +258,7 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
                 if w is None or w is BARRIER:
                     exhausted, at_barrier = w is None, w is BARRIER
                     break
-                pending.append((pool.submit(trace_wave, data, camera, settings, w), w))
+                pending.append((pool.submit(w), w))
             if not pending:
                 if at_barrier:               # the film now holds every wave so far: the planner may decide
                     at_barrier = False
@@ -268,6 +271,8 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
                 film.add(w.pixels, r.L_sum, r.L_sq_sum, r.count, r.passes, r.batch_sum, r.batch_count)
                 stats.paths += w.paths
                 stats.nan_samples += r.n_bad
+                if r.counters is not None:
+                    forked = [a + b for a, b in zip(forked, r.counters)]
             now = time.perf_counter()
             first_pixels = stats.paths > 0 and not shown_any      # the first wave is shown as soon as it lands
             if on_progress is not None and (first_pixels or now - last_report >= progress_interval):
@@ -277,8 +282,8 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     _fill_sample_stats(stats, film, planner)
     if film.batches > 1 and film.samples_min >= film.batches:
         stats.relative_error = film.relative_error()[0]
-    stats.rays, stats.embree_seconds = data.accel.rays, data.accel.seconds
-    stats.bad_rays = data.accel.bad_rays
+    stats.rays, stats.embree_seconds = data.accel.rays + forked[0], data.accel.seconds + forked[1]
+    stats.bad_rays = data.accel.bad_rays + forked[2]
     stats.seconds = time.perf_counter() - start
     if on_progress is not None:
         on_progress(film, _fraction(stats, settings, planner), stats)

@@ -252,14 +252,17 @@ def bench_throughput(scene, camera, args):
             _, stats, util = timed_render(scene, camera, ec.RenderSettings(threads=t, **base))
             runs[t].append((stats, util))
     best = {t: min(v, key=lambda r: r[0].seconds) for t, v in runs.items()}
-    with RayRecorder(accel_mod.Accel) as rec:
-        ec.render(scene, camera, ec.RenderSettings(threads=args.threads, **base))
+    as_threads = min((timed_render(scene, camera, ec.RenderSettings(threads=args.threads, workers="THREADS",
+                                                                     **base))[1:] for _ in range(args.repeats)),
+                     key=lambda r: r[0].seconds)                       # (stats, utilisation)
+    with RayRecorder(accel_mod.Accel) as rec:          # threads: the recorder sees every query in this process
+        ec.render(scene, camera, ec.RenderSettings(threads=args.threads, workers="THREADS", **base))
     scene_raw = raw_scene(rec.accels[0].vertices)
     replay(scene_raw, rec.batches[:4], 1)                               # warm-up
     raw = {t: min((replay(scene_raw, rec.batches, t) for _ in range(args.repeats)), key=lambda r: r[0])
            for t in reversed(thread_counts)}
     kinds = [b[0] for b in rec.batches]
-    return {"best": best, "raw": raw, "rays_recorded": rec.rays, "batches": len(rec.batches),
+    return {"best": best, "threads": as_threads, "raw": raw, "rays_recorded": rec.rays, "batches": len(rec.batches),
             "shadow_batches": kinds.count("OCCLUDED"),
             "shadow_rays": sum(len(b[1]) for b in rec.batches if b[0] == "OCCLUDED"),
             "pixels": camera.width * camera.height, "triangles": len(rec.accels[0].vertices)}
@@ -294,7 +297,11 @@ def throughput_section(r, args):
          f"{s_1.paths / s_1.seconds:,.0f} / {s_n.paths / s_n.seconds:,.0f}"),
         (f"**Thread scaling 1 -> {args.threads}** (paths/s ratio)",
          f"**{(s_n.paths / s_n.seconds) / (s_1.paths / s_1.seconds):.2f}**"),
-        (f"CPU utilisation, {args.threads} threads (process CPU s / wall s)", f"{n[1]:.2f}"),
+        (f"Workers for {args.threads}: forked processes on Linux (RenderSettings.workers AUTO); as threads instead, "
+         "paths/s and scaling", f"{r['threads'][0].paths / r['threads'][0].seconds:,.0f}; "
+         f"{(r['threads'][0].paths / r['threads'][0].seconds) / (s_1.paths / s_1.seconds):.2f}"),
+        (f"CPU utilisation, {args.threads} workers (parent process CPU s / wall s; forked workers not counted)",
+         f"{n[1]:.2f}"),
         ("CPU utilisation, 1 thread", f"{one[1]:.2f}"),
         (f"**Samples/s** (samples per pixel completed per second, {camera_label(r)}), {args.threads} threads",
          f"{s_n.samples_done / s_n.seconds:.2f}"),
@@ -406,7 +413,8 @@ def bench_memory(args):
         scene, camera, _, _ = export_cornell(w, h)
         spp = args.memory_spp or max(1, -(-2 * args.threads * wave // (w * h)))
         jobs.append({"label": size, "w": w, "h": h, "scene": scene, "camera": camera, "settings": dict(
-            samples=spp, threads=args.threads, max_bounces=args.max_bounces, wave_size=wave)})
+            samples=spp, threads=args.threads, max_bounces=args.max_bounces, wave_size=wave,
+            workers="THREADS")})           # one address space: every wave's arrays are seen by the measurement
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         path = pathlib.Path(tmp) / "jobs.pickle"

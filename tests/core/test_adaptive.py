@@ -65,7 +65,7 @@ def test_each_pixel_takes_consecutive_sample_indices(monkeypatch):
         return real(data, camera, settings, wave)
     monkeypatch.setattr(render_module, "trace_wave", spy)
     scene, camera = _box()
-    film, stats = render(scene, camera, _adaptive(seed=1))
+    film, stats = render(scene, camera, _adaptive(seed=1, workers="THREADS"))   # the spy records in this process
     n = camera.width * camera.height
     taken = [[] for _ in range(n)]
     for pixels, first, count in runs:

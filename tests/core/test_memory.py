@@ -11,7 +11,7 @@ from analytic_scenes import floor_and_light_scene, look_at_camera
 def _peak_beyond_film(size):
     camera = look_at_camera(eye=(0, -1.5, 1.2), target=(0, 0, 0), half_width=0.5, size=size)
     scene = floor_and_light_scene()
-    settings = RenderSettings(samples=1, wave_size=1 << 12, threads=2)
+    settings = RenderSettings(samples=1, wave_size=1 << 12, threads=2, workers="THREADS")  # one address space
     tracemalloc.start()
     film, _ = render(scene, camera, settings)
     _, peak = tracemalloc.get_traced_memory()

@@ -5,12 +5,14 @@ import pytest
 import importlib
 
 render_module = importlib.import_module("engine_core.render")   # the package exports a function of that name
+# (the injection counters live in this process: the renders below trace on threads, workers="THREADS")
 from engine_core import RenderSettings, render
 from engine_core.render import NonFiniteSample
 
 from analytic_scenes import closed_box_scene, look_at_camera
 
 render_module = importlib.import_module("engine_core.render")   # the package exports a function of that name
+# (the injection counters live in this process: the renders below trace on threads, workers="THREADS")
 
 
 def _poisoned_generate_rays(every=7):
@@ -32,7 +34,7 @@ def test_bad_samples_are_counted_exactly_and_dropped(monkeypatch):
     monkeypatch.setattr(render_module, "generate_rays", generate)
     camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(16, 16))
     film, stats = render(closed_box_scene(), camera, RenderSettings(samples=8, use_nee=False, rr_depth=1 << 30,
-                                                                    max_bounces=2))
+                                                                    max_bounces=2, workers="THREADS"))
     assert sum(injected) > 50
     assert stats.nan_samples == sum(injected)
     assert film.count.sum() == 16 * 16 * 8 - sum(injected)
@@ -81,7 +83,7 @@ def test_one_bsdf_sample_in_ten_thousand_poisoned_is_counted_exactly(monkeypatch
         return wi, weight, pdf, delta
     monkeypatch.setattr(path_module.principled, "sample", poisoned)
     camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(32, 32))
-    film, stats = render(closed_box_scene(), camera, RenderSettings(samples=64, max_bounces=6))
+    film, stats = render(closed_box_scene(), camera, RenderSettings(samples=64, max_bounces=6, workers="THREADS"))
     assert sum(injected) > 10
     assert stats.nan_samples == sum(injected)       # a poisoned path dies at once: one poisoning per sample
     assert np.all(np.isfinite(film.mean()))

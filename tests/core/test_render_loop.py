@@ -1,6 +1,8 @@
 """The render loop: determinism, thread independence, cancellation, time limit, float64 film."""
 import time
 
+import pytest
+
 import numpy as np
 
 from engine_core import RenderSettings, render
@@ -120,3 +122,18 @@ def test_noise_threshold_halts_at_the_target_and_predicts_the_cost():
     true_rel = np.sqrt(np.mean((film.mean() - ref.mean()) ** 2)) / np.mean(np.abs(ref.mean()))
     assert 0.5 * target < true_rel < 1.5 * target, true_rel
     assert 0.5 < stats.predicted_samples / film.samples_min < 2.0, (stats.predicted_samples, film.samples_min)
+
+
+def test_forked_workers_give_the_same_image_and_counts_as_threads():
+    from engine_core import workers
+    if workers.resolve("PROCESSES", 2) != "PROCESSES":
+        pytest.skip("no fork start method on this platform")
+    scene, camera = _cornellish()
+    runs = {kind: render(scene, camera, RenderSettings(samples=4, threads=2, wave_size=1 << 10, seed=3,
+                                                       workers=kind, bounce_passes=3))
+            for kind in ("THREADS", "PROCESSES")}
+    (film_t, stats_t), (film_p, stats_p) = runs["THREADS"], runs["PROCESSES"]
+    assert np.array_equal(film_t.sum, film_p.sum) and np.array_equal(film_t.count, film_p.count)
+    assert np.array_equal(film_t.passes["Bounce 1"], film_p.passes["Bounce 1"])
+    assert stats_p.rays == stats_t.rays > 0 and stats_p.paths == stats_t.paths
+    assert workers.resolve("AUTO", 1) == "THREADS"
