@@ -99,12 +99,14 @@ def prepare(scene, camera, prune=True):
 
 
 def _scene_radius(accel):
-    """Radius of a sphere about the rebased origin holding every valid triangle (at least 1e-6 m)."""
+    """Radius of a sphere about the bounding box's centre holding every valid triangle (at least 1e-6 m); float32
+    arithmetic on the accelerator's float32 vertices (one pass; the light selection needs no more precision)."""
     if len(accel.vertices) == 0:
         return 1.0
-    v = accel.vertices.reshape(-1, 3).astype(np.float64)
-    center = 0.5 * (v.min(axis=0) + v.max(axis=0))
-    return max(float(np.sqrt(np.max(np.sum((v - center) ** 2, axis=1)))), 1e-6)
+    v = accel.vertices.reshape(-1, 3)
+    center = (0.5 * (v.min(axis=0).astype(np.float64) + v.max(axis=0))).astype(np.float32)
+    offset = v - center
+    return max(float(np.sqrt(np.max(np.einsum("ij,ij->i", offset, offset)))), 1e-6)
 
 
 def waves(n_pixels, n_samples, wave_size, max_samples_per_wave=None, first_sample=0):

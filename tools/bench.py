@@ -128,8 +128,8 @@ def run_part(name, argv):
     print(f"[bench] {name} {' '.join(argv)}".rstrip(), flush=True)
     try:
         main_fn = speed_main if module is None else importlib.import_module(module).main
-        code = main_fn(list(argv))
-        status = "ok" if code in (None, 0) else "failed"
+        code = main_fn(list(argv))             # an exit code, or the part's results (ok)
+        status = "failed" if isinstance(code, int) and not isinstance(code, bool) and code != 0 else "ok"
     except SystemExit as exc:                   # argparse and parts that exit
         status = "ok" if exc.code in (None, 0) else "failed"
     except Exception:                           # one broken part must not cost the others' results

@@ -26,9 +26,10 @@ EDGE_ON = 1.0 - 1e-14        # every corner within ~1e-7 rad of the light's plan
 
 def _frame(lights, idx):
     """Centre, unit u, v axes, emission normal n, sizes and area per row."""
-    f = lights.frame[idx]
+    f = np.take(lights.frame, idx, axis=0)
     len_u, len_v = lights.size_u[idx], lights.size_v[idx]
-    return lights.position[idx], f[:, :, 0], f[:, :, 1], -f[:, :, 2], len_u, len_v, lights.area[idx]
+    return np.take(lights.position, idx, axis=0), f[:, :, 0], f[:, :, 1], -f[:, :, 2], len_u, len_v, \
+        lights.area[idx]
 
 
 def tan_minus_angle(h):
@@ -109,21 +110,23 @@ def sample(lights, idx, p, u):
     live = (height > 0.0) & (area > 0.0)
 
     # Spread 0: a beam along -n, lighting the light's footprint with irradiance pi L.
-    beam = live & (spread <= 0.0)
-    rel = p - c
-    foot = _inside(dot(rel, ax_u), dot(rel, ax_v), len_u, len_v, ellipse)
     out.is_delta = spread <= 0.0
-    out.wi[beam] = -n[beam]
-    out.dist[beam] = height[beam]
-    out.pdf[beam] = np.where(foot[beam], 1.0, 0.0)
-    out.Li[beam] = np.pi * lights.Le[idx][beam] * foot[beam][:, None]
-
+    if out.is_delta.any():
+        beam = live & out.is_delta
+        rel = p - c
+        foot = _inside(dot(rel, ax_u), dot(rel, ax_v), len_u, len_v, ellipse)
+        out.wi[beam] = -n[beam]
+        out.dist[beam] = height[beam]
+        out.pdf[beam] = np.where(foot[beam], 1.0, 0.0)
+        out.Li[beam] = np.pi * lights.Le[idx][beam] * foot[beam][:, None]
     live &= spread > 0.0
     sr = spherical_rectangle(p, c, ax_u, ax_v, len_u, len_v)
     by_angle = live & _use_solid_angle(sr, ellipse)
     by_area = live & ~by_angle
     y = np.zeros_like(p)
-    if by_angle.any():
+    if by_angle.all():                                  # the usual case: no gathers
+        y = _sample_spherical_rectangle(sr, p, ax_u, ax_v, u)
+    elif by_angle.any():
         i = np.flatnonzero(by_angle)
         y[i] = _sample_spherical_rectangle({k: v[i] for k, v in sr.items()}, p[i], ax_u[i], ax_v[i], u[i])
     if by_area.any():

@@ -32,20 +32,22 @@ def build(accel, material_idx, emission):
     n_prim = len(accel.tri_idx)
     if n_prim == 0:
         return EmitterTable(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros((0, 3)))
-    Le = emission[material_idx[accel.tri_idx]]                  # (T', 3)
-    v = accel.vertices.astype(np.float64)
+    Le = np.take(emission, np.take(material_idx, accel.tri_idx), axis=0)     # (T', 3)
+    lum = Le @ LUMINANCE
+    candidates = np.flatnonzero(lum > 0.0)            # only emissive primitives need an area (big scenes: few)
+    v = accel.vertices[candidates].astype(np.float64)
     area = 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
-    weight = area * (Le @ LUMINANCE)
-    weight = np.where(np.isfinite(weight) & (weight > 0.0), weight, 0.0)
-    prim = np.flatnonzero(weight > 0.0)
+    weight = area * lum[candidates]
+    ok = np.isfinite(weight) & (weight > 0.0)
+    prim, area, weight, v = candidates[ok], area[ok], weight[ok], v[ok]
     pdf_area = np.zeros(n_prim)
     if len(prim) == 0:
         return EmitterTable(prim, np.zeros(0), pdf_area, Le)
-    total = weight[prim].sum()
-    cdf = np.cumsum(weight[prim]) / total
+    total = weight.sum()
+    cdf = np.cumsum(weight) / total
     cdf[-1] = 1.0
-    pdf_area[prim] = (weight[prim] / total) / area[prim]
-    return EmitterTable(prim, cdf, pdf_area, Le, float(total), v[prim])
+    pdf_area[prim] = (weight / total) / area
+    return EmitterTable(prim, cdf, pdf_area, Le, float(total), v)
 
 
 def sample(table, accel, u_select, u_point):
