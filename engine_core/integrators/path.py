@@ -400,8 +400,11 @@ def _one_light_sample(scene, si, bsdf, u_select, u_point, mis, mask=None):
         if len(test):
             blocked[test] = scene.accel.occluded(take(o, test), take(d, test), t_max[test])
     idx = idx[~blocked]
-    # f and the BSDF pdf for every row at once: cheaper than gathering the BSDF record of the unblocked rows
-    f, pdf_bsdf = principled.evaluate(bsdf, wi)
-    w = mis.light_weight(ls.pdf[idx], pdf_bsdf[idx], ls.is_delta[idx])
-    contrib[idx] = take(f, idx) * (cos_x[idx] * w / ls.pdf[idx])[:, None] * take(ls.Li, idx)
+    if len(idx) >= 0.75 * len(wi):      # most rows lit: evaluate every row rather than gather the BSDF record
+        f, pdf_bsdf = principled.evaluate(bsdf, wi)
+        f, pdf_bsdf = take(f, idx), pdf_bsdf[idx]
+    else:
+        f, pdf_bsdf = principled.evaluate(bsdf.take(idx), take(wi, idx))
+    w = mis.light_weight(ls.pdf[idx], pdf_bsdf, ls.is_delta[idx])
+    contrib[idx] = f * (cos_x[idx] * w / ls.pdf[idx])[:, None] * take(ls.Li, idx)
     return contrib
