@@ -32,7 +32,7 @@ On the Cornell box (NEE + MIS, Production's threshold 0.03, K = 8 seeds at 64 x 
 0.00024 of uniform sampling's: -0.11 % (docs/benchmarks/presets.md, tools/bench_presets.py).
 
 Gain. Equalising the relative error is Cycles' aim (no pixel noisier than the threshold), not the least mean error:
-at an equal sample budget relMSE is 1.47x lower on the spheres scene (caustics, glass: noise very uneven; the 99th
+at an equal sample budget relMSE is 1.45-1.47x lower (two runs) on the spheres scene (caustics, glass: noise very uneven; the 99th
 percentile pixel error 0.43 against 0.54) and 3.5x lower on Veach's MIS scene (tests/core/test_adaptive.py), but 1.2x higher on
 the Cornell box (noise even there, so the pilot and the early stops of unlucky pixels cost more than they save).
 """
