@@ -22,6 +22,13 @@ class KajiyaButtonsPanel:
     def poll(cls, context):
         return context.engine in cls.COMPAT_ENGINES
 
+    def split_layout(self):
+        """The panel's layout with labels left of their fields, as Cycles draws its properties."""
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        return layout
+
 
 class KAJIYA_RENDER_PT_sampling(KajiyaButtonsPanel, bpy.types.Panel):
     bl_label = "Sampling"
@@ -31,9 +38,7 @@ class KAJIYA_RENDER_PT_sampling(KajiyaButtonsPanel, bpy.types.Panel):
         self.layout.prop(context.scene.kajiya, "preset", text="")
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.split_layout()
         settings = context.scene.kajiya
         col = layout.column(align=True)
         col.prop(settings, "samples", text="Max Samples" if settings.use_adaptive_sampling else "Samples")
@@ -52,9 +57,7 @@ class KAJIYA_RENDER_PT_sampling_adaptive(KajiyaButtonsPanel, bpy.types.Panel):
         self.layout.prop(context.scene.kajiya, "use_adaptive_sampling", text="")
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.split_layout()
         settings = context.scene.kajiya
         col = layout.column(align=True)
         col.active = settings.use_adaptive_sampling
@@ -66,9 +69,7 @@ class KAJIYA_RENDER_PT_light_paths(KajiyaButtonsPanel, bpy.types.Panel):
     bl_label = "Light Paths"
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.split_layout()
         layout.prop(context.scene.kajiya, "estimator")
         layout.prop(context.scene.kajiya, "max_bounces", text="Total")
         col = layout.column(align=True)
@@ -82,9 +83,7 @@ class KAJIYA_VIEWLAYER_PT_passes(KajiyaButtonsPanel, bpy.types.Panel):
 
     def draw(self, context):
         from .passes import BLENDER_PASSES
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.split_layout()
         view_layer = context.view_layer
         col = layout.column(heading="Data", align=True)
         for spec in BLENDER_PASSES:

@@ -74,3 +74,36 @@ def test_settings_reach_the_core(kajiya):
     finally:
         for prop in ("estimator", "sampling_pattern", "light_samples", "max_bounces"):
             s.property_unset(prop)
+
+
+class _Layout:
+    """Stands in for a UI layout headless (panels never draw without a window): records every prop() call."""
+
+    def __init__(self, calls):
+        self.calls = calls
+
+    def prop(self, data, name, **_):
+        self.calls.append((data, name))
+
+    def __getattr__(self, name):                  # column(), row(), separator(), label() ...: a sub-layout
+        return lambda *args, **kw: _Layout(self.calls)
+
+
+def test_every_panel_draws_existing_properties(kajiya):
+    """Each Kajiya panel's draw, draw_header and draw_header_preset run, and every property they show exists."""
+    import types
+    from kajiya.addon import ui
+    context = types.SimpleNamespace(scene=bpy.context.scene, view_layer=bpy.context.view_layer, engine="KAJIYA")
+    panels = [c for c in vars(ui).values() if isinstance(c, type) and issubclass(c, ui.KajiyaButtonsPanel)
+              and c is not ui.KajiyaButtonsPanel]
+    assert len(panels) >= 4
+    for panel in panels:
+        for method in ("draw", "draw_header", "draw_header_preset"):
+            if method in vars(panel):
+                calls = []
+                fake = ui.KajiyaButtonsPanel()
+                fake.layout = _Layout(calls)
+                getattr(panel, method)(fake, context)
+                missing = [(panel.__name__, name) for data, name in calls if not hasattr(data, name)]
+                assert not missing, missing
+                assert method != "draw" or calls, panel.__name__
