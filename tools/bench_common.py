@@ -300,6 +300,18 @@ def errors(image, reference, corrected=True):
             "rmse_raw": rmse(image, reference.mean), "rel_mse_raw": rel_mse(image, reference.mean)}
 
 
+def downscale(mean, var, factor):
+    """Box-downscale an (H, W, C) image by an integer factor, and the variance of its estimate (pixels
+    independent: the variance of a mean of f² pixels is their mean variance / f²)."""
+    if factor == 1:
+        return mean, var
+    h, w, c = mean.shape
+    if h % factor or w % factor:
+        raise ValueError(f"{w}x{h} does not downscale by {factor}")
+    shape = (h // factor, factor, w // factor, factor, c)
+    return mean.reshape(shape).mean(axis=(1, 3)), var.reshape(shape).mean(axis=(1, 3)) / factor ** 2
+
+
 def loglog_fit(x, y):
     """Least-squares line through (log x, log y) over positive pairs: (slope, intercept) with log = ln;
     y ~ exp(intercept) * x^slope. (nan, nan) with fewer than two points."""

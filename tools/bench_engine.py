@@ -40,6 +40,7 @@ TOOLS = pathlib.Path(__file__).resolve().parent
 REPO = TOOLS.parent
 if str(TOOLS) not in sys.path:
     sys.path.insert(0, str(TOOLS))
+from bench_common import md_table  # noqa: E402
 
 PKG = "kajiya"          # the name tools/addon_loader.py registers the repository under
 FAR = np.float32(3.0e38)
@@ -107,13 +108,6 @@ def memory_per_path(peak_bytes, film_bytes, scene_bytes, paths_total, threads, w
     in_flight = max(1, min(paths_total, 2 * threads * wave_size))
     executing = max(1, min(paths_total, threads * wave_size))
     return beyond, beyond / in_flight, beyond / executing
-
-
-def md_table(headers, rows):
-    """A Markdown table."""
-    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines) + "\n"
 
 
 # ------------------------------------------------------------------------------------- ray recording, replay

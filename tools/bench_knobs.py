@@ -30,11 +30,11 @@ TOOLS = pathlib.Path(__file__).resolve().parent
 REPO = TOOLS.parent
 if str(TOOLS) not in sys.path:
     sys.path.insert(0, str(TOOLS))
+from bench_common import REL_EPS, downscale  # noqa: E402  (shared with the other parts)
 
 PKG = "kajiya"
 REFERENCES = (REPO / "docs" / "benchmarks" / "refs" / "cornell_box.exr",   # converged, made by the benchmark
               REPO / "tests" / "refs" / "cornell_box_cycles.exr")           # Cycles, 4 seeds x 256 spp
-REL_EPS = 0.01                      # relMSE's guard: (x - r)² / (r² + 0.01)
 
 # knob name, RenderSettings fields it sets, levels (the default's level is added where it is missing)
 KNOBS = (
@@ -65,18 +65,6 @@ def settings_key(default, overrides):
     """A hashable key of the full settings a row renders with (rows with equal keys are rendered once)."""
     merged = dict(default, **overrides)
     return tuple(sorted(merged.items()))
-
-
-def downscale(mean, var, factor):
-    """Box-downscale an (H, W, C) image by an integer factor, and the variance of its estimate (pixels
-    independent: the variance of a mean of f² pixels is their mean variance / f²)."""
-    if factor == 1:
-        return mean, var
-    h, w, c = mean.shape
-    if h % factor or w % factor:
-        raise ValueError(f"{w}x{h} does not downscale by {factor}")
-    shape = (h // factor, factor, w // factor, factor, c)
-    return mean.reshape(shape).mean(axis=(1, 3)), var.reshape(shape).mean(axis=(1, 3)) / factor ** 2
 
 
 def decompose(images, ref, ref_var=None, weights=None):

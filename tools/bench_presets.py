@@ -53,12 +53,8 @@ def reference(name, down):
             mean = np.asarray(ch["RGB"].pixels, np.float64)
             var = np.asarray(ch["stderr"].pixels, np.float64) ** 2
         source = f"tests/refs/{name}_cycles.exr"
-    if down > 1:
-        h, w = mean.shape[0] // down, mean.shape[1] // down
-
-        def pool(a):
-            return a[:h * down, :w * down].reshape(h, down, w, down, 3).mean(axis=(1, 3))
-        mean, var = pool(mean), pool(var) / down ** 2
+    h, w = mean.shape[0] // down * down, mean.shape[1] // down * down      # the render's size: floor division
+    mean, var = bc.downscale(mean[:h, :w], var[:h, :w], down)
     return mean, var, source
 
 

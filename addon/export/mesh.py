@@ -76,7 +76,6 @@ def export_meshes(b_depsgraph, table, report, test_break=None):
     cache = {}          # instanced objects share one read: key = original object name
     positions, triangles, material_idx, normals, object_index, uvs = [], [], [], [], [], []
     n_vertices = 0
-    split_at = []       # running triangle counts: where each instance's rows end
     for inst in b_depsgraph.object_instances:
         b_obj = inst.object
         if b_obj.type not in GEOMETRY_TYPES:
@@ -102,22 +101,20 @@ def export_meshes(b_depsgraph, table, report, test_break=None):
         object_index.append(np.full(len(data.tri), float(b_obj.pass_index)))
         uvs.append(data.uvs)
         triangles.append(data.tri.astype(np.int64) + n_vertices)
-        split_at.append(split_at[-1] + len(data.tri) if split_at else len(data.tri))
         material_idx.append(data.slot_rows[np.clip(data.slot, 0, len(data.slot_rows) - 1)])
         n_vertices += len(data.co)
     if not positions:
         return MeshArrays(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64), np.zeros((0, 3, 3)))
-    positions, triangles = np.concatenate(positions), np.concatenate(triangles)
-    if all(n is None for n in normals):
-        corner_normals = None
-    else:       # flat meshes beside smooth ones: their corners take the face normal
+    positions, per_instance = np.concatenate(positions), triangles     # per_instance: each instance's rows
+    corner_normals = None
+    if any(n is not None for n in normals):     # flat meshes beside smooth ones: their corners take the face normal
         corner_normals = np.concatenate([_face_normals(positions, tri) if n is None else n
-                                         for n, tri in zip(normals, np.split(triangles, split_at[:-1]))])
+                                         for n, tri in zip(normals, per_instance)])
     corner_uvs = None
     if any(uv is not None for uv in uvs):
         corner_uvs = np.concatenate([np.zeros((len(tri), 3, 2), np.float32) if uv is None else uv
-                                     for uv, tri in zip(uvs, np.split(triangles, split_at[:-1]))])
-    geometry = MeshArrays(positions, triangles, np.concatenate(material_idx), corner_normals,
+                                     for uv, tri in zip(uvs, per_instance)])
+    geometry = MeshArrays(positions, np.concatenate(per_instance), np.concatenate(material_idx), corner_normals,
                           np.concatenate(object_index), corner_uvs)
     report.n_triangles = len(geometry.triangles)
     return geometry
