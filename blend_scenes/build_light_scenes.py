@@ -131,3 +131,4 @@ def build(name):
 if __name__ == "__main__":
     for scene_name in sys.argv[1:] or list(LIGHTS):
         build(scene_name)
+    bs.addon_loader.exit_process(0)

@@ -32,6 +32,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tools"))
 import addon_loader  # noqa: E402  (the repository as the Kajiya extension, so the files open with Kajiya selected)
 
+compat = addon_loader.compat()  # version helpers: this script runs on every supported Blender
+
 WHITE = (0.73, 0.73, 0.73)
 RED = (0.63, 0.065, 0.05)
 GREEN = (0.14, 0.45, 0.091)
@@ -106,8 +108,9 @@ def new_scene(resolution, cycles):
 def set_world(scene, color, strength):
     """World = one Background node; color (r, g, b), strength in radiance units (W/m²/sr)."""
     world = bpy.data.worlds.new("World")
-    world.node_tree.nodes.clear()
-    nodes, links = world.node_tree.nodes, world.node_tree.links
+    tree = compat.ensure_node_tree(world)
+    tree.nodes.clear()
+    nodes, links = tree.nodes, tree.links
     background = nodes.new("ShaderNodeBackground")
     background.inputs["Color"].default_value = (*color, 1.0)
     background.inputs["Strength"].default_value = strength
@@ -118,9 +121,10 @@ def set_world(scene, color, strength):
 
 def _new_material(name):
     mat = bpy.data.materials.new(name)
-    mat.node_tree.nodes.clear()
-    out = mat.node_tree.nodes.new("ShaderNodeOutputMaterial")
-    return mat, mat.node_tree.nodes, mat.node_tree.links, out
+    tree = compat.ensure_node_tree(mat)
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    return mat, tree.nodes, tree.links, out
 
 
 def _diffuse_node(nodes, color):
@@ -452,3 +456,4 @@ if __name__ == "__main__":
     names = sys.argv[1:] or list(SCENES)
     for scene_name in names:
         SCENES[scene_name]()
+    addon_loader.exit_process(0)

@@ -5,8 +5,15 @@ Measured on the Cornell box (256², 8 spp, this 2-core machine): two threads tra
 processes 2.0x. A forked worker inherits the accelerator and every array copy-on-write, so nothing is pickled but
 the wave (pixel indices) and its per-pixel sums; it needs the 'fork' start method, which only Linux offers safely.
 ``kind``: 'THREADS', 'PROCESSES' or 'AUTO' (processes on Linux when more than one worker is asked for).
+
+Forking a process that runs other threads (bpy starts five on import) copies locks those threads may hold; the
+child can deadlock on one. Python 3.12 warns about exactly this. So processes are used only on Python 3.11 (Blender
+4.2 to 5.0), where the measured gain was taken and the child runs nothing but NumPy and Embree (glibc's malloc and
+OpenBLAS reset their locks at fork); from Python 3.12 (Blender 5.1 and later) a multi-threaded process always uses
+threads, even when processes are asked for. Both kinds give the same image, bit for bit.
 """
 import multiprocessing
+import os
 import sys
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
@@ -18,12 +25,27 @@ def resolve(kind, n):
     """The kind of pool that will run: 'THREADS' or 'PROCESSES'."""
     if kind not in KINDS:
         raise ValueError(f"unknown worker kind {kind!r}: expected one of {KINDS}")
-    can_fork = sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+    can_fork = fork_is_safe()
     if kind == "PROCESSES" and not can_fork:
         return "THREADS"
     if kind == "AUTO":
         return "PROCESSES" if can_fork and n > 1 else "THREADS"
     return kind
+
+
+def _thread_count():
+    """OS threads in this process (Linux), or None where it cannot be read."""
+    try:
+        return len(os.listdir("/proc/self/task"))
+    except OSError:
+        return None
+
+
+def fork_is_safe():
+    """Whether waves may run on forked processes here: Linux with 'fork', and Python < 3.12 or one thread only."""
+    if not sys.platform.startswith("linux") or "fork" not in multiprocessing.get_all_start_methods():
+        return False
+    return sys.version_info < (3, 12) or _thread_count() == 1
 
 
 class Pool:

@@ -32,3 +32,24 @@ def open_scene(kajiya):
         with open(SCENES / f"{name}.json") as fh:
             return bpy.context.scene, json.load(fh)
     return _open
+
+
+# --- Exit ---------------------------------------------------------------------------------------------------------
+# bpy 4.2 segfaults at interpreter exit once a class is registered (Blender frees the Python classes after the
+# interpreter is finalised) and bpy 4.5 deadlocked there after the full suite: a passing run would exit 139 or hang.
+# So once pytest has finished everything it does (summary printed, cache written), a process that imported bpy
+# leaves with pytest's own exit status through os._exit, skipping only the interpreter's finalisation.
+_exit_status = None
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_sessionfinish(session, exitstatus):
+    global _exit_status
+    _exit_status = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    if "bpy" in sys.modules and _exit_status is not None:
+        import addon_loader
+        addon_loader.exit_process(_exit_status)

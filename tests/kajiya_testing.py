@@ -6,6 +6,12 @@ import numpy as np
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
 
+def node_tree(b_id):
+    """The shader node tree of a new Material, World or Light on every Blender (4.x makes none until use_nodes)."""
+    import addon_loader
+    return addon_loader.compat().ensure_node_tree(b_id)
+
+
 def read_exr(path):
     """(H, W, C) float64 array of an EXR's first part, rows top to bottom; channels RGB(A) in order."""
     import OpenEXR

@@ -4,6 +4,7 @@ Used by tools/render.py and the tests: the repository root is the extension pack
 folder with importlib (Blender itself would load it as bl_ext.<repo>.kajiya).
 """
 import importlib.util
+import os
 import pathlib
 import sys
 
@@ -21,9 +22,27 @@ def load(name="kajiya"):
     return module
 
 
+def compat(name="kajiya"):
+    """The add-on's Blender-version helpers (addon/compat.py), for scripts and tests that run on every version."""
+    import importlib
+    return importlib.import_module(load(name).__name__ + ".addon.compat")
+
+
 def register(name="kajiya"):
     module = load(name)
     import bpy
     if not hasattr(bpy.types.Scene, "kajiya"):
         module.register()
     return module
+
+
+def exit_process(code):
+    """End this bpy process now with exit status ``code``, skipping the interpreter's finalisation.
+
+    Why: once any class is registered, bpy 4.2 segfaults at interpreter exit (Blender frees the Python classes
+    after the interpreter is gone; unregistering first does not help) and bpy 4.5 can deadlock there, so a script
+    that succeeded would exit 139 or hang. Nothing here needs the finaliser: output files are closed by then, and
+    stdio is flushed below."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

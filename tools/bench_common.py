@@ -149,7 +149,8 @@ def setup_cycles(b_scene, sidecar, threads=2):
     b_scene.render.threads_mode = 'FIXED'
     b_scene.render.threads = threads
     settings = b_scene.render.image_settings
-    settings.media_type = 'IMAGE'
+    if hasattr(settings, "media_type"):      # 5.x keeps multilayer apart from the format; 4.x has no media_type
+        settings.media_type = 'IMAGE'
     settings.file_format = 'OPEN_EXR'
     settings.color_mode = 'RGB'
     settings.color_depth = '32'

@@ -3,8 +3,11 @@
 
 Steps, each stopping the build with a non-zero exit and a message on failure:
 
-1. Download the bundled wheels (embreex, OpenEXR; CPython 3.11) unmodified from PyPI into ``<repo>/wheels/`` with
-   ``pip download --only-binary=:all: --no-deps``, once per platform. A wheel already there is not fetched again;
+1. Download the bundled wheels (embreex, OpenEXR) unmodified from PyPI into ``<repo>/wheels/`` with
+   ``pip download --only-binary=:all: --no-deps``, once per platform and Python: CPython 3.11 (Blender 4.2 to 5.0)
+   and 3.13 (5.1 and later). One zip carries both; Blender's installer keeps only the wheels whose Python and
+   platform tags match the running Blender (its validator does not look at the Python tag, so only an install
+   proves a zip loads: tests/addon/test_extension_package.py installs it). A wheel already there is not fetched again;
    ``--offline`` never touches the network. numpy is not bundled: Blender ships it.
 2. Check that the manifest's ``wheels = [...]`` and ``wheels/`` hold exactly the same files.
 3. Validate the source tree with Blender's own ``blender_ext.py validate`` (from the bpy wheel, plain Python).
@@ -26,7 +29,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 WHEELS_DIR = REPO / "wheels"
-PYTHON_VERSION = "3.11"
+PYTHON_VERSIONS = ("3.11", "3.13")  # Blender 4.2-5.0 embed 3.11; 5.1-5.3 embed 3.13
 PACKAGES = {"embreex": "4.4.0.post1", "openexr": "3.5.3"}  # normalised wheel name -> pinned version
 # Blender platform -> the platform tag pip is asked for (pip also accepts older compatible tags).
 PLATFORMS = {
@@ -53,8 +56,8 @@ def blender_platform(wheel_name: str) -> str | None:
     return None
 
 
-def cached_wheel(package: str, version: str, platform: str) -> Path | None:
-    prefix = f"{package}-{version}-cp{PYTHON_VERSION.replace('.', '')}-"
+def cached_wheel(package: str, version: str, platform: str, python: str) -> Path | None:
+    prefix = f"{package}-{version}-cp{python.replace('.', '')}-"
     for path in sorted(WHEELS_DIR.glob("*.whl")):
         if path.name.lower().startswith(prefix) and blender_platform(path.name) == platform:
             return path
@@ -63,21 +66,23 @@ def cached_wheel(package: str, version: str, platform: str) -> Path | None:
 
 def download_wheels(offline: bool) -> None:
     WHEELS_DIR.mkdir(exist_ok=True)
-    for platform, tag in PLATFORMS.items():
-        for package, version in PACKAGES.items():
-            if cached_wheel(package, version, platform):
-                continue
-            if offline:
-                raise BuildError(f"--offline: no cached wheel for {package}=={version} ({platform}) in {WHEELS_DIR}")
-            print(f"downloading {package}=={version} for {platform} ({tag})", flush=True)
-            cmd = [sys.executable, "-m", "pip", "download", "--quiet", "--disable-pip-version-check",
-                   "--only-binary=:all:", "--no-deps", "--implementation", "cp",
-                   "--python-version", PYTHON_VERSION, "--platform", tag,
-                   "-d", str(WHEELS_DIR), f"{package}=={version}"]
-            if subprocess.run(cmd).returncode != 0:
-                raise BuildError(f"pip download failed for {package}=={version} ({platform})")
-            if not cached_wheel(package, version, platform):
-                raise BuildError(f"pip downloaded no {platform} wheel for {package}=={version}")
+    for python in PYTHON_VERSIONS:
+        for platform, tag in PLATFORMS.items():
+            for package, version in PACKAGES.items():
+                if cached_wheel(package, version, platform, python):
+                    continue
+                what = f"{package}=={version} for {platform} ({tag}), Python {python}"
+                if offline:
+                    raise BuildError(f"--offline: no cached wheel for {what} in {WHEELS_DIR}")
+                print(f"downloading {what}", flush=True)
+                cmd = [sys.executable, "-m", "pip", "download", "--quiet", "--disable-pip-version-check",
+                       "--only-binary=:all:", "--no-deps", "--implementation", "cp",
+                       "--python-version", python, "--platform", tag,
+                       "-d", str(WHEELS_DIR), f"{package}=={version}"]
+                if subprocess.run(cmd).returncode != 0:
+                    raise BuildError(f"pip download failed for {what}")
+                if not cached_wheel(package, version, platform, python):
+                    raise BuildError(f"pip downloaded no wheel for {what}")
 
 
 def check_manifest_wheels(manifest: dict) -> None:

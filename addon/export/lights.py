@@ -15,15 +15,17 @@ import math
 
 import numpy as np
 
+from .. import compat
+
 KINDS = {'POINT': 0, 'SPOT': 1, 'SUN': 2, 'AREA': 3}
 SHAPES = {'SQUARE': 0, 'RECTANGLE': 1, 'DISK': 2, 'ELLIPSE': 3}
 
 
 def _node_factor(b_light, report):
     """(3,) multiplier from the light's node tree: Emission color x strength, or None to skip the light."""
-    if not getattr(b_light, "use_nodes", False) or b_light.node_tree is None:
+    tree = compat.light_node_tree(b_light)            # no deprecated Light.use_nodes read on 5.2+
+    if tree is None:
         return np.ones(3)
-    tree = b_light.node_tree
     keep = None
     if hasattr(b_light, "inline_shader_nodes"):
         keep = b_light.inline_shader_nodes()          # node groups flattened (5.0); keep the owner alive

@@ -3,7 +3,7 @@ import bpy
 import numpy as np
 import pytest
 
-from kajiya_testing import open_with_kajiya, render_cycles, render_to_exr
+from kajiya_testing import open_with_kajiya, render_cycles, render_to_exr, node_tree
 
 
 def _furnace(samples=2):
@@ -62,7 +62,7 @@ def test_camera_inside_a_closed_unlit_box_is_exactly_black(kajiya, tmp_path):
     scene.camera = bpy.context.active_object
     world = bpy.data.worlds.new("bright")
     scene.world = world
-    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 10.0
+    node_tree(world).nodes["Background"].inputs["Strength"].default_value = 10.0
     img = render_to_exr(scene, tmp_path / "box.exr")
     assert np.all(img[..., :3] == 0.0)
 
@@ -107,11 +107,11 @@ def test_bad_materials_render_with_one_warning_each(kajiya, tmp_path):
     scene = _furnace()
     sphere = next(o for o in scene.objects if o.type == 'MESH')
     nan_mat = bpy.data.materials.new("nan_values")
-    bsdf = nan_mat.node_tree.nodes["Principled BSDF"]
+    bsdf = node_tree(nan_mat).nodes["Principled BSDF"]
     bsdf.inputs["Roughness"].default_value = float("nan")
     bsdf.inputs["Base Color"].default_value = (5.0, -1.0, 0.5, 1.0)           # clamped to [0, 1]
     sss = bpy.data.materials.new("sss")
-    node = sss.node_tree.nodes.new("ShaderNodeSubsurfaceScattering")
+    node = node_tree(sss).nodes.new("ShaderNodeSubsurfaceScattering")
     sss.node_tree.links.new(node.outputs[0], sss.node_tree.get_output_node('ALL').inputs["Surface"])
     sphere.data.materials.clear()
     for m in (nan_mat, None, sss):

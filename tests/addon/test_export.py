@@ -1,5 +1,7 @@
 """The exporter against bpy's own numbers: triangle counts, world transforms, materials, camera projection."""
 import bpy
+
+from kajiya_testing import node_tree
 import pytest
 import numpy as np
 from bpy_extras.object_utils import world_to_camera_view
@@ -110,7 +112,7 @@ def test_unsupported_shader_falls_back_with_one_warning(kajiya):
     bpy.ops.mesh.primitive_uv_sphere_add()
     obj = bpy.context.active_object
     mat = bpy.data.materials.new("toon")
-    tree = mat.node_tree
+    tree = node_tree(mat)
     bsdf = tree.nodes.new("ShaderNodeBsdfToon")
     tree.links.new(bsdf.outputs[0], tree.get_output_node('ALL').inputs["Surface"])
     obj.data.materials.append(mat)
@@ -172,7 +174,7 @@ def _grouped_glass_material():
     group.links.new(diffuse.outputs[0], mix.inputs[2])
     group.links.new(mix.outputs[0], g_out.inputs["Shader"])
     mat = bpy.data.materials.new("grouped")
-    tree = mat.node_tree
+    tree = node_tree(mat)
     tree.nodes.clear()
     out = tree.nodes.new("ShaderNodeOutputMaterial")
     node = tree.nodes.new("ShaderNodeGroup")

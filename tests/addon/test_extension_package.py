@@ -55,10 +55,15 @@ def test_manifest_wheels_cover_every_platform(manifest):
     names = [Path(w).name for w in manifest["wheels"]]
     assert all(w.startswith("./wheels/") for w in manifest["wheels"])
     assert not [n for n in names if n.lower().startswith("numpy")], "numpy must not be bundled: Blender ships it"
+    pythons = build_extension.PYTHON_VERSIONS
+    assert set(pythons) == {"3.11", "3.13"}          # Blender 4.2-5.0 and 5.1-5.3
     for platform in manifest["platforms"]:
-        packages = sorted(n.split("-")[0].lower() for n in names if build_extension.blender_platform(n) == platform)
-        assert packages == ["embreex", "openexr"], (platform, names)
-    assert len(names) == 2 * len(manifest["platforms"])
+        for python in pythons:
+            tag = f"-cp{python.replace('.', '')}-"
+            packages = sorted(n.split("-")[0].lower() for n in names
+                              if build_extension.blender_platform(n) == platform and tag in n)
+            assert packages == ["embreex", "openexr"], (platform, python, names)
+    assert len(names) == 2 * len(pythons) * len(manifest["platforms"])
 
 
 def test_validator_accepts_source_tree():
@@ -99,8 +104,9 @@ def test_linux_zip_contents(built_zips, manifest):
     expected = sorted(w[2:] for w in manifest["wheels"] if build_extension.blender_platform(w) == "linux-x64")
     assert wheels == expected
     top = {n.split("/")[0] for n in names}
+    assert {w.split("-")[2] for w in wheels} == {"cp311", "cp313"}, wheels      # one zip for every Blender
     for banned in ("tests", "tools", ".venv", ".git", ".ci", "blend_scenes", "docs", "dist", "kajiya",
-                   "requirements.lock", "pytest.ini"):
+                   "locks", "pytest.ini"):
         assert banned not in top, banned
     assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
 
@@ -189,3 +195,7 @@ def test_headless_install_registers_engine_with_bundled_wheels(built_zips, tmp_p
     assert abs(result["render_min"] - 0.8) < 1e-4 and result["render_max"] == 1.0, log
     for name in ("embreex", "OpenEXR"):
         assert Path(result[name]).is_relative_to(site), f"{name} came from {result[name]}, not {site}\n{log}"
+    # the wheel Blender kept is the one for the running Python (the zip carries cp311 and cp313)
+    py_tag = "cpython-{}{}".format(*sys.version_info[:2])
+    assert [p for p in site.rglob("*.so") if py_tag in p.name], f"no {py_tag} extension module under {site}"
+    assert not [p for p in site.rglob("*.so") if "cpython-3" in p.name and py_tag not in p.name]

@@ -112,23 +112,56 @@ def test_area_light_shapes_with_scale(empty_scene, kajiya, shape, area):
 
 
 def test_exposure_temperature_and_normalize(empty_scene, kajiya):
-    obj = _light(empty_scene, 'AREA', energy=10.0, size=0.5, exposure=1.5, use_temperature=True,
-                 temperature=3000.0, normalize=False, color=(0.5, 1.0, 1.0))
+    # Light.exposure and the blackbody Temperature arrived after 4.2 LTS (there the power is color x energy)
+    props = bpy.types.AreaLight.bl_rna.properties
+    extra = {"exposure": 1.5} if "exposure" in props else {}
+    if "use_temperature" in props:
+        extra.update(use_temperature=True, temperature=3000.0)
+    if "normalize" in props:
+        extra.update(normalize=False)
+    obj = _light(empty_scene, 'AREA', energy=10.0, size=0.5, color=(0.5, 1.0, 1.0), **extra)
     lights, _ = _export(kajiya)
-    temp = np.array(tuple(obj.data.temperature_color))
-    expected = np.array([0.5, 1.0, 1.0]) * temp * 10.0 * 2 ** 1.5 / math.pi              # normalize off: P / pi
+    temp = np.array(tuple(obj.data.temperature_color)) if "use_temperature" in extra else np.ones(3)
+    area = 1.0 if "normalize" in extra else 0.5 ** 2             # normalize off: L = P / pi, on: P / (pi A)
+    expected = np.array([0.5, 1.0, 1.0]) * temp * 10.0 * 2 ** extra.get("exposure", 0.0) / (math.pi * area)
     assert np.allclose(lights.Le[0], expected, rtol=1e-6)
-    assert not np.allclose(temp, 1.0)
+    if "use_temperature" in extra:
+        assert not np.allclose(temp, 1.0)
 
 
 def test_emission_node_scales_the_light(empty_scene, kajiya):
+    compat = kajiya.addon.compat
     obj = _light(empty_scene, 'POINT', energy=10.0)
-    obj.data.use_nodes = True
-    emission = next(n for n in obj.data.node_tree.nodes if n.type == 'EMISSION')
+    tree = compat.ensure_node_tree(obj.data)
+    emission = next(n for n in tree.nodes if n.type == 'EMISSION')
     emission.inputs["Strength"].default_value = 2.0
     emission.inputs["Color"].default_value = (1.0, 0.5, 1.0, 1.0)
     lights, _ = _export(kajiya)
     assert np.allclose(lights.Le[0], 10.0 * 2.0 * np.array([1.0, 0.5, 1.0]) / (4 * math.pi), rtol=1e-6)
+    # Up to 5.1 switching Use Nodes off keeps the tree but Cycles ignores it; from 5.2 (Light.use_nodes deprecated)
+    # the tree counts, and the exporter does not read the deprecated flag there.
+    if not compat.LIGHT_USE_NODES_DEPRECATED:
+        obj.data.use_nodes = False
+        lights, _ = _export(kajiya)
+        assert np.allclose(lights.Le[0], 10.0 / (4 * math.pi), rtol=1e-6)
+
+
+def test_light_export_reads_no_deprecated_property(empty_scene, kajiya, monkeypatch):
+    """On 5.2+ the exporter must not touch Light.use_nodes ("removed in 6.0"): a light without it still exports."""
+    compat = kajiya.addon.compat
+    if not compat.LIGHT_USE_NODES_DEPRECATED:
+        pytest.skip("Light.use_nodes is current before Blender 5.2")
+    import warnings
+    obj = _light(empty_scene, 'POINT', energy=10.0)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        lights, _ = _export(kajiya)
+    assert not [w for w in caught if "use_nodes" in str(w.message)], [str(w.message) for w in caught]
+    assert np.allclose(lights.Le[0], 10.0 / (4 * math.pi), rtol=1e-6)
+    with warnings.catch_warnings(record=True) as caught:          # the check has power: a read is caught
+        warnings.simplefilter("always")
+        assert obj.data.use_nodes
+    assert [w for w in caught if "use_nodes" in str(w.message)]
 
 
 def test_zero_negative_and_sizeless_lights_are_skipped_with_one_warning_each(empty_scene, kajiya):

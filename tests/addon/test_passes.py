@@ -30,8 +30,8 @@ def _cornell(percentage=25, samples=8):
 
 
 def _compositor(scene):
-    tree = bpy.data.node_groups.new("Kajiya compositing", "CompositorNodeTree")
-    scene.compositing_node_group = tree
+    from kajiya.addon import compat
+    tree = compat.compositor_tree(scene)
     layers = tree.nodes.new("CompositorNodeRLayers")
     layers.scene = scene
     return tree, layers
@@ -62,7 +62,8 @@ def multilayer(kajiya, tmp_path_factory):
     _enable_all(scene.view_layers[0])
     bpy.data.objects["TallBox"].pass_index = 7
     settings = scene.render.image_settings
-    settings.media_type = 'MULTI_LAYER_IMAGE'
+    from kajiya.addon import compat
+    compat.set_multilayer_exr(settings)
     settings.color_depth = '32'
     path = tmp_path_factory.mktemp("ml") / "cornell_multilayer.exr"
     scene.render.filepath = str(path)
@@ -124,14 +125,14 @@ def test_denoise_node_on_kajiya_passes_gets_closer_to_the_reference(kajiya, tmp_
     scene.render.filepath = str(tmp_path / "noisy.exr")
     bpy.ops.render.render(write_still=True)
     noisy = read_exr(tmp_path / "noisy.exr")[..., :3]
+    from kajiya.addon import compat
     tree, layers = _compositor(scene)
     denoise = tree.nodes.new("CompositorNodeDenoise")
-    out = tree.nodes.new("NodeGroupOutput")
-    tree.interface.new_socket("Image", in_out='OUTPUT', socket_type='NodeSocketColor')
+    out = compat.compositor_output(tree)
     tree.links.new(layers.outputs["Image"], denoise.inputs["Image"])
     tree.links.new(layers.outputs["Denoising Albedo"], denoise.inputs["Albedo"])
     tree.links.new(layers.outputs["Denoising Normal"], denoise.inputs["Normal"])
-    tree.links.new(denoise.outputs[0], out.inputs[0])
+    tree.links.new(denoise.outputs[0], out)
     scene.render.filepath = str(tmp_path / "denoised.exr")
     bpy.ops.render.render(write_still=True)
     denoised = read_exr(tmp_path / "denoised.exr")[..., :3]

@@ -133,7 +133,8 @@ def test_adaptive_render_shows_where_the_samples_went(kajiya, tmp_path):
     layer = scene.view_layers[0]
     layer.kajiya.use_pass_sample_count = True
     settings = scene.render.image_settings
-    settings.media_type = 'MULTI_LAYER_IMAGE'
+    from kajiya.addon import compat
+    compat.set_multilayer_exr(settings)
     settings.color_depth = '32'
     scene.render.use_stamp = True
     path = tmp_path / "adaptive.exr"

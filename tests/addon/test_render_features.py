@@ -50,7 +50,8 @@ def test_two_view_layers_render_their_own_collections(kajiya, tmp_path):
     coll.objects.link(sphere)
     layer_b.layer_collection.children["SphereCollection"].exclude = True
     settings = scene.render.image_settings
-    settings.media_type = 'MULTI_LAYER_IMAGE'
+    from kajiya.addon import compat
+    compat.set_multilayer_exr(settings)
     scene.render.filepath = str(tmp_path / "layers.exr")
     scene.render.use_file_extension = False
     bpy.ops.render.render(write_still=True)

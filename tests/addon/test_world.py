@@ -2,7 +2,7 @@
 import bpy
 import numpy as np
 
-from kajiya_testing import render_cycles, render_to_exr
+from kajiya_testing import render_cycles, render_to_exr, node_tree
 
 
 def _env_scene(with_sphere):
@@ -17,7 +17,7 @@ def _env_scene(with_sphere):
     img.pixels.foreach_set(rgba.astype(np.float32).ravel())          # rows bottom up, as Blender stores them
     world = bpy.data.worlds.new("env")
     scene.world = world
-    tree = world.node_tree
+    tree = node_tree(world)
     bg = tree.nodes.get("Background") or tree.nodes.new("ShaderNodeBackground")
     tex = tree.nodes.new("ShaderNodeTexEnvironment")
     tex.image = img
@@ -34,7 +34,7 @@ def _env_scene(with_sphere):
     if with_sphere:
         bpy.ops.mesh.primitive_uv_sphere_add(radius=0.5, location=(0.6, 1.8, 0.0))
         mat = bpy.data.materials.new("grey")
-        node = mat.node_tree.nodes.new("ShaderNodeBsdfDiffuse")
+        node = node_tree(mat).nodes.new("ShaderNodeBsdfDiffuse")
         node.inputs["Color"].default_value = (0.7, 0.7, 0.7, 1)
         mat.node_tree.links.new(node.outputs[0], mat.node_tree.get_output_node('ALL').inputs["Surface"])
         bpy.context.active_object.data.materials.append(mat)

@@ -220,7 +220,7 @@ def test_smooth_dielectric_directions_and_energy():
     t = ~refl
     sin = lambda v: np.hypot(v[:, 0], v[:, 1])
     assert np.allclose(_index(eta[t], wo[t]) * sin(wo[t]), _index(eta[t], wi[t]) * sin(wi[t]), rtol=1e-9)  # Snell
-    assert np.allclose(np.cross(wo[t, :2], wi[t, :2]), 0, atol=1e-12)                     # plane of incidence
+    assert np.allclose(wo[t, 0] * wi[t, 1] - wo[t, 1] * wi[t, 0], 0, atol=1e-12)                     # plane of incidence
     assert np.all(np.sum(wo[t, :2] * wi[t, :2], axis=1) <= 0)
 
 

@@ -124,10 +124,13 @@ def test_noise_threshold_halts_at_the_target_and_predicts_the_cost():
     assert 0.5 < stats.predicted_samples / film.samples_min < 2.0, (stats.predicted_samples, film.samples_min)
 
 
-def test_forked_workers_give_the_same_image_and_counts_as_threads():
+def _threads_and_processes_agree():
+    """Render with threads and with forked processes; assert the same image, passes and counts. Returns the kind
+    the PROCESSES request resolved to (run in a single-threaded interpreter where fork is allowed)."""
     from engine_core import workers
-    if workers.resolve("PROCESSES", 2) != "PROCESSES":
-        pytest.skip("no fork start method on this platform")
+    kind = workers.resolve("PROCESSES", 2)
+    if kind != "PROCESSES":
+        return kind
     scene, camera = _cornellish()
     runs = {kind: render(scene, camera, RenderSettings(samples=4, threads=2, wave_size=1 << 10, seed=3,
                                                        workers=kind, bounce_passes=3))
@@ -137,3 +140,39 @@ def test_forked_workers_give_the_same_image_and_counts_as_threads():
     assert np.array_equal(film_t.passes["Bounce 1"], film_p.passes["Bounce 1"])
     assert stats_p.rays == stats_t.rays > 0 and stats_p.paths == stats_t.paths
     assert workers.resolve("AUTO", 1) == "THREADS"
+    return kind
+
+
+def test_forked_workers_give_the_same_image_and_counts_as_threads():
+    """In a fresh interpreter that runs no other thread (no bpy; OpenBLAS told to start none), the only kind of
+    process that may fork on every Python: processes and threads give the same image bit for bit."""
+    import os
+    import subprocess
+    import sys
+    from engine_core import workers
+    if not sys.platform.startswith("linux"):
+        pytest.skip("forked workers are Linux-only")
+    here = os.path.dirname(os.path.abspath(__file__))
+    code = ("import sys; sys.path[:0] = {paths!r}; import test_render_loop as t; "
+            "print('KIND', t._threads_and_processes_agree())").format(
+        paths=[here, os.path.dirname(here), os.path.dirname(os.path.dirname(here))])
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "KIND PROCESSES" in proc.stdout, proc.stdout + proc.stderr
+    assert workers.resolve("AUTO", 2) in ("THREADS", "PROCESSES")
+
+
+def test_no_fork_from_a_multithreaded_process_on_python_312():
+    """Python >= 3.12 warns that forking a multi-threaded process may deadlock the child: never do it there.
+    This test process runs other threads (OpenBLAS, and bpy's when the add-on tests share it)."""
+    import sys
+    import threading
+    from engine_core import workers
+    keep = threading.Thread(target=threading.Event().wait, args=(5,), daemon=True)   # at least two threads
+    keep.start()
+    if sys.version_info >= (3, 12):
+        assert not workers.fork_is_safe()
+        assert workers.resolve("PROCESSES", 2) == workers.resolve("AUTO", 2) == "THREADS"
+    else:
+        assert workers.fork_is_safe() == sys.platform.startswith("linux")

@@ -57,7 +57,8 @@ def open_scene(name, sidecar):
         if key not in NOT_CYCLES_KEYS:
             setattr(scene.cycles, key, value)
     settings = scene.render.image_settings
-    settings.media_type = 'IMAGE'
+    if hasattr(settings, "media_type"):      # 5.x keeps multilayer apart from the format; 4.x has no media_type
+        settings.media_type = 'IMAGE'
     settings.file_format = 'OPEN_EXR'
     settings.color_mode = 'RGB'
     settings.color_depth = '32'
