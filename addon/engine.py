@@ -1,10 +1,29 @@
 """KajiyaRenderEngine: the thin RenderEngine that hands the depsgraph to the core and the film back to Blender."""
+import sys
+import time
 import traceback
 
 import bpy
 
 from . import output, passes
 from .export import export_scene
+
+_cancel = [False]    # set by request_cancel(); a plain flag: it is set from a signal handler
+
+
+def request_cancel():
+    """Ask the render in progress in this process to stop within one wave (and any started later, until
+    clear_cancel). For batch front ends such as tools/render.py: the bpy module leaves Ctrl-C to Python, so
+    Blender's test_break() never sees it. Safe to call from a signal handler."""
+    _cancel[0] = True
+
+
+def clear_cancel():
+    _cancel[0] = False
+
+
+def cancel_requested():
+    return _cancel[0]
 
 
 class KajiyaRenderEngine(bpy.types.RenderEngine):
@@ -55,14 +74,22 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
         for spec in passes.enabled_passes(renderlayer):
             self.register_pass(scene, renderlayer, spec.name, spec.channels, spec.chan_id, spec.kind)
 
-    def _render(self, depsgraph, b_scene, width, height, result, specs):
-        from ..engine_core import render
+    def _should_stop(self):
+        """Blender's break (Esc in the application, Ctrl-C in ``blender -b``) or request_cancel()."""
+        return _cancel[0] or self.test_break()
 
+    def _render(self, depsgraph, b_scene, width, height, result, specs):
+        try:
+            from ..engine_core import render
+        except ImportError as exc:      # a bundled wheel that this Blender's Python could not take
+            raise ImportError(_missing_dependency(exc)) from exc
+
+        start = time.perf_counter()
         self.update_stats("", "Kajiya | Exporting scene")
-        scene, camera, report = export_scene(depsgraph, width, height, test_break=self.test_break)
+        scene, camera, report = export_scene(depsgraph, width, height, test_break=self._should_stop)
         for message in report.warnings:
             self.report({'WARNING'}, message)
-        if self.test_break():
+        if self._should_stop():
             return
         settings = b_scene.kajiya.to_core(b_scene)
         settings.aovs, settings.bounce_passes = passes.core_request(specs)
@@ -75,7 +102,14 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
         if report.warnings:
             summary += f" | {len(report.warnings)} warnings"
 
+        # batch renders print a progress line; their status line (update_stats) has no window to show in, and
+        # bpy 4.2 prints each one to stdout, which would be a second line per second
+        progress = BatchProgress(start) if bpy.app.background else None
+
         def on_progress(film, fraction, stats):
+            if progress is not None:
+                progress.update(_sample_text(settings, stats), fraction,
+                                _eta(fraction, time.perf_counter() - trace_start, settings, stats))
             output.write_combined(result, film, window)
             self.update_result(result)
             self.update_progress(min(fraction, 1.0))
@@ -87,9 +121,11 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
                          f"(target {100 * settings.noise_threshold:.2f} %)")
                 if stats.predicted_seconds > 0:
                     line += f", about {stats.predicted_seconds:.0f} s / {stats.predicted_samples} spp to reach it"
-            self.update_stats("", line)
+            if progress is None:
+                self.update_stats("", line)
 
-        film, stats = render(scene, camera, settings, should_stop=self.test_break, on_progress=on_progress)
+        trace_start = time.perf_counter()
+        film, stats = render(scene, camera, settings, should_stop=self._should_stop, on_progress=on_progress)
         output.write_combined(result, film, window)
         output.write_passes(result, film, specs, window)
         self._stamp = {"Kajiya Seed": str(settings.seed), "Kajiya Samples": str(stats.samples_done)}
@@ -106,12 +142,67 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
             self._stamp["Kajiya Relative Error"] = f"{rel:.5f} +- {rel_se:.5f}"
             line += f" | rel. error {100 * rel:.2f} % (± {100 * rel_se:.2f} %)"
         self.update_stats("", line)
-        print(f"Kajiya: {_sample_text(settings, stats)}, {stats.paths} paths in {stats.seconds:.2f} s "
-              f"({stats.paths / max(stats.seconds, 1e-9):.0f} paths/s), {summary}")
+        print(f"Kajiya: {_sample_text(settings, stats)}{' (cancelled)' if stats.cancelled else ''}, "
+              f"{stats.paths} paths in {stats.seconds:.2f} s "
+              f"({stats.paths / max(stats.seconds, 1e-9):.0f} paths/s), {summary}", flush=True)
 
     def _fail(self, message):
         self.report({'ERROR'}, message)
         self.error_set(message)
+
+
+class BatchProgress:
+    """The progress line of a batch render (``blender -b``, ./kajiya render), on stdout and flushed:
+
+        Kajiya | Sample 12/64 | 18.8 % | elapsed 0:03 | ETA 0:14
+
+    at most about once a second (a log must not fill with a line per wave), the first about a second after the
+    render started. Why: without a window nothing else shows that a long render is alive, or when it will end."""
+    interval = 1.0
+    slack = 0.05    # the core calls about every second by its own clock: without slack its jitter would skip
+                    # every other call and print every two seconds
+
+    def __init__(self, start, clock=time.perf_counter):
+        self.start, self.clock = start, clock
+        self.last = start
+
+    def update(self, sample_text, fraction, eta):
+        """Print the line if a second has passed since the last one; returns the line printed, or None."""
+        now = self.clock()
+        if now - self.last < self.interval - self.slack:
+            return None
+        self.last = now
+        line = (f"Kajiya | {sample_text} | {100 * min(max(fraction, 0.0), 1.0):.1f} % | "
+                f"elapsed {_clock(now - self.start)} | ETA {'--:--' if eta is None else _clock(eta)}")
+        print(line, file=sys.stdout, flush=True)
+        return line
+
+
+def _eta(fraction, elapsed, settings, stats):
+    """Seconds left: the tracing time so far scaled by the work left, capped by the time limit and by the noise
+    target's prediction; None before any work is done."""
+    if fraction <= 0:
+        return None
+    eta = elapsed * (1.0 - min(fraction, 1.0)) / fraction
+    if settings.time_limit > 0:
+        eta = min(eta, settings.time_limit - elapsed)
+    if stats.predicted_seconds > 0:
+        eta = min(eta, stats.predicted_seconds - elapsed)
+    return max(eta, 0.0)
+
+
+def _clock(seconds):
+    """0:07, 12:34, 1:02:03."""
+    s = int(seconds)
+    h, m = s // 3600, s // 60 % 60
+    return f"{h}:{m:02d}:{s % 60:02d}" if h else f"{m}:{s % 60:02d}"
+
+
+def _missing_dependency(exc):
+    """What to tell an artist whose Blender lacks a package Kajiya bundles (e.g. a newer Python than the wheels)."""
+    python = "{}.{}".format(*sys.version_info[:2])
+    return (f"cannot load {exc.name or 'a bundled package'} ({exc}). This Kajiya bundles its wheels (embreex, "
+            f"OpenEXR) for Python 3.11 and 3.13 (Blender 4.2 to 5.3); this Blender runs Python {python}")
 
 
 def _sample_text(settings, stats):

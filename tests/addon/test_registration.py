@@ -107,3 +107,12 @@ def test_every_panel_draws_existing_properties(kajiya):
                 missing = [(panel.__name__, name) for data, name in calls if not hasattr(data, name)]
                 assert not missing, missing
                 assert method != "draw" or calls, panel.__name__
+
+
+def test_missing_bundled_wheel_gives_a_clear_error(kajiya):
+    """A Blender whose Python has none of the bundled wheels (e.g. a newer Python) must say so, not just
+    'No module named embreex'."""
+    from kajiya.addon import engine
+    message = engine._missing_dependency(ModuleNotFoundError("No module named 'embreex'", name="embreex"))
+    assert "embreex" in message and "3.11 and 3.13" in message
+    assert "Python {}.{}".format(*__import__("sys").version_info[:2]) in message
