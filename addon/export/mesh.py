@@ -71,9 +71,21 @@ def _read_mesh(b_obj, table):
         b_obj.to_mesh_clear()
 
 
+def _prototype_key(b_obj):
+    """Which instances may share one read of their geometry: (original object, evaluated data block) as pointers.
+
+    Neither half is enough alone. Every geometry-nodes instance reports its host as ``original`` (and one temporary
+    ``inst.object`` can serve several meshes), so a cube and a cone made by one modifier differ only in
+    ``data``, whose names are no help either (every generated mesh is called "Mesh"). Two objects sharing one mesh
+    differ only in ``original``, and their object-linked material slots can differ. The pointers stay valid and
+    distinct for the whole iteration: the depsgraph owns every evaluated data block it yields."""
+    return b_obj.original.as_pointer(), b_obj.data.as_pointer()
+
+
 def export_meshes(b_depsgraph, table, report, test_break=None):
-    """All visible geometry of the depsgraph in world space (float64)."""
-    cache = {}          # instanced objects share one read: key = original object name
+    """All visible geometry of the depsgraph in world space (float64). Instances of one mesh share one read
+    (report.n_objects counts reads, report.n_instances the placed copies)."""
+    cache = {}          # instances share one read per _prototype_key
     positions, triangles, material_idx, normals, object_index, uvs = [], [], [], [], [], []
     n_vertices = 0
     for inst in b_depsgraph.object_instances:
@@ -84,7 +96,7 @@ def export_meshes(b_depsgraph, table, report, test_break=None):
             continue
         if test_break is not None and test_break():
             break
-        key = (b_obj.original.name, b_obj.original.library)
+        key = _prototype_key(b_obj)
         if inst.is_instance and key in cache:
             data = cache[key]
         else:

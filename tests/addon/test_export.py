@@ -98,6 +98,7 @@ def test_modifiers_instances_and_material_slots(kajiya):
     scene, _, report = _export(kajiya, 32, 32)
     assert len(scene.triangles) == 12 * 3 + 2 * 2          # array of 3 cubes + 2 instances of a 2-triangle plane
     assert report.n_instances == 3
+    assert report.n_objects == 2                            # the cube, and the plane read once for both instances
     plane_z = scene.positions[scene.triangles[-4:]][..., 2]
     assert np.allclose(np.sort(np.unique(plane_z)), [5, 6])
     # two slots -> two rows, alternating per face (two triangles per face); the plane has no material
