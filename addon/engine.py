@@ -133,6 +133,9 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
             self._stamp["Kajiya Adaptive"] = (f"threshold {settings.adaptive_threshold:g}, samples {stats.samples_done}"
                                               f"..{stats.samples_max} mean {stats.samples_mean:.1f}")
         line = f"Kajiya | {_sample_text(settings, stats)} | {summary}"
+        for message in geometry_warnings(stats):
+            self.report({'WARNING'}, message)
+            line += f" | {message}"
         if stats.nan_samples:
             message = f"{stats.nan_samples} non-finite samples dropped (NaN firewall)"
             self.report({'WARNING'}, message)
@@ -196,6 +199,22 @@ def _clock(seconds):
     s = int(seconds)
     h, m = s // 3600, s // 60 % 60
     return f"{h}:{m:02d}:{s % 60:02d}" if h else f"{m}:{s % 60:02d}"
+
+
+def geometry_warnings(stats):
+    """One line per kind of triangle the core left out of the scene, saying how many and why."""
+    out = []
+    if stats.triangles_nonfinite:
+        out.append(f"{stats.triangles_nonfinite} triangles dropped: a vertex is not a finite float32 number "
+                   "(NaN, inf or beyond 3.4e38)")
+    if stats.triangles_far:
+        out.append(f"{stats.triangles_far} triangles dropped: over 1e18 m across (up to {stats.far_extent:.3g} m), "
+                   "beyond float32 ray intersection (Cycles does not render them either)")
+    if stats.triangles_outliers:
+        out.append(f"{stats.triangles_outliers} triangles up to {stats.far_extent:.3g} m across, over 2^20 times "
+                   f"the rest of the scene ({stats.scene_extent:.3g} m): a stray vertex? Rendered, but left out of "
+                   "the scene's bounds")
+    return out
 
 
 def _missing_dependency(exc):

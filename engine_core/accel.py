@@ -1,8 +1,10 @@
 """Ray queries through Embree (embreex): closest hit and occlusion on (N, 3) float32 ray arrays.
 
 Geometry is rebased to camera-relative coordinates in float64 before the float32 cast, so scenes far from the origin
-keep their precision where the camera looks. Degenerate and non-finite triangles are dropped before the build;
-``tri_idx`` maps Embree's primitive ids back to the scene's triangles. Embree's ``run()`` releases the GIL, so two
+keep their precision where the camera looks. Degenerate and non-finite triangles are dropped before the build, and
+so are triangles over FAR_ABSOLUTE across, which float32 intersection cannot see (Embree's products overflow; Cycles
+does not render them either); ``tri_idx`` maps Embree's primitive ids back to the scene's triangles. Triangles far
+larger than the rest of the scene (OUTLIER_RATIO) are kept, but flagged: the scene's bounds leave them out. Embree's ``run()`` releases the GIL, so two
 threads can trace at once.
 """
 import threading
@@ -15,6 +17,24 @@ from embreex.mesh_construction import TriangleMesh
 
 from .records import Hits
 from .vec import finite_rows
+
+# Measured against Cycles (bpy 5.3) with a sliver triangle reaching up from a 1 m scene: both render it up to
+# 1e18 m and neither from 1e20 m on (float32 edge products overflow). Beyond FAR_ABSOLUTE it is dropped (and said).
+FAR_ABSOLUTE = 1e18
+# A triangle over 2^20 times the scene's robust extent is most likely a stray vertex (a 1000 km ground plane under a
+# 1 m object is not one): it still renders, but the scene's bounds (the sun's and world's share of light samples)
+# ignore it. A 1e30 m triangle once gave the sun every light sample: the area lights went unsampled (fireflies).
+OUTLIER_RATIO = 2.0 ** 20
+
+
+def robust_extent(points):
+    """The scene's size in m, blind to a few outliers: the largest side of the box between the 1st and 99th
+    percentile of the points' coordinates (lower/higher picks, so one stray vertex of seven is still excluded)."""
+    if len(points) == 0:
+        return 0.0
+    lo = np.percentile(points, 1, axis=0, method="higher")
+    hi = np.percentile(points, 99, axis=0, method="lower")
+    return float(np.max(hi - lo))
 
 
 class Accel:
@@ -34,8 +54,18 @@ class Accel:
         n = np.stack([e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1], e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2],
                       e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]], axis=1)
         length = np.sqrt(np.einsum("ij,ij->i", n, n))
-        valid = np.take(finite, tris).all(axis=1) & (length > 0.0)
+        finite_tri = np.take(finite, tris).all(axis=1)
+        extent = np.max(v.max(axis=1) - v.min(axis=1), axis=1)             # (T,) largest side of each bbox
+        self.scene_extent = robust_extent(rebased[finite])
+        far = finite_tri & (extent > FAR_ABSOLUTE)
+        valid = finite_tri & ~far & (length > 0.0)
+        outlier = valid & (extent > OUTLIER_RATIO * max(self.scene_extent, 1e-30))
+        self.n_nonfinite = int(np.count_nonzero(~finite_tri))  # a vertex NaN, inf or beyond float32's range
+        self.n_far = int(np.count_nonzero(far))                # dropped: beyond float32 intersection
+        self.n_outliers = int(np.count_nonzero(outlier))       # kept, left out of the scene's bounds
+        self.far_extent = float(extent[far | outlier].max()) if self.n_far + self.n_outliers else 0.0
         self.tri_idx = np.flatnonzero(valid)                   # (T',) int64, scene triangle of each Embree prim
+        self.in_bounds = ~outlier[valid]                       # (T',) bool: counts for the scene's bounds
         self.vertices = np.ascontiguousarray(v[valid], np.float32)        # (T', 3, 3) float32, rebased
         self.normals = n[valid] / length[valid][:, None]       # (T', 3) float64 unit geometric normals
         self.n_dropped = int(len(tris) - len(self.tri_idx))

@@ -18,7 +18,7 @@ import numpy as np
 from . import adaptive, geometry, workers
 from .accel import Accel
 from .adaptive import BARRIER, Wave
-from .camera import film_jitter, generate_rays
+from .camera import camera_sample, generate_rays
 from .film import Film
 from .bsdfs import principled
 from .integrators.passes import PassRequest, bounce_pass_names
@@ -66,7 +66,12 @@ class RenderStats:
     paths: int = 0             # camera paths traced
     seconds: float = 0.0
     cancelled: bool = False
-    triangles_dropped: int = 0  # degenerate or non-finite triangles left out of the BVH
+    triangles_dropped: int = 0  # degenerate, non-finite or far triangles left out of the BVH
+    triangles_nonfinite: int = 0  # of those: a vertex NaN, inf or beyond float32's range
+    triangles_far: int = 0     # of those: over accel.FAR_ABSOLUTE across, beyond float32 intersection
+    triangles_outliers: int = 0  # kept, but over accel.OUTLIER_RATIO times the scene: left out of its bounds
+    far_extent: float = 0.0    # the largest far or outlier triangle's size, m
+    scene_extent: float = 0.0  # the scene's robust size it was judged against, m
     rays: int = 0              # Embree queries (closest hit + shadow)
     nan_samples: int = 0       # non-finite samples dropped by the NaN firewall
     relative_error: float = 0.0   # last relative RMS error estimate (when measured: noise_threshold or batches > 1)
@@ -99,11 +104,13 @@ def prepare(scene, camera, prune=True):
 
 
 def _scene_radius(accel):
-    """Radius of a sphere about the bounding box's centre holding every valid triangle (at least 1e-6 m); float32
-    arithmetic on the accelerator's float32 vertices (one pass; the light selection needs no more precision)."""
-    if len(accel.vertices) == 0:
+    """Radius of a sphere about the bounding box's centre holding every valid triangle but the outliers (at least
+    1e-6 m; accel.OUTLIER_RATIO); float32 arithmetic on the accelerator's float32 vertices (one pass; the light
+    selection needs no more precision). Only the light selection uses it: any radius keeps the estimate unbiased."""
+    v = accel.vertices if accel.in_bounds.all() else accel.vertices[accel.in_bounds]
+    if len(v) == 0:
         return 1.0
-    v = accel.vertices.reshape(-1, 3)
+    v = v.reshape(-1, 3)
     center = (0.5 * (v.min(axis=0).astype(np.float64) + v.max(axis=0))).astype(np.float32)
     offset = v - center
     return max(float(np.sqrt(np.max(np.einsum("ij,ij->i", offset, offset)))), 1e-6)
@@ -145,7 +152,7 @@ def trace_wave(data, camera, settings, wave):
     sampler = Sampler(stratified=settings.stratified, stratified_dims=STRATIFIED_DIMS,
                       batches=settings.error_batches)
     keys = sampler.keys(settings.seed, pixel, sample)
-    o, d, t_max = generate_rays(camera, pixel, film_jitter(sampler, keys), data.accel.origin)
+    o, d, t_max = generate_rays(camera, pixel, camera_sample(sampler, keys, camera), data.accel.origin)
     path_settings = PathSettings(max_bounces=settings.max_bounces, rr_depth=settings.rr_depth,
                                  use_nee=settings.use_nee, estimator=settings.estimator, sampler=sampler,
                                  light_samples=max(1, settings.light_samples), prune=settings.prune,
@@ -234,7 +241,11 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
         settings = dataclasses.replace(settings, error_batches=2)
     data = prepare(scene, camera, settings.prune)
     film = Film(camera.width, camera.height, batches=settings.error_batches)
-    stats = RenderStats(triangles_dropped=data.accel.n_dropped, pixels=camera.width * camera.height)
+    accel = data.accel
+    stats = RenderStats(triangles_dropped=accel.n_dropped, triangles_nonfinite=accel.n_nonfinite,
+                        triangles_far=accel.n_far, triangles_outliers=accel.n_outliers,
+                        far_extent=accel.far_extent, scene_extent=accel.scene_extent,
+                        pixels=camera.width * camera.height)
     work, planner = _plan(film, settings)
     last_report, shown_any = start, False
     checked = None                   # (samples_min, adaptive round) at the last noise check

@@ -36,11 +36,15 @@ class Materials:
     glass_alpha: np.ndarray = None     # (M,)
     glass_eta: np.ndarray = None       # (M,)
     transparent: np.ndarray = None     # (M, 3)
+    specular_multiscatter: np.ndarray = None  # (M,) 1: Multiscatter GGX specular layer (Blender's default), 0: GGX
+    metal_multiscatter: np.ndarray = None     # (M,) 1: Multiscatter GGX metal, 0: single-scattering GGX
+    glass_multiscatter: np.ndarray = None     # (M,) 1: Multiscatter GGX glass, 0: single-scattering GGX
     pass_index: np.ndarray = None      # (M,) Blender's material pass index (Material Index pass)
 
     _RGB = ("specular_tint", "metal_f0", "metal_f90", "glass_tint", "transparent")
     _SCALAR = {"specular_alpha": 0.25, "specular_eta": 1.5, "metal_alpha": 0.25, "glass_alpha": 0.0,
-               "glass_eta": 1.5}
+               "glass_eta": 1.5, "specular_multiscatter": 0.0, "metal_multiscatter": 0.0,
+               "glass_multiscatter": 0.0}
 
     def __post_init__(self):
         self.albedo = np.clip(np.nan_to_num(np.asarray(self.albedo, np.float64).reshape(-1, 3)), 0.0, 1.0)

@@ -4,14 +4,17 @@ Node trees are flattened (Blender 5: Material.inline_shader_nodes(); 4.x: node g
 link by link, _follow) and the shader graph from the Material Output's Surface is reduced to a weighted sum of lobes:
 
     Diffuse BSDF       diffuse lobe, color (roughness > 0, Oren-Nayar: not modelled, rendered Lambertian)
-    Glossy BSDF        conductor lobe with reflectance = color at every angle, GGX alpha = roughness^2
-    Glass BSDF         dielectric lobe (reflection + refraction), tint = color, IOR, alpha = roughness^2
+    Glossy BSDF        conductor lobe with reflectance = color at every angle, GGX alpha = roughness^2, Multiscatter
+                       GGX (the default) energy-compensated, GGX single-scattering
+    Glass BSDF         dielectric lobe (reflection + refraction), tint = color, IOR, alpha = roughness^2 (Multiscatter
+                       GGX: R + T = 1 restored by the tabulated albedo)
     Refraction BSDF    as Glass (its reflection is not removed: approximated, one warning)
     Transparent BSDF   straight-through lobe, tint = color
     Emission           emission color x strength (two-sided)
     Principled BSDF    metallic m, transmission t: conductor (F0 = base color, F90 = specular tint) x m; glass
                        (tint = base color) x (1-m) t; diffuse base color x (1-m)(1-t) under a dielectric
                        specular layer (tint = specular tint, IOR scaled by Specular IOR Level as Cycles does);
+                       Multiscatter GGX (the default) compensates the metal and the specular layer;
                        emission color x strength; alpha < 1 adds a transparent lobe x (1 - alpha)
     Add / Mix Shader   sum / (1-fac) a + fac b of the lobes
 Socket values come from the socket or from an RGB/Value node linked into it. Everything else falls back, with one
@@ -29,7 +32,8 @@ LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 _RGB = ("albedo", "emission", "specular_tint", "metal_f0", "metal_f90", "glass_tint", "transparent")
 # scalar parameter -> the lobe weight it is averaged with
 _PARAM_OF = {"specular_alpha": "specular_tint", "specular_eta": "specular_tint", "metal_alpha": "metal_f0",
-             "glass_alpha": "glass_tint", "glass_eta": "glass_tint"}
+             "glass_alpha": "glass_tint", "glass_eta": "glass_tint", "specular_multiscatter": "specular_tint",
+             "metal_multiscatter": "metal_f0", "glass_multiscatter": "glass_tint"}
 
 
 class Closure:
@@ -101,7 +105,8 @@ def convert_material(b_mat, report):
     if b_mat is None:
         report.warn("Object without material: rendered as Blender's default surface (Principled, base 0.8)")
         return _principled_closure(base=DEFAULT_ALBEDO, metallic=0.0, roughness=0.5, ior=1.5, level=0.5,
-                                   tint=(1, 1, 1), transmission=0.0, alpha=1.0, emission=(0, 0, 0))
+                                   tint=(1, 1, 1), transmission=0.0, alpha=1.0, emission=(0, 0, 0),
+                                   multiscatter=1.0)
     name = b_mat.name_full
     tree, _keep = _shader_tree(b_mat)
     if tree is None:
@@ -217,12 +222,13 @@ def _closure(ref, problems, depth):
     if kind == 'BSDF_GLOSSY':
         color = np.clip(_rgb(ref, "Color", problems), 0, 1)
         _warn_anisotropy(ref, problems)
-        return Closure(metal_f0=color, metal_f90=color, metal_alpha=_alpha(ref, problems))
+        return Closure(metal_f0=color, metal_f90=color, metal_alpha=_alpha(ref, problems),
+                       metal_multiscatter=_multiscatter(node))
     if kind in {'BSDF_GLASS', 'BSDF_REFRACTION'}:
         if kind == 'BSDF_REFRACTION':
             problems.append("Refraction BSDF rendered as Glass (its reflection is kept)")
         return Closure(glass_tint=np.clip(_rgb(ref, "Color", problems), 0, 1), glass_alpha=_alpha(ref, problems),
-                       glass_eta=_ior(ref, "IOR", problems))
+                       glass_eta=_ior(ref, "IOR", problems), glass_multiscatter=_multiscatter(node))
     if kind == 'BSDF_TRANSPARENT':
         return Closure(transparent=np.clip(_rgb(ref, "Color", problems), 0, 1))
     if kind == 'BSDF_PRINCIPLED':
@@ -257,6 +263,12 @@ def _ior(node, name, problems):
     return ior
 
 
+def _multiscatter(node):
+    """1.0 for Multiscatter GGX (the default of the Glossy and Principled BSDFs since Blender 4.0), 0.0 for GGX;
+    Beckmann and Ashikhmin-Shirley render as GGX of the same roughness."""
+    return 1.0 if getattr(node, "distribution", "MULTI_GGX") == 'MULTI_GGX' else 0.0
+
+
 def _warn_anisotropy(node, problems):
     if "Anisotropy" in node.inputs and abs(_value(node, "Anisotropy", problems)) > 0.0:
         problems.append("anisotropic roughness not modelled yet: rendered isotropic")
@@ -270,6 +282,7 @@ def _principled(node, problems):
         problems.append(f"Principled BSDF {', '.join(dropped)} not modelled yet: dropped")
     _warn_anisotropy(node, problems)
     return _principled_closure(
+        multiscatter=_multiscatter(node.node),
         base=np.clip(_rgb(node, "Base Color", problems), 0, 1),
         metallic=min(max(_value(node, "Metallic", problems), 0.0), 1.0),
         roughness=min(max(_value(node, "Roughness", problems), 0.0), 1.0),
@@ -281,7 +294,8 @@ def _principled(node, problems):
         emission=_rgb(node, "Emission Color", problems) * max(_value(node, "Emission Strength", problems), 0.0))
 
 
-def _principled_closure(base, metallic, roughness, ior, level, tint, transmission, alpha, emission):
+def _principled_closure(base, metallic, roughness, ior, level, tint, transmission, alpha, emission,
+                        multiscatter=0.0):
     """Cycles' Principled v2 split into lobes. Specular IOR Level l scales the normal-incidence reflectance
     F0 = ((ior - 1) / (ior + 1))^2 by 2 l, and the layer's IOR is the one with that F0 (l = 0.5: the IOR itself)."""
     base, tint = np.asarray(base, np.float64), np.asarray(tint, np.float64)
@@ -296,6 +310,8 @@ def _principled_closure(base, metallic, roughness, ior, level, tint, transmissio
     return Closure(
         albedo=base * w_base * alpha,
         specular_tint=(tint * w_base * alpha) if f0 > 0 else np.zeros(3), specular_alpha=a, specular_eta=layer_eta,
+        specular_multiscatter=multiscatter, metal_multiscatter=multiscatter,
         metal_f0=base * metallic * alpha, metal_f90=tint * metallic * alpha, metal_alpha=a,
         glass_tint=base * (1.0 - metallic) * transmission * alpha, glass_alpha=a, glass_eta=ior,
+        glass_multiscatter=multiscatter,
         transparent=np.full(3, 1.0 - alpha), emission=np.asarray(emission, np.float64))

@@ -8,8 +8,10 @@
     f_glass     tint x dielectric.eval_f (reflection and refraction; radiance form)
 
 Smooth lobes (alpha < 1e-4: mirror, smooth glass) and the transparent lobe are deltas: only sampling reaches them.
-The diffuse lobe under a specular layer keeps the energy the layer does not reflect, 1 - tint F(cos θo) (exact for a
-smooth layer, an approximation for a rough one: Cycles uses tabulated albedos).
+Multiscatter GGX (Blender's default distribution) scales the specular and metal lobes by s(cos θo) (albedo.py), so
+they keep the energy single scattering loses between microfacets. The diffuse lobe under the specular layer keeps
+what the layer does not reflect, 1 - max_c A_c(cos θo), with A = tint E_F s the layer's tabulated directional albedo
+(for a smooth layer A = tint F(cos θo) exactly), as Cycles layers its Principled BSDF.
 
 Sampling chooses lobe j with probability p_j proportional to the luminance of its weight seen from wo, then
 samples it. A rough direction's weight is f |cos θi| / pdf with pdf = sum over rough lobes of p_j pdf_j (one-sample
@@ -24,8 +26,9 @@ import numpy as np
 
 from ..sampling.warps import INV_PI, orthonormal_basis, sample_cosine_hemisphere
 from ..vec import dot, take
-from . import conductor, dielectric
-from .fresnel import fresnel_dielectric
+from . import albedo, conductor, dielectric
+from . import microfacet as mf
+from .fresnel import f0_from_eta, fresnel_dielectric
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 LOBES = ("diffuse", "specular", "metal", "glass", "transparent")
@@ -44,10 +47,13 @@ class BSDFRecord:
     spec: np.ndarray         # (N, 3) specular layer tint
     spec_alpha: np.ndarray   # (N,)
     spec_eta: np.ndarray     # (N,)
+    spec_scale: np.ndarray   # (N, 3) Multiscatter GGX energy scale s(cos θo) of the specular layer (1: single)
     metal_f0: np.ndarray     # (N, 3)
     metal_f90: np.ndarray    # (N, 3)
     metal_alpha: np.ndarray  # (N,)
-    glass: np.ndarray        # (N, 3)
+    metal_scale: np.ndarray  # (N, 3) Multiscatter GGX energy scale s(cos θo) of the metal (1: single scattering)
+    glass: np.ndarray        # (N, 3) tint x the Multiscatter GGX scale 1 / E_glass(cos θo) (1: single, smooth)
+    glass_scale: np.ndarray  # (N,) that scale, to recover the tint (Transmission Color)
     glass_alpha: np.ndarray  # (N,)
     glass_eta: np.ndarray    # (N,)
     transparent: np.ndarray  # (N, 3)
@@ -136,32 +142,77 @@ def prepare(materials, row, ns, wo, front, active, ng=None):
     def gather(lobe, *arrays):             # lobes absent from the scene carry no arrays at all (pruning)
         return [take(a, row) if lobe in active else None for a in arrays]
 
-    spec, spec_alpha, spec_eta = gather(SPECULAR, m.specular_tint, m.specular_alpha, m.specular_eta)
-    metal_f0, metal_f90, metal_alpha = gather(METAL, m.metal_f0, m.metal_f90, m.metal_alpha)
-    glass, glass_alpha, glass_eta = gather(GLASS, m.glass_tint, m.glass_alpha, m.glass_eta)
+    spec, spec_alpha, spec_eta, spec_ms = gather(SPECULAR, m.specular_tint, m.specular_alpha, m.specular_eta,
+                                                 m.specular_multiscatter)
+    metal_f0, metal_f90, metal_alpha, metal_ms = gather(METAL, m.metal_f0, m.metal_f90, m.metal_alpha,
+                                                        m.metal_multiscatter)
+    glass, glass_alpha, glass_eta, glass_ms = gather(GLASS, m.glass_tint, m.glass_alpha, m.glass_eta,
+                                                     m.glass_multiscatter)
     (transparent,) = gather(TRANSPARENT, m.transparent)
     rec = BSDFRecord(s=s, t=t, n=ns, flip=np.where(front, 1.0, -1.0), wo=None, diffuse=take(m.albedo, row),
-                     spec=spec, spec_alpha=spec_alpha, spec_eta=spec_eta, metal_f0=metal_f0, metal_f90=metal_f90,
-                     metal_alpha=metal_alpha, glass=glass, glass_alpha=glass_alpha, glass_eta=glass_eta,
+                     spec=spec, spec_alpha=spec_alpha, spec_eta=spec_eta, spec_scale=None, metal_f0=metal_f0,
+                     metal_f90=metal_f90, metal_alpha=metal_alpha, metal_scale=None, glass=glass,
+                     glass_scale=None, glass_alpha=glass_alpha, glass_eta=glass_eta,
                      transparent=transparent, p=None, active=tuple(active))
     rec.wo = _local(rec, wo)
     cos_o = np.clip(rec.wo[:, 2], 0.0, 1.0)
     weight = np.zeros((len(row), 5))
     if SPECULAR in rec.active:
-        f_layer = fresnel_dielectric(cos_o, rec.spec_eta)[:, None] * rec.spec
-        rec.diffuse = rec.diffuse * (1.0 - f_layer)
-        weight[:, SPECULAR] = f_layer @ LUMINANCE
+        layer = _specular_layer_albedo(rec, cos_o, spec_ms)
+        rec.diffuse = rec.diffuse * (1.0 - np.minimum(layer.max(axis=1), 1.0))[:, None]
+        weight[:, SPECULAR] = layer @ LUMINANCE
     if DIFFUSE in rec.active:
         weight[:, DIFFUSE] = rec.diffuse @ LUMINANCE
     if METAL in rec.active:
-        weight[:, METAL] = _schlick(rec.metal_f0, rec.metal_f90, cos_o) @ LUMINANCE
+        rec.metal_scale = _energy_scale(cos_o, rec.metal_alpha, metal_ms,
+                                        lambda: rec.metal_f0 + (rec.metal_f90 - rec.metal_f0) / 21.0)
+        weight[:, METAL] = (_schlick(rec.metal_f0, rec.metal_f90, cos_o) * rec.metal_scale) @ LUMINANCE
     if GLASS in rec.active:
+        rec.glass_scale = _glass_scale(rec, glass_ms)
+        rec.glass = rec.glass * rec.glass_scale[:, None]
         weight[:, GLASS] = rec.glass @ LUMINANCE
     if TRANSPARENT in rec.active:
         weight[:, TRANSPARENT] = rec.transparent @ LUMINANCE
     total = weight.sum(axis=1, keepdims=True)
     rec.p = np.where(total > 0.0, weight / np.where(total > 0.0, total, 1.0), 0.0)
     return rec
+
+
+def _energy_scale(cos_o, alpha, multiscatter, f_avg):
+    """(N, 3) Multiscatter GGX scale s(cos θo) (albedo.multiscatter_scale) where the lobe asks for it and is rough,
+    exactly 1 elsewhere (single scattering, deltas). f_avg() gives the lobe's mean Fresnel (N, 3), on demand."""
+    scale = np.ones((len(cos_o), 3))
+    rows = np.flatnonzero((multiscatter > 0) & ~mf.is_smooth(alpha))
+    if len(rows):
+        scale[rows] = albedo.multiscatter_scale(cos_o[rows], np.sqrt(alpha[rows]), take(f_avg(), rows))
+    return scale
+
+
+def _glass_scale(rec, multiscatter):
+    """(N,) Multiscatter GGX glass: 1 / E_glass(|cos θo|) on rough rows that ask for it (R + T = 1 in the energy
+    form, as an ideal dielectric), 1 elsewhere. wo's side decides the relative index (inside: 1 / eta)."""
+    scale = np.ones(len(rec.glass_alpha))
+    rows = np.flatnonzero((multiscatter > 0) & ~dielectric.is_delta(rec.glass_alpha, rec.glass_eta))
+    if len(rows):
+        wo_z = rec.wo[rows, 2] * rec.flip[rows]                          # the glass frame: outward normal
+        etap = np.where(wo_z >= 0.0, rec.glass_eta[rows], 1.0 / rec.glass_eta[rows])
+        E = albedo.glass_albedo(np.abs(wo_z), np.sqrt(rec.glass_alpha[rows]), etap)
+        scale[rows] = 1.0 / np.maximum(E, 1e-3)
+    return scale
+
+
+def _specular_layer_albedo(rec, cos_o, multiscatter):
+    """A (N, 3) = tint E_F(cos θo) s: the directional albedo of the dielectric specular layer (what it takes from the
+    diffuse base). Sets rec.spec_scale. Smooth rows: tint F(cos θo) exactly."""
+    eta = np.where(rec.spec_eta >= 1.0, rec.spec_eta, 1.0 / rec.spec_eta)     # the layer seen from outside
+    f0 = f0_from_eta(eta)
+    rec.spec_scale = _energy_scale(cos_o, rec.spec_alpha, multiscatter,
+                                   lambda: rec.spec * albedo.fresnel_avg(f0)[:, None])
+    E_F = fresnel_dielectric(cos_o, rec.spec_eta)
+    rough = np.flatnonzero(~mf.is_smooth(rec.spec_alpha))
+    if len(rough):
+        E_F[rough] = albedo.dielectric_albedo(cos_o[rough], np.sqrt(rec.spec_alpha[rough]), f0[rough])
+    return E_F[:, None] * rec.spec * rec.spec_scale
 
 
 def _eval_local(rec, wo, wi):
@@ -180,8 +231,8 @@ def _eval_local(rec, wo, wi):
         wm = wo + wi
         wm /= np.maximum(np.linalg.norm(wm, axis=1, keepdims=True), 1e-300)
         c = np.clip(dot(wo, wm), 0.0, 1.0)
-        F = (fresnel_dielectric(c, rec.spec_eta)[:, None] * rec.spec if j == SPECULAR
-             else _schlick(rec.metal_f0, rec.metal_f90, c))
+        F = (fresnel_dielectric(c, rec.spec_eta)[:, None] * rec.spec * rec.spec_scale if j == SPECULAR
+             else _schlick(rec.metal_f0, rec.metal_f90, c) * rec.metal_scale)
         f += shape * F
         pdf += np.where(rec.p[:, j] > 0, rec.p[:, j] * conductor.pdf(alpha, wo, wi), 0.0)
     if GLASS in rec.active:
@@ -210,10 +261,10 @@ def lobe_colors(rec):
     cos_o = np.clip(rec.wo[:, 2], 0.0, 1.0)
     glossy = np.zeros((n, 3))
     if SPECULAR in rec.active:
-        glossy += fresnel_dielectric(cos_o, rec.spec_eta)[:, None] * rec.spec
+        glossy += fresnel_dielectric(cos_o, rec.spec_eta)[:, None] * rec.spec * rec.spec_scale
     if METAL in rec.active:
-        glossy += _schlick(rec.metal_f0, rec.metal_f90, cos_o)
-    transmission = rec.glass.copy() if GLASS in rec.active else np.zeros((n, 3))
+        glossy += _schlick(rec.metal_f0, rec.metal_f90, cos_o) * rec.metal_scale
+    transmission = rec.glass / rec.glass_scale[:, None] if GLASS in rec.active else np.zeros((n, 3))
     if TRANSPARENT in rec.active:
         transmission += rec.transparent
     return rec.diffuse.copy(), glossy, transmission
@@ -265,8 +316,8 @@ def sample(rec, u_lobe, u):
             wi[rows], is_delta[rows] = w_j, delta
             lost[rows] = ~delta & (pdf_j <= 0.0)
             c = np.clip(wo[rows, 2], 0.0, 1.0)
-            F = (fresnel_dielectric(c, rec.spec_eta[rows])[:, None] * rec.spec[rows] if j == SPECULAR
-                 else _schlick(rec.metal_f0[rows], rec.metal_f90[rows], c))
+            F = (fresnel_dielectric(c, rec.spec_eta[rows])[:, None] * rec.spec[rows] * rec.spec_scale[rows]
+                 if j == SPECULAR else _schlick(rec.metal_f0[rows], rec.metal_f90[rows], c) * rec.metal_scale[rows])
             lobe_weight[rows] = wt * F
         elif j == GLASS:
             flip = rec.flip[rows][:, None]
@@ -317,7 +368,8 @@ class _Rows:
     """A BSDFRecord restricted to some rows (for evaluation only)."""
 
     def __init__(self, rec, rows):
-        for name in ("diffuse", "spec", "spec_alpha", "spec_eta", "metal_f0", "metal_f90", "metal_alpha", "glass",
+        for name in ("diffuse", "spec", "spec_alpha", "spec_eta", "spec_scale", "metal_f0", "metal_f90",
+                     "metal_alpha", "metal_scale", "glass", "glass_scale",
                      "glass_alpha", "glass_eta", "p", "flip"):
             value = getattr(rec, name)
             setattr(self, name, None if value is None else take(value, rows))

@@ -76,7 +76,9 @@ def test_mirrored_cube_renders_like_the_original(kajiya, tmp_path):
     assert np.mean(np.abs(a - b) < 1e-4) > 0.98
 
 
-def test_mesh_without_faces_and_with_nan_vertices(kajiya, tmp_path):
+def test_mesh_without_faces_and_with_nan_vertices(kajiya, tmp_path, capfd):
+    """Faceless, NaN and 1e30 m geometry: the render completes, finite, and says what it left out (the NaN
+    triangle, and the 1e30 m one that float32 intersection cannot see), once each, with no numpy warning."""
     scene = _furnace()
     empty = bpy.data.meshes.new("empty")
     empty.from_pydata([(0, 0, 0), (1, 0, 0)], [(0, 1)], [])
@@ -84,8 +86,17 @@ def test_mesh_without_faces_and_with_nan_vertices(kajiya, tmp_path):
     bad = bpy.data.meshes.new("bad")
     bad.from_pydata([(0, 0, 5), (1, 0, 5), (float("nan"), 1, 5)], [], [(0, 1, 2)])
     scene.collection.objects.link(bpy.data.objects.new("nan_tri", bad))
+    huge = bpy.data.meshes.new("huge")
+    huge.from_pydata([(3, 0, 5), (3.1, 0, 5), (3, 0.1, 1e30)], [], [(0, 1, 2)])
+    scene.collection.objects.link(bpy.data.objects.new("huge_tri", huge))
+    capfd.readouterr()
     img = render_to_exr(scene, tmp_path / "bad.exr")
+    out = capfd.readouterr()
     assert np.all(np.isfinite(img)) and np.isclose(img[..., 0].min(), 0.8, atol=1e-5)
+    text = out.out + out.err
+    assert text.count("1 triangles dropped: a vertex is not a finite float32 number") == 1, text
+    assert text.count("1 triangles dropped: over 1e18 m across") == 1, text
+    assert "RuntimeWarning" not in text, text
 
 
 def test_zero_resolution_after_percentage_is_a_clear_error(kajiya, tmp_path):

@@ -1,5 +1,6 @@
 """Numerical extremes: watertight intersection, albedo near 1, tiny bright emitters."""
 import numpy as np
+import pytest
 
 from engine_core import Materials, RenderSettings, Scene, render
 from engine_core.accel import Accel
@@ -54,3 +55,86 @@ def test_tiny_bright_emitter_gives_the_analytic_irradiance():
     img = film.mean()
     assert np.all(np.isfinite(img))
     assert np.allclose(img, 1.0 / np.pi, rtol=1e-3), img.mean()
+
+
+def _floor_with_stray_triangle(far):
+    """The emitter-lit floor of analytic_scenes under a dim sun (light selection shares samples between the sun
+    and the emitter by the scene's bounding sphere), plus one sliver triangle reaching from the floor up to
+    ``far`` m: (scene without it, scene with it)."""
+    from analytic_scenes import floor_and_light_scene
+    from engine_core.lights import light_set
+    base = floor_and_light_scene()
+    tilt = np.eye(4)
+    tilt[:3, :3] = [[1, 0, 0], [0, 0.8, -0.6], [0, 0.6, 0.8]]                  # 37 degrees from the zenith
+    sun = light_set.make_light(light_set.SUN, light_set.le_from_power(light_set.SUN, np.full(3, 0.3), sun_angle=0.05),
+                               tilt, np.zeros(3), sun_angle=0.05)
+    kw = dict(world_radiance=[0.0] * 3, lights=sun)
+    clean = Scene(base.positions, base.triangles, base.material_idx, base.materials, **kw)
+    v = np.vstack([base.positions, [[0.3, 0.3, 0.0], [0.4, 0.3, 0.0], [0.35, 0.2, far]]])
+    n = len(base.positions)
+    t = np.vstack([base.triangles, [[n, n + 1, n + 2]]])
+    return clean, Scene(v, t, np.append(base.material_idx, 0), base.materials, **kw)
+
+
+CAMERA = dict(eye=(0.0, -2.5, 1.5), target=(0, 0, 0), half_width=0.6, size=(24, 24))
+
+
+def test_a_vertex_at_1e30_is_dropped_with_its_reason_and_the_rest_renders_as_without_it():
+    """A sliver reaching 1e30 m (finite in float32): Cycles does not render it (nor anything past ~1e20 m: float32
+    products overflow), so it is dropped and counted as 'far', and the image equals the scene without it bit for
+    bit. Before, it made the scene's bounding sphere 1e30 m: the world took every light sample, the emitter none."""
+    camera = look_at_camera(**CAMERA)
+    settings = RenderSettings(samples=4, seed=2)
+    clean, stray = _floor_with_stray_triangle(1e30)
+    ref, _ = render(clean, camera, settings)
+    img, stats = render(stray, camera, settings)
+    assert stats.triangles_far == 1 and stats.triangles_nonfinite == 0 and stats.triangles_outliers == 0
+    assert stats.far_extent == pytest.approx(1e30, rel=1e-6) and 0.1 < stats.scene_extent < 10.0
+    assert np.array_equal(img.sum, ref.sum)
+
+
+def test_outliers_left_out_of_the_bounds_keep_the_emitter_sampled(monkeypatch):
+    """A 1e15 m sliver renders (Cycles shows it too). In the scene's bounds it would make the bounding sphere
+    1e15 m: the world would take every light sample and the emitter none (the fireflies the issue saw). Left out,
+    the error at equal samples stays that of the clean scene; put back in (negative control), it grows (RMSE
+    0.119 against 0.053 at 8 spp, measured)."""
+    import engine_core.accel as accel_module
+    camera = look_at_camera(**CAMERA)
+    _, stray = _floor_with_stray_triangle(1e15)
+    truth, _ = render(stray, camera, RenderSettings(samples=256, seed=7))
+    good, stats = render(stray, camera, RenderSettings(samples=8, seed=2))
+    assert stats.triangles_outliers == 1 and stats.triangles_far == 0
+    monkeypatch.setattr(accel_module, "OUTLIER_RATIO", np.inf)
+    bad, stats = render(stray, camera, RenderSettings(samples=8, seed=2))
+    assert stats.triangles_outliers == 0
+    rmse = lambda film: np.sqrt(np.mean((film.mean() - truth.mean()) ** 2))  # noqa: E731
+    assert rmse(bad) > 1.8 * rmse(good), (rmse(bad), rmse(good))              # measured 2.25x
+
+
+def test_a_stray_1e10_sliver_renders_as_in_cycles_but_not_in_the_bounds():
+    """Cycles renders a 1e10 m sliver (measured: image mean 0.8335 with it, 0.8080 without), so Kajiya keeps it;
+    it is an outlier (over 2^20 times the scene), left out of the bounds that share light samples."""
+    from engine_core.render import _scene_radius, prepare
+    camera = look_at_camera(**CAMERA)
+    clean, stray = _floor_with_stray_triangle(1e10)
+    data = prepare(stray, camera)
+    assert data.accel.n_outliers == 1 and data.accel.n_far == 0 and len(data.accel.tri_idx) == len(stray.triangles)
+    assert _scene_radius(data.accel) == _scene_radius(prepare(clean, camera).accel)
+
+
+def test_a_large_ground_plane_is_neither_dropped_nor_an_outlier():
+    """A 1000 km floor under the scene is legitimate (ratio 1e6 < 2^20 of a ~1 m scene)."""
+    _, big = _floor_with_stray_triangle(0.0)
+    v = big.positions.copy()
+    v[-3:] = [(-5e5, -5e5, 0.0), (5e5, -5e5, 0.0), (0.35, 5e5, 0.0)]
+    accel = Accel(v, big.triangles, np.zeros(3))
+    assert accel.n_far == accel.n_outliers == accel.n_dropped == 0
+
+
+def test_nonfinite_vertices_are_counted_apart_from_far_ones():
+    _, stray = _floor_with_stray_triangle(np.nan)
+    accel = Accel(stray.positions, stray.triangles, np.zeros(3))
+    assert accel.n_nonfinite == 1 and accel.n_far == 0 and accel.n_dropped == 1
+    with np.errstate(all="raise"):                   # no numpy warning leaks out of the build
+        Accel(_floor_with_stray_triangle(1e39)[1].positions, stray.triangles, np.zeros(3))
+        Accel(_floor_with_stray_triangle(1e30)[1].positions, stray.triangles, np.zeros(3))

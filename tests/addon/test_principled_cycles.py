@@ -1,0 +1,122 @@
+"""The Principled BSDF at Cycles' albedo: a smooth sphere of Blender's default material shape (base 0.8, Multiscatter
+GGX) over a grid of roughness, metallic and Specular IOR Level, in a white furnace and under an area light, rendered
+by Kajiya and by the Cycles of the same bpy. The sphere's mean (pixels that see it, by the film alpha) agrees
+within 1 % plus noise: the layering of the specular layer over the base and the multiple-scattering energy
+compensation of rough metal (single-scattering GGX lost up to 2/3 of a white metal's light)."""
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from kajiya_testing import node_tree, render_cycles, render_to_exr
+
+ROUGHNESS = (0.0, 0.25, 0.5, 0.75, 1.0)
+RES = 40
+
+
+def _scene(furnace):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x = scene.render.resolution_y = RES
+    scene.render.resolution_percentage = 100
+    scene.render.film_transparent = True
+    scene.view_settings.view_transform = 'Standard'
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=32, radius=1.0)
+    sphere = bpy.context.active_object
+    sphere.data.shade_smooth()
+    mat = bpy.data.materials.new("principled")
+    node_tree(mat)
+    sphere.data.materials.append(mat)
+    cam_data = bpy.data.cameras.new("cam")
+    cam_data.type = 'ORTHO'
+    cam_data.ortho_scale = 2.2
+    cam = bpy.data.objects.new("cam", cam_data)
+    cam.location, cam.rotation_euler = (0.0, -5.0, 0.0), (math.radians(90), 0.0, 0.0)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    world = bpy.data.worlds.new("world")
+    scene.world = world
+    node_tree(world).nodes["Background"].inputs["Strength"].default_value = 1.0 if furnace else 0.0
+    node_tree(world).nodes["Background"].inputs["Color"].default_value = (1, 1, 1, 1)
+    if not furnace:
+        light = bpy.data.lights.new("area", 'AREA')
+        light.energy, light.size = 200.0, 1.0
+        obj = bpy.data.objects.new("area", light)
+        obj.location, obj.rotation_euler = (1.5, -2.5, 2.0), (math.radians(50), 0.0, math.radians(30))
+        scene.collection.objects.link(obj)
+    scene.kajiya.samples, scene.kajiya.seed = 64, 3
+    scene.kajiya.max_bounces = scene.cycles.max_bounces = 16
+    return scene, mat
+
+
+def _set(mat, roughness, metallic, level):
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
+    assert bsdf.distribution == 'MULTI_GGX'                  # Blender's default
+    bsdf.inputs["Base Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+    bsdf.inputs["Roughness"].default_value = roughness
+    bsdf.inputs["Metallic"].default_value = metallic
+    bsdf.inputs["Specular IOR Level"].default_value = level
+
+
+def _sphere_mean(img):
+    seen = img[..., 3] > 0.999
+    assert seen.sum() > 0.6 * RES * RES
+    return img[seen][:, :3].mean()
+
+
+def _compare(scene, mat, cases, tmp_path, cycles_spp):
+    """Rows (roughness, metallic, level, Kajiya / Cycles, noise of that ratio). The noise is measured: each engine
+    renders twice with other seeds, and the spread of the two means gives its standard error."""
+    rows = []
+    for roughness, metallic, level in cases:
+        _set(mat, roughness, metallic, level)
+        k = []
+        for seed in (3, 4):
+            scene.render.engine, scene.kajiya.seed = 'KAJIYA', seed
+            k.append(_sphere_mean(render_to_exr(scene, tmp_path / "k.exr")))
+        c = [_sphere_mean(render_cycles(scene, tmp_path / "c.exr", samples=cycles_spp, seed=s)) for s in (1, 2)]
+        ratio = np.mean(k) / np.mean(c)
+        noise = ratio * math.hypot(abs(k[0] - k[1]) / (2 * np.mean(k)), abs(c[0] - c[1]) / (2 * np.mean(c)))
+        rows.append((roughness, metallic, level, ratio, noise))
+    return rows
+
+
+def _report(rows):
+    return "\n".join(f"r {r} metallic {m} level {lv}: Kajiya/Cycles {q:.4f} ± {se:.4f}" for r, m, lv, q, se in rows)
+
+
+@pytest.fixture(scope="module")
+def furnace(kajiya, tmp_path_factory):
+    scene, mat = _scene(furnace=True)
+    cases = [(r, 0.0, lv) for lv in (0.0, 0.5, 1.0) for r in ROUGHNESS] + [(r, 1.0, 0.5) for r in ROUGHNESS]
+    return _compare(scene, mat, cases, tmp_path_factory.mktemp("furnace"), cycles_spp=64)
+
+
+def test_principled_albedo_matches_cycles_in_a_furnace(furnace):
+    """Per-pixel noise is small in a furnace: 1 % is a bias bound, the pixel-mean noise is ~1e-4."""
+    bad = [row for row in furnace if abs(row[3] - 1.0) > 0.01 + 3 * row[4]]
+    assert not bad, _report(bad)
+
+
+def test_rough_white_metal_is_not_dark_in_a_furnace(furnace):
+    """The single-scattering loss the issue measured (0.334 of Cycles at roughness 1) is gone."""
+    metal = {r: q for r, m, lv, q, se in furnace if m == 1.0}
+    assert min(metal.values()) > 0.99, metal
+
+
+def test_default_material_matches_cycles_under_an_area_light(kajiya, tmp_path):
+    scene, mat = _scene(furnace=False)
+    rows = _compare(scene, mat, [(r, 0.0, 0.5) for r in ROUGHNESS] + [(0.5, 1.0, 0.5)], tmp_path, cycles_spp=128)
+    bad = [row for row in rows if abs(row[3] - 1.0) > 0.01 + 3 * row[4]]
+    assert not bad, _report(bad)
+    assert max(row[4] for row in rows) < 0.01, _report(rows)          # the test can see a 1 % bias
+
+
+def test_negative_control_single_scattering_is_caught(kajiya, tmp_path, monkeypatch):
+    """With Kajiya's compensation switched off (Cycles keeps Multiscatter GGX) the same comparison fails."""
+    from kajiya.addon.export import materials
+    monkeypatch.setattr(materials, "_multiscatter", lambda node: 0.0)
+    scene, mat = _scene(furnace=True)
+    rows = _compare(scene, mat, [(1.0, 1.0, 0.5)], tmp_path, cycles_spp=16)
+    assert rows[0][3] < 0.6, _report(rows)          # measured 0.50: half the light of a rough metal was lost
