@@ -21,6 +21,8 @@ class Materials:
                      grazing (Principled metallic: base color to white; Glossy BSDF: its color at every angle)
         glass        a GGX (or smooth) dielectric, reflection and refraction, tint ``glass_tint``
         transparent  straight through, tint ``transparent`` (Transparent BSDF, Principled alpha < 1)
+        coat         a dielectric GGX reflection layer over all the others, weight ``coat``, roughness alpha
+                     ``coat_alpha``, IOR ``coat_eta``; the layers below see its absorption ``coat_tint``
     Roughness alphas are Blender's roughness squared; below 1e-4 a lobe is a delta (mirror, smooth glass).
     """
     albedo: np.ndarray      # (M, 3) float64, Lambertian reflectance rho in [0, 1]
@@ -39,12 +41,17 @@ class Materials:
     specular_multiscatter: np.ndarray = None  # (M,) 1: Multiscatter GGX specular layer (Blender's default), 0: GGX
     metal_multiscatter: np.ndarray = None     # (M,) 1: Multiscatter GGX metal, 0: single-scattering GGX
     glass_multiscatter: np.ndarray = None     # (M,) 1: Multiscatter GGX glass, 0: single-scattering GGX
+    coat: np.ndarray = None            # (M, 3) clear coat weight (x the lobe's weight)
+    coat_tint: np.ndarray = None       # (M, 3) coat tint x coat weight (so mixes average it by weight); None: white
+    coat_alpha: np.ndarray = None      # (M,)
+    coat_eta: np.ndarray = None        # (M,)
+    coat_multiscatter: np.ndarray = None  # (M,) 1: Multiscatter GGX coat
     pass_index: np.ndarray = None      # (M,) Blender's material pass index (Material Index pass)
 
-    _RGB = ("specular_tint", "metal_f0", "metal_f90", "glass_tint", "transparent")
+    _RGB = ("specular_tint", "metal_f0", "metal_f90", "glass_tint", "transparent", "coat")
     _SCALAR = {"specular_alpha": 0.25, "specular_eta": 1.5, "metal_alpha": 0.25, "glass_alpha": 0.0,
                "glass_eta": 1.5, "specular_multiscatter": 0.0, "metal_multiscatter": 0.0,
-               "glass_multiscatter": 0.0}
+               "glass_multiscatter": 0.0, "coat_alpha": 0.0009, "coat_eta": 1.5, "coat_multiscatter": 0.0}
 
     def __post_init__(self):
         self.albedo = np.clip(np.nan_to_num(np.asarray(self.albedo, np.float64).reshape(-1, 3)), 0.0, 1.0)
@@ -59,11 +66,14 @@ class Materials:
             value = getattr(self, name)
             value = np.full(m, default) if value is None else np.asarray(value, np.float64).reshape(m)
             setattr(self, name, np.where(np.isfinite(value), value, default))
+        # the tint defaults to white: a coat without one absorbs nothing (coat_tint is weighted by coat)
+        tint = self.coat if self.coat_tint is None else np.asarray(self.coat_tint, np.float64).reshape(m, 3)
+        self.coat_tint = np.clip(np.nan_to_num(tint), 0.0, self.coat)
         self.pass_index = (np.zeros(m) if self.pass_index is None
                            else np.nan_to_num(np.asarray(self.pass_index, np.float64).reshape(m)))
-        for name in ("specular_alpha", "metal_alpha", "glass_alpha"):
+        for name in ("specular_alpha", "metal_alpha", "glass_alpha", "coat_alpha"):
             setattr(self, name, np.clip(getattr(self, name), 0.0, 1.0))
-        for name in ("specular_eta", "glass_eta"):
+        for name in ("specular_eta", "glass_eta", "coat_eta"):
             setattr(self, name, np.clip(getattr(self, name), 1e-3, 1e3))
 
     def lobe_counts(self, used=None):
@@ -72,7 +82,7 @@ class Materials:
         has = {
             "diffuse": self.albedo[rows].max(axis=1) > 0 if len(rows) else np.zeros(0, bool),
             "glossy": (self.specular_tint[rows].max(axis=1) > 0) | (self.metal_f0[rows].max(axis=1) > 0)
-            | (self.metal_f90[rows].max(axis=1) > 0),
+            | (self.metal_f90[rows].max(axis=1) > 0) | (self.coat[rows].max(axis=1) > 0),
             "glass": self.glass_tint[rows].max(axis=1) > 0,
             "transparent": self.transparent[rows].max(axis=1) > 0,
         }
@@ -82,7 +92,8 @@ class Materials:
 @dataclass
 class Camera:
     """A pinhole camera (image plane at z = -1 in camera space, Blender's camera looking down -z) or an
-    orthographic one (rays parallel to -z from the plane z = 0, ``frame`` in meters)."""
+    orthographic one (rays parallel to -z from the plane z = 0, ``frame`` in meters), optionally with Cycles' thin
+    lens for depth of field (camera.py): ``aperture_radius`` 0 means no depth of field, the image of a pinhole."""
     world_from_camera: np.ndarray  # (4, 4) float64, rigid transform (scale removed)
     frame: tuple                   # (x_min, x_max, y_min, y_max) of the image plane at z = -1, camera space
     width: int                     # pixels

@@ -14,14 +14,15 @@ link by link, _follow) and the shader graph from the Material Output's Surface i
     Principled BSDF    metallic m, transmission t: conductor (F0 = base color, F90 = specular tint) x m; glass
                        (tint = base color) x (1-m) t; diffuse base color x (1-m)(1-t) under a dielectric
                        specular layer (tint = specular tint, IOR scaled by Specular IOR Level as Cycles does);
-                       Multiscatter GGX (the default) compensates the metal and the specular layer;
+                       Multiscatter GGX (the default) compensates the metal and the specular layer; a clear coat
+                       (weight, roughness, IOR, tint) over all of it;
                        emission color x strength; alpha < 1 adds a transparent lobe x (1 - alpha)
     Add / Mix Shader   sum / (1-fac) a + fac b of the lobes
 Socket values come from the socket or from an RGB/Value node linked into it. Everything else falls back, with one
 warning per material: no material: the default surface (Principled, base 0.8); a material without nodes: its
-viewport color as diffuse; coat, sheen, subsurface, thin film: dropped; any other shader node (Toon, Hair,
-Subsurface Scattering, Volume, Script...): diffuse grey 0.8; a texture into a socket: the socket's own value;
-two lobes of one kind with different parameters: their weight-averaged parameters.
+viewport color as diffuse; sheen, subsurface, thin film, the coat's own normal: dropped; any other shader node
+(Toon, Hair, Subsurface Scattering, Volume, Script...): diffuse grey 0.8; a texture into a socket: the socket's own
+value; two lobes of one kind with different parameters: their weight-averaged parameters.
 """
 import math
 
@@ -29,11 +30,13 @@ import numpy as np
 
 DEFAULT_ALBEDO = (0.8, 0.8, 0.8)
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
-_RGB = ("albedo", "emission", "specular_tint", "metal_f0", "metal_f90", "glass_tint", "transparent")
+_RGB = ("albedo", "emission", "specular_tint", "metal_f0", "metal_f90", "glass_tint", "transparent", "coat",
+        "coat_tint")
 # scalar parameter -> the lobe weight it is averaged with
 _PARAM_OF = {"specular_alpha": "specular_tint", "specular_eta": "specular_tint", "metal_alpha": "metal_f0",
              "glass_alpha": "glass_tint", "glass_eta": "glass_tint", "specular_multiscatter": "specular_tint",
-             "metal_multiscatter": "metal_f0", "glass_multiscatter": "glass_tint"}
+             "metal_multiscatter": "metal_f0", "glass_multiscatter": "glass_tint", "coat_alpha": "coat",
+             "coat_eta": "coat", "coat_multiscatter": "coat"}
 
 
 class Closure:
@@ -275,13 +278,19 @@ def _warn_anisotropy(node, problems):
 
 
 def _principled(node, problems):
-    dropped = [label for label, sock in (("coat", "Coat Weight"), ("sheen", "Sheen Weight"),
-                                         ("subsurface", "Subsurface Weight"), ("thin film", "Thin Film Thickness"))
+    dropped = [label for label, sock in (("sheen", "Sheen Weight"), ("subsurface", "Subsurface Weight"),
+                                         ("thin film", "Thin Film Thickness"))
                if sock in node.inputs and _value(node, sock, problems) > 0.0]
     if dropped:
         problems.append(f"Principled BSDF {', '.join(dropped)} not modelled yet: dropped")
     _warn_anisotropy(node, problems)
+    coat = min(max(_value(node, "Coat Weight", problems), 0.0), 1.0) if "Coat Weight" in node.inputs else 0.0
+    if coat > 0.0 and node.inputs["Coat Normal"].is_linked:
+        problems.append("Principled BSDF coat normal not modelled yet: the surface's normal is used")
     return _principled_closure(
+        coat=coat, coat_roughness=min(max(_value(node, "Coat Roughness", problems), 0.0), 1.0) if coat else 0.03,
+        coat_ior=_ior(node, "Coat IOR", problems) if coat else 1.5,
+        coat_tint=np.clip(_rgb(node, "Coat Tint", problems), 0, 1) if coat else np.ones(3),
         multiscatter=_multiscatter(node.node),
         base=np.clip(_rgb(node, "Base Color", problems), 0, 1),
         metallic=min(max(_value(node, "Metallic", problems), 0.0), 1.0),
@@ -295,9 +304,11 @@ def _principled(node, problems):
 
 
 def _principled_closure(base, metallic, roughness, ior, level, tint, transmission, alpha, emission,
-                        multiscatter=0.0):
+                        multiscatter=0.0, coat=0.0, coat_roughness=0.03, coat_ior=1.5, coat_tint=(1.0, 1.0, 1.0)):
     """Cycles' Principled v2 split into lobes. Specular IOR Level l scales the normal-incidence reflectance
-    F0 = ((ior - 1) / (ior + 1))^2 by 2 l, and the layer's IOR is the one with that F0 (l = 0.5: the IOR itself)."""
+    F0 = ((ior - 1) / (ior + 1))^2 by 2 l, and the layer's IOR is the one with that F0 (l = 0.5: the IOR itself).
+    The base keeps its IOR under a coat (taking it relative to the coat made the coated sphere 1-3 % off Cycles;
+    kept as is, 0.5 %: measured in tests/addon/test_principled_cycles.py)."""
     base, tint = np.asarray(base, np.float64), np.asarray(tint, np.float64)
     a = roughness * roughness
     f0 = ((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * level
@@ -314,4 +325,6 @@ def _principled_closure(base, metallic, roughness, ior, level, tint, transmissio
         metal_f0=base * metallic * alpha, metal_f90=tint * metallic * alpha, metal_alpha=a,
         glass_tint=base * (1.0 - metallic) * transmission * alpha, glass_alpha=a, glass_eta=ior,
         glass_multiscatter=multiscatter,
-        transparent=np.full(3, 1.0 - alpha), emission=np.asarray(emission, np.float64))
+        transparent=np.full(3, 1.0 - alpha), emission=np.asarray(emission, np.float64),
+        coat=np.full(3, coat * alpha), coat_tint=np.asarray(coat_tint, np.float64) * coat * alpha,
+        coat_alpha=coat_roughness * coat_roughness, coat_eta=coat_ior, coat_multiscatter=multiscatter)

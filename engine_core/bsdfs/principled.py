@@ -1,17 +1,18 @@
 """A material's BSDF at a path vertex: the sum of its lobes (scene.Materials), one lobe sampled per vertex.
 
-    f(wo, wi) = f_diffuse (1 - tint F(cos θo)) + f_specular + f_metal + f_glass        [sr⁻¹]
+    f(wo, wi) = c (f_diffuse (1 - A_spec) + f_specular + f_metal + f_glass) + f_coat + f_transparent     [sr⁻¹]
 
     f_diffuse   rho / pi                                          Lambertian base
     f_specular  tint F_dielectric(wo.wm, eta_layer) D G2 / (4 |cos θo| |cos θi|)   dielectric reflection layer
     f_metal     (F0 + (F90 - F0)(1 - wo.wm)^5) D G2 / (4 |cos θo| |cos θi|)     conductor (Schlick)
     f_glass     tint x dielectric.eval_f (reflection and refraction; radiance form)
+    f_coat      w F_dielectric(wo.wm, eta_coat) D G2 / (4 |cos θo| |cos θi|)     the clear coat on top
+    c           what the coat leaves below it: (1 - A_coat) x its tint's absorption (layering.py)
 
 Smooth lobes (alpha < 1e-4: mirror, smooth glass) and the transparent lobe are deltas: only sampling reaches them.
-Multiscatter GGX (Blender's default distribution) scales the specular and metal lobes by s(cos θo) (albedo.py), so
-they keep the energy single scattering loses between microfacets. The diffuse lobe under the specular layer keeps
-what the layer does not reflect, 1 - max_c A_c(cos θo), with A = tint E_F s the layer's tabulated directional albedo
-(for a smooth layer A = tint F(cos θo) exactly), as Cycles layers its Principled BSDF.
+Multiscatter GGX (Blender's default distribution) scales the rough GGX lobes so they keep the energy single
+scattering loses between microfacets, and each layer (specular over the base, the coat over everything) takes from
+what lies below exactly its tabulated directional albedo A (layering.py), as Cycles layers its Principled BSDF.
 
 Sampling chooses lobe j with probability p_j proportional to the luminance of its weight seen from wo, then
 samples it. A rough direction's weight is f |cos θi| / pdf with pdf = sum over rough lobes of p_j pdf_j (one-sample
@@ -26,13 +27,13 @@ import numpy as np
 
 from ..sampling.warps import INV_PI, orthonormal_basis, sample_cosine_hemisphere
 from ..vec import dot, take
-from . import albedo, conductor, dielectric
-from . import microfacet as mf
-from .fresnel import f0_from_eta, fresnel_dielectric
+from . import conductor, dielectric, layering
+from .fresnel import fresnel_dielectric
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
-LOBES = ("diffuse", "specular", "metal", "glass", "transparent")
-DIFFUSE, SPECULAR, METAL, GLASS, TRANSPARENT = range(5)
+LOBES = ("diffuse", "specular", "metal", "glass", "transparent", "coat")
+DIFFUSE, SPECULAR, METAL, GLASS, TRANSPARENT, COAT = range(6)
+REFLECTION = (SPECULAR, METAL, COAT)    # the GGX reflection lobes: conductor.sample's shape, each its own Fresnel
 
 
 @dataclass
@@ -57,7 +58,11 @@ class BSDFRecord:
     glass_alpha: np.ndarray  # (N,)
     glass_eta: np.ndarray    # (N,)
     transparent: np.ndarray  # (N, 3)
-    p: np.ndarray            # (N, 5) lobe selection probabilities (rows of zeros: the surface absorbs all)
+    coat: np.ndarray         # (N, 3) clear coat weight (grey)
+    coat_alpha: np.ndarray   # (N,)
+    coat_eta: np.ndarray     # (N,) IOR of the coat relative to the outside
+    coat_scale: np.ndarray   # (N, 3) Multiscatter GGX scale of the coat (1: single scattering, smooth)
+    p: np.ndarray            # (N, 6) lobe selection probabilities (rows of zeros: the surface absorbs all)
     active: tuple            # lobe indices present anywhere in the scene (others are skipped: pruning)
 
     def take(self, idx):
@@ -71,7 +76,7 @@ class BSDFRecord:
         """(N,) rows where some lobe with a density (not a delta) can be chosen: next-event estimation helps."""
         rough = np.zeros(len(self.p), bool)
         for j, delta in ((DIFFUSE, None), (SPECULAR, self.spec_alpha), (METAL, self.metal_alpha),
-                         (GLASS, self.glass_alpha)):
+                         (GLASS, self.glass_alpha), (COAT, self.coat_alpha)):
             if j in self.active:
                 rough |= (self.p[:, j] > 0) & (True if delta is None else delta >= 1e-4)
         return rough
@@ -80,12 +85,13 @@ class BSDFRecord:
 def active_lobes(materials, used=None, prune=True):
     """Lobe kinds a scene's materials use (all five when pruning is off)."""
     if not prune:
-        return tuple(range(5))
+        return tuple(range(len(LOBES)))
     counts = materials.lobe_counts(used)
     present = {DIFFUSE: counts["diffuse"], SPECULAR: int(np.any(materials.specular_tint.max(axis=1) > 0)),
                METAL: int(np.any(np.maximum(materials.metal_f0, materials.metal_f90).max(axis=1) > 0)),
-               GLASS: counts["glass"], TRANSPARENT: counts["transparent"]}
-    return tuple(j for j in range(5) if present[j])
+               GLASS: counts["glass"], TRANSPARENT: counts["transparent"],
+               COAT: int(np.any(materials.coat.max(axis=1) > 0))}
+    return tuple(j for j in range(len(LOBES)) if present[j])
 
 
 def _local(rec, w):
@@ -149,27 +155,48 @@ def prepare(materials, row, ns, wo, front, active, ng=None):
     glass, glass_alpha, glass_eta, glass_ms = gather(GLASS, m.glass_tint, m.glass_alpha, m.glass_eta,
                                                      m.glass_multiscatter)
     (transparent,) = gather(TRANSPARENT, m.transparent)
+    coat, coat_tint, coat_alpha, coat_eta, coat_ms = gather(COAT, m.coat, m.coat_tint, m.coat_alpha, m.coat_eta,
+                                                            m.coat_multiscatter)
     rec = BSDFRecord(s=s, t=t, n=ns, flip=np.where(front, 1.0, -1.0), wo=None, diffuse=take(m.albedo, row),
                      spec=spec, spec_alpha=spec_alpha, spec_eta=spec_eta, spec_scale=None, metal_f0=metal_f0,
                      metal_f90=metal_f90, metal_alpha=metal_alpha, metal_scale=None, glass=glass,
                      glass_scale=None, glass_alpha=glass_alpha, glass_eta=glass_eta,
-                     transparent=transparent, p=None, active=tuple(active))
+                     transparent=transparent, coat=coat, coat_alpha=coat_alpha, coat_eta=coat_eta,
+                     coat_scale=None, p=None, active=tuple(active))
     rec.wo = _local(rec, wo)
     cos_o = np.clip(rec.wo[:, 2], 0.0, 1.0)
-    weight = np.zeros((len(row), 5))
+    weight = np.zeros((len(row), len(LOBES)))
+    spec_albedo = None
     if SPECULAR in rec.active:
-        layer = _specular_layer_albedo(rec, cos_o, spec_ms)
-        rec.diffuse = rec.diffuse * (1.0 - np.minimum(layer.max(axis=1), 1.0))[:, None]
-        weight[:, SPECULAR] = layer @ LUMINANCE
+        spec_albedo, rec.spec_scale = layering.dielectric_layer(cos_o, rec.spec, rec.spec_alpha, rec.spec_eta,
+                                                                spec_ms)
+        rec.diffuse = rec.diffuse * layering.below_layer(spec_albedo)
+    if METAL in rec.active:
+        rec.metal_scale = layering.energy_scale(cos_o, rec.metal_alpha, metal_ms,
+                                                lambda: rec.metal_f0 + (rec.metal_f90 - rec.metal_f0) / 21.0)
+    if GLASS in rec.active:
+        rec.glass_scale = layering.glass_scale(rec.wo[:, 2] * rec.flip, rec.glass_alpha, rec.glass_eta, glass_ms)
+        rec.glass = rec.glass * rec.glass_scale[:, None]
+    if COAT in rec.active:
+        coat_albedo, rec.coat_scale = layering.dielectric_layer(cos_o, rec.coat, rec.coat_alpha, rec.coat_eta,
+                                                                coat_ms)
+        tint = np.where(rec.coat > 0.0, coat_tint / np.where(rec.coat > 0.0, rec.coat, 1.0), 1.0)
+        below = layering.below_layer(coat_albedo) * layering.coat_transmittance(cos_o, rec.coat, tint,
+                                                                                 rec.coat_eta)
+        rec.diffuse = rec.diffuse * below
+        for name in ("spec", "metal_f0", "metal_f90", "glass"):
+            value = getattr(rec, name)
+            if value is not None:
+                setattr(rec, name, value * below)
+        spec_albedo = None if spec_albedo is None else spec_albedo * below
+        weight[:, COAT] = coat_albedo @ LUMINANCE
+    if SPECULAR in rec.active:
+        weight[:, SPECULAR] = spec_albedo @ LUMINANCE
     if DIFFUSE in rec.active:
         weight[:, DIFFUSE] = rec.diffuse @ LUMINANCE
     if METAL in rec.active:
-        rec.metal_scale = _energy_scale(cos_o, rec.metal_alpha, metal_ms,
-                                        lambda: rec.metal_f0 + (rec.metal_f90 - rec.metal_f0) / 21.0)
         weight[:, METAL] = (_schlick(rec.metal_f0, rec.metal_f90, cos_o) * rec.metal_scale) @ LUMINANCE
     if GLASS in rec.active:
-        rec.glass_scale = _glass_scale(rec, glass_ms)
-        rec.glass = rec.glass * rec.glass_scale[:, None]
         weight[:, GLASS] = rec.glass @ LUMINANCE
     if TRANSPARENT in rec.active:
         weight[:, TRANSPARENT] = rec.transparent @ LUMINANCE
@@ -178,41 +205,17 @@ def prepare(materials, row, ns, wo, front, active, ng=None):
     return rec
 
 
-def _energy_scale(cos_o, alpha, multiscatter, f_avg):
-    """(N, 3) Multiscatter GGX scale s(cos θo) (albedo.multiscatter_scale) where the lobe asks for it and is rough,
-    exactly 1 elsewhere (single scattering, deltas). f_avg() gives the lobe's mean Fresnel (N, 3), on demand."""
-    scale = np.ones((len(cos_o), 3))
-    rows = np.flatnonzero((multiscatter > 0) & ~mf.is_smooth(alpha))
-    if len(rows):
-        scale[rows] = albedo.multiscatter_scale(cos_o[rows], np.sqrt(alpha[rows]), take(f_avg(), rows))
-    return scale
+def _reflection_F(rec, j, c, rows=slice(None)):
+    """(n, 3) Fresnel x weight x Multiscatter scale of reflection lobe j at cos(wo, wm) = c, on ``rows``."""
+    if j == METAL:
+        return _schlick(rec.metal_f0[rows], rec.metal_f90[rows], c) * rec.metal_scale[rows]
+    weight, eta, scale = ((rec.spec, rec.spec_eta, rec.spec_scale) if j == SPECULAR
+                          else (rec.coat, rec.coat_eta, rec.coat_scale))
+    return fresnel_dielectric(c, eta[rows])[:, None] * weight[rows] * scale[rows]
 
 
-def _glass_scale(rec, multiscatter):
-    """(N,) Multiscatter GGX glass: 1 / E_glass(|cos θo|) on rough rows that ask for it (R + T = 1 in the energy
-    form, as an ideal dielectric), 1 elsewhere. wo's side decides the relative index (inside: 1 / eta)."""
-    scale = np.ones(len(rec.glass_alpha))
-    rows = np.flatnonzero((multiscatter > 0) & ~dielectric.is_delta(rec.glass_alpha, rec.glass_eta))
-    if len(rows):
-        wo_z = rec.wo[rows, 2] * rec.flip[rows]                          # the glass frame: outward normal
-        etap = np.where(wo_z >= 0.0, rec.glass_eta[rows], 1.0 / rec.glass_eta[rows])
-        E = albedo.glass_albedo(np.abs(wo_z), np.sqrt(rec.glass_alpha[rows]), etap)
-        scale[rows] = 1.0 / np.maximum(E, 1e-3)
-    return scale
-
-
-def _specular_layer_albedo(rec, cos_o, multiscatter):
-    """A (N, 3) = tint E_F(cos θo) s: the directional albedo of the dielectric specular layer (what it takes from the
-    diffuse base). Sets rec.spec_scale. Smooth rows: tint F(cos θo) exactly."""
-    eta = np.where(rec.spec_eta >= 1.0, rec.spec_eta, 1.0 / rec.spec_eta)     # the layer seen from outside
-    f0 = f0_from_eta(eta)
-    rec.spec_scale = _energy_scale(cos_o, rec.spec_alpha, multiscatter,
-                                   lambda: rec.spec * albedo.fresnel_avg(f0)[:, None])
-    E_F = fresnel_dielectric(cos_o, rec.spec_eta)
-    rough = np.flatnonzero(~mf.is_smooth(rec.spec_alpha))
-    if len(rough):
-        E_F[rough] = albedo.dielectric_albedo(cos_o[rough], np.sqrt(rec.spec_alpha[rough]), f0[rough])
-    return E_F[:, None] * rec.spec * rec.spec_scale
+def _reflection_alpha(rec, j):
+    return {SPECULAR: rec.spec_alpha, METAL: rec.metal_alpha, COAT: rec.coat_alpha}[j]
 
 
 def _eval_local(rec, wo, wi):
@@ -224,16 +227,15 @@ def _eval_local(rec, wo, wi):
     if DIFFUSE in rec.active:
         f += rec.diffuse * (INV_PI * same_side)[:, None]
         pdf += rec.p[:, DIFFUSE] * np.where(same_side, wi[:, 2] * INV_PI, 0.0)
-    for j, alpha, fresnel in ((SPECULAR, rec.spec_alpha, None), (METAL, rec.metal_alpha, None)):
+    for j in REFLECTION:
         if j not in rec.active:
             continue
+        alpha = _reflection_alpha(rec, j)
         shape = conductor.eval_f(alpha, ones, wo, wi)                    # D G2 / (4 cos cos), F = 1
         wm = wo + wi
         wm /= np.maximum(np.linalg.norm(wm, axis=1, keepdims=True), 1e-300)
         c = np.clip(dot(wo, wm), 0.0, 1.0)
-        F = (fresnel_dielectric(c, rec.spec_eta)[:, None] * rec.spec * rec.spec_scale if j == SPECULAR
-             else _schlick(rec.metal_f0, rec.metal_f90, c) * rec.metal_scale)
-        f += shape * F
+        f += shape * _reflection_F(rec, j, c)
         pdf += np.where(rec.p[:, j] > 0, rec.p[:, j] * conductor.pdf(alpha, wo, wi), 0.0)
     if GLASS in rec.active:
         wo_g = np.concatenate([wo[:, :2], wo[:, 2:3] * rec.flip[:, None]], axis=1)
@@ -260,10 +262,9 @@ def lobe_colors(rec):
     n = len(rec.p)
     cos_o = np.clip(rec.wo[:, 2], 0.0, 1.0)
     glossy = np.zeros((n, 3))
-    if SPECULAR in rec.active:
-        glossy += fresnel_dielectric(cos_o, rec.spec_eta)[:, None] * rec.spec * rec.spec_scale
-    if METAL in rec.active:
-        glossy += _schlick(rec.metal_f0, rec.metal_f90, cos_o) * rec.metal_scale
+    for j in REFLECTION:
+        if j in rec.active:
+            glossy += _reflection_F(rec, j, cos_o)
     transmission = rec.glass / rec.glass_scale[:, None] if GLASS in rec.active else np.zeros((n, 3))
     if TRANSPARENT in rec.active:
         transmission += rec.transparent
@@ -292,7 +293,7 @@ def sample(rec, u_lobe, u):
     n = len(u_lobe)
     u_lobe = np.asarray(u_lobe, np.float64)
     cdf = np.cumsum(rec.p, axis=1)
-    lobe = np.minimum(np.sum(u_lobe[:, None] >= cdf, axis=1), 4)
+    lobe = np.minimum(np.sum(u_lobe[:, None] >= cdf, axis=1), len(LOBES) - 1)
     absorbed = cdf[:, -1] <= 0.0
     lo = np.take_along_axis(np.concatenate([np.zeros((n, 1)), cdf], axis=1), lobe[:, None], axis=1)[:, 0]
     p_lobe = rec.p[np.arange(n), lobe]
@@ -310,15 +311,12 @@ def sample(rec, u_lobe, u):
             continue
         if j == DIFFUSE:
             wi[rows] = sample_cosine_hemisphere(u[rows])
-        elif j in (SPECULAR, METAL):
-            alpha = (rec.spec_alpha if j == SPECULAR else rec.metal_alpha)[rows]
+        elif j in REFLECTION:
+            alpha = _reflection_alpha(rec, j)[rows]
             w_j, wt, pdf_j, delta = conductor.sample(alpha, ones[rows], wo[rows], u_re[rows], u[rows])
             wi[rows], is_delta[rows] = w_j, delta
             lost[rows] = ~delta & (pdf_j <= 0.0)
-            c = np.clip(wo[rows, 2], 0.0, 1.0)
-            F = (fresnel_dielectric(c, rec.spec_eta[rows])[:, None] * rec.spec[rows] * rec.spec_scale[rows]
-                 if j == SPECULAR else _schlick(rec.metal_f0[rows], rec.metal_f90[rows], c) * rec.metal_scale[rows])
-            lobe_weight[rows] = wt * F
+            lobe_weight[rows] = wt * _reflection_F(rec, j, np.clip(wo[rows, 2], 0.0, 1.0), rows)
         elif j == GLASS:
             flip = rec.flip[rows][:, None]
             wo_g = np.concatenate([wo[rows, :2], wo[rows, 2:3] * flip], axis=1)
@@ -369,7 +367,8 @@ class _Rows:
 
     def __init__(self, rec, rows):
         for name in ("diffuse", "spec", "spec_alpha", "spec_eta", "spec_scale", "metal_f0", "metal_f90",
-                     "metal_alpha", "metal_scale", "glass", "glass_scale",
+                     "metal_alpha", "metal_scale", "glass", "glass_scale", "coat", "coat_alpha", "coat_eta",
+                     "coat_scale",
                      "glass_alpha", "glass_eta", "p", "flip"):
             value = getattr(rec, name)
             setattr(self, name, None if value is None else take(value, rows))

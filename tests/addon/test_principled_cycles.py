@@ -50,8 +50,11 @@ def _scene(furnace):
     return scene, mat
 
 
-def _set(mat, roughness, metallic, level):
+def _set(mat, roughness, metallic, level, coat=0.0, coat_roughness=0.03, coat_tint=(1.0, 1.0, 1.0)):
     bsdf = mat.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Coat Weight"].default_value = coat
+    bsdf.inputs["Coat Roughness"].default_value = coat_roughness
+    bsdf.inputs["Coat Tint"].default_value = (*coat_tint, 1.0)
     assert bsdf.distribution == 'MULTI_GGX'                  # Blender's default
     bsdf.inputs["Base Color"].default_value = (0.8, 0.8, 0.8, 1.0)
     bsdf.inputs["Roughness"].default_value = roughness
@@ -59,18 +62,19 @@ def _set(mat, roughness, metallic, level):
     bsdf.inputs["Specular IOR Level"].default_value = level
 
 
-def _sphere_mean(img):
+def _sphere_mean(img, channel=None):
     seen = img[..., 3] > 0.999
     assert seen.sum() > 0.6 * RES * RES
-    return img[seen][:, :3].mean()
+    return img[seen][:, :3].mean() if channel is None else img[seen][:, channel].mean()
 
 
 def _compare(scene, mat, cases, tmp_path, cycles_spp):
     """Rows (roughness, metallic, level, Kajiya / Cycles, noise of that ratio). The noise is measured: each engine
     renders twice with other seeds, and the spread of the two means gives its standard error."""
     rows = []
-    for roughness, metallic, level in cases:
-        _set(mat, roughness, metallic, level)
+    for case in cases:
+        _set(mat, *case)
+        roughness, metallic, level = case[:3]
         k = []
         for seed in (3, 4):
             scene.render.engine, scene.kajiya.seed = 'KAJIYA', seed
@@ -120,3 +124,24 @@ def test_negative_control_single_scattering_is_caught(kajiya, tmp_path, monkeypa
     scene, mat = _scene(furnace=True)
     rows = _compare(scene, mat, [(1.0, 1.0, 0.5)], tmp_path, cycles_spp=16)
     assert rows[0][3] < 0.6, _report(rows)          # measured 0.50: half the light of a rough metal was lost
+
+
+COATED = [(0.5, 0.0, 0.5, 1.0, 0.03), (0.5, 0.0, 0.5, 1.0, 0.5), (0.3, 1.0, 0.5, 1.0, 0.1), (1.0, 0.0, 0.5, 0.5, 1.0),
+          (0.5, 0.0, 0.5, 1.0, 0.03, (0.2, 0.4, 1.0))]
+
+
+@pytest.mark.parametrize("furnace", (True, False), ids=("furnace", "area_light"))
+def test_coat_matches_cycles(kajiya, tmp_path, furnace):
+    """A clear coat (weight, roughness, tint) over the default material and over a metal: the image mean within
+    2 % of Cycles (the issue's bound for coated scenes; measured 0.2-1.2 %, the most at coat roughness 1). The
+    blue-tinted coat was 1.36x too bright in blue when the coat was dropped."""
+    scene, mat = _scene(furnace=furnace)
+    rows = _compare(scene, mat, COATED, tmp_path, cycles_spp=64 if furnace else 128)
+    bad = [row for row in rows if abs(row[3] - 1.0) > 0.02 + 3 * row[4]]
+    assert not bad, _report(bad)
+    assert max(row[4] for row in rows) < 0.01, _report(rows)
+    _set(mat, *COATED[-1])                                                  # the tinted coat, blue channel alone
+    scene.render.engine = 'KAJIYA'
+    blue_k = _sphere_mean(render_to_exr(scene, tmp_path / "k.exr"), 2)
+    blue_c = _sphere_mean(render_cycles(scene, tmp_path / "c.exr", samples=64, seed=1), 2)
+    assert abs(blue_k / blue_c - 1.0) < 0.02, (blue_k, blue_c)

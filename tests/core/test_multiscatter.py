@@ -155,3 +155,35 @@ def test_rough_glass_reflects_and_transmits_everything(roughness, outside):
     if roughness == 1.0:
         lost = _glass_energy(_glass(roughness, False), 0.5, outside)[0]
         assert lost < 0.97, lost
+
+
+@pytest.mark.parametrize("coat_roughness", (0.0, 0.1, 0.5, 1.0))
+def test_white_coat_over_the_layered_white_base_conserves_energy(coat_roughness):
+    """Coat over specular over base, all white: what each layer takes from those below it reflects itself."""
+    mat = Materials(albedo=[[1, 1, 1]], emission=[[0, 0, 0]], specular_tint=[[1, 1, 1]], specular_alpha=[0.25],
+                    specular_eta=[1.5], specular_multiscatter=[1.0], coat=[[1, 1, 1]],
+                    coat_alpha=[coat_roughness ** 2], coat_eta=[1.5], coat_multiscatter=[1.0])
+    for cos_o in COS_O:
+        mean, se = _albedo_sampled(mat, cos_o)
+        assert abs(mean - 1.0) < 0.01 + 4 * se, (cos_o, mean, se)
+
+
+def test_coat_sampling_chi_square_and_weights():
+    """The coat lobe's sampling density and weights agree with evaluate (pdf, f |cos| / pdf)."""
+    n, cos_o = 400_000, 0.6
+    mat = Materials(albedo=[[0.5, 0.4, 0.3]], emission=[[0, 0, 0]], metal_f0=[[0.3, 0.3, 0.3]], metal_f90=[[1, 1, 1]],
+                    metal_alpha=[0.4], coat=[[0.8, 0.8, 0.8]], coat_tint=[[0.4, 0.6, 0.8]], coat_alpha=[0.05],
+                    coat_eta=[1.5], coat_multiscatter=[1.0])
+    keys = rng.path_keys(13, np.arange(n), np.zeros(n, np.uint64))
+    rec = _record(mat, n, cos_o)
+    assert principled.COAT in rec.active and rec.p[:, principled.COAT].min() > 0
+    wi, weight, pdf, _ = principled.sample(rec, rng.uniform(keys, 0), rng.uniform2(keys, 1))
+    kept = pdf > 0
+    stat, dof = chi2_directions(wi[kept], lambda w: principled.evaluate(_record(mat, len(w), cos_o), w)[1],
+                                n_theta=24, n_phi=48, normalise=True, theta_peaks=(np.arccos(cos_o),))
+    assert stat < chi2_quantile(dof), (stat, dof)
+    m = 4000
+    f, pdf_eval = principled.evaluate(_record(mat, m, cos_o), wi[:m])
+    ok = pdf[:m] > 0
+    assert np.allclose(pdf_eval[ok], pdf[:m][ok], rtol=1e-6)
+    assert np.allclose(weight[:m][ok], f[ok] * np.abs(wi[:m, 2])[ok, None] / pdf[:m][ok, None], rtol=1e-6)
