@@ -133,11 +133,14 @@ COATED = [(0.5, 0.0, 0.5, 1.0, 0.03), (0.5, 0.0, 0.5, 1.0, 0.5), (0.3, 1.0, 0.5,
 @pytest.mark.parametrize("furnace", (True, False), ids=("furnace", "area_light"))
 def test_coat_matches_cycles(kajiya, tmp_path, furnace):
     """A clear coat (weight, roughness, tint) over the default material and over a metal: the image mean within
-    2 % of Cycles (the issue's bound for coated scenes; measured 0.2-1.2 %, the most at coat roughness 1). The
-    blue-tinted coat was 1.36x too bright in blue when the coat was dropped."""
+    2 % of Cycles (the issue's bound for coated scenes; measured on 5.3 0.2-1.2 %, the most at coat roughness 1).
+    The Cycles of 4.2 keeps less of a rough coat's light (Kajiya/Cycles 1.016 at coat roughness 0.5, 1.024 at 1;
+    Kajiya's coat conserves energy, as 5.x's does): 3 % there. The blue-tinted coat was 1.36x too bright in blue
+    when the coat was dropped."""
     scene, mat = _scene(furnace=furnace)
     rows = _compare(scene, mat, COATED, tmp_path, cycles_spp=64 if furnace else 128)
-    bad = [row for row in rows if abs(row[3] - 1.0) > 0.02 + 3 * row[4]]
+    bound = 0.03 if bpy.app.version < (4, 3) else 0.02
+    bad = [row for row in rows if abs(row[3] - 1.0) > bound + 3 * row[4]]
     assert not bad, _report(bad)
     assert max(row[4] for row in rows) < 0.01, _report(rows)
     _set(mat, *COATED[-1])                                                  # the tinted coat, blue channel alone
