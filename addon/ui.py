@@ -3,12 +3,15 @@ import bpy
 
 ENGINE = 'KAJIYA'
 
-# Built-in panels not flagged 'BLENDER_RENDER' that Kajiya needs: materials, world and the material preview.
+# Built-in panels not flagged 'BLENDER_RENDER' that Kajiya needs: materials, world, the material preview, and the
+# camera's depth of field.
 _EXTRA_PANELS = (
     "EEVEE_MATERIAL_PT_context_material",
     "EEVEE_MATERIAL_PT_surface",
     "MATERIAL_PT_preview",
     "EEVEE_WORLD_PT_surface",
+    "DATA_PT_camera_dof",
+    "DATA_PT_camera_dof_aperture",
 )
 
 

@@ -1,17 +1,28 @@
-"""Primary rays: the pinhole camera and the box pixel filter.
+"""Primary rays: the pinhole camera, Cycles' thin lens (depth of field) and the box pixel filter.
 
 Pixel (i, j) covers [i, i+1) x [j, j+1) in raster space, j = 0 at the top row. A box filter of width one pixel
 means each sample lands uniformly in its own pixel and the pixel value is the plain mean of its samples.
+
+Depth of field is Cycles' thin lens. The lens is the aperture shape A (a disk, or a regular polygon of
+``aperture_blades`` sides) of radius R = ``aperture_radius`` centred on the camera in its x, y plane, and the plane in
+focus is z = -f, f = ``focus_distance`` along the view axis. A film sample picks the point p_f where the pinhole ray
+through it meets that plane; a lens point p_l, uniform on A (pdf 1 / area(A) per m²), starts the ray toward p_f.
+Every lens point of one film position meets at p_f: what lies in the plane z = -f is sharp, what lies at depth z
+is spread over R |1/f - 1/z| (image-plane units) times the aperture's shape. Cycles' camera rays carry weight 1
+whatever the aperture's area (no exposure change with the f-stop); so do ours.
 """
 import numpy as np
 
+from .sampling.sampler import DIM_LENS
+from .sampling.warps import sample_concentric_disk
 from .vec import dot, normalize
 
 
 def generate_rays(camera, pixel, u_film, origin):
     """Rays through film positions; returns (o, d, t_max).
 
-    pixel: (N,) int pixel index (row-major from the top-left); u_film: (N, 2) uniform jitter inside the pixel;
+    pixel: (N,) int pixel index (row-major from the top-left); u_film: (N, 2) uniform jitter inside the pixel, or
+    (N, 4): that jitter and the lens sample (u, v) of a camera with depth of field (camera_sample);
     origin: (3,) world position of the accelerator's rebased frame. o, d: (N, 3) float32, d of unit length;
     t_max: (N,) float32. Blender measures clip_start/clip_end along the view axis; since Embree's tnear is fixed at
     0 the origin is moved to the near plane and t_max shortened to end at the far plane.
@@ -22,6 +33,10 @@ def generate_rays(camera, pixel, u_film, origin):
     x = x0 + (x1 - x0) * (col / camera.width)
     y = y1 - (y1 - y0) * (row / camera.height)
     m = np.asarray(camera.world_from_camera, np.float64)
+    if camera.has_dof and u_film.shape[1] >= 4:
+        p_lens = camera.aperture_radius * sample_aperture(u_film[:, 2:4], camera.aperture_blades,
+                                                          camera.aperture_rotation, camera.aperture_ratio)
+        return _thin_lens_rays(camera, x, y, p_lens, m, origin)
     if camera.orthographic:
         start = np.stack([x, y, np.zeros_like(x)], axis=-1) @ m[:3, :3].T + (m[:3, 3] - np.asarray(origin))
         d = np.broadcast_to(normalize(-m[:3, 2][None, :]), start.shape)
@@ -38,6 +53,86 @@ def generate_rays(camera, pixel, u_film, origin):
     return o.astype(np.float32), d.astype(np.float32), t_max.astype(np.float32)
 
 
+def _thin_lens_rays(camera, x, y, p_lens, m, origin):
+    """Rays from lens points p_lens (N, 2) m, camera x, y, through the film positions' points in focus.
+
+    Perspective: p_f = f (x, y, -1), d = normalize(p_f - p_l). Orthographic (Cycles): the film point s = (x, y, 0)
+    is shifted by the lens point and aimed at s + (0, 0, -f), so d = normalize((-p_l, -f)). The near clip plane is
+    kept where Cycles keeps it: perspective rays start at t = clip_start / cos(pinhole ray, axis) and end at
+    (clip_end - clip_start) / cos(pinhole ray, axis) further on (the lens ray's own cosine differs from the pinhole
+    ray's by O(R / f)); orthographic rays start on the plane z = -clip_start and run clip_end - clip_start.
+    A focus distance below 1e-5 m is raised to it (Cycles' clamp), so d stays finite.
+    """
+    f = max(float(camera.focus_distance), 1e-5)
+    n = len(x)
+    lens = np.stack([p_lens[:, 0], p_lens[:, 1], np.zeros(n)], axis=-1)          # (N, 3) camera space, m
+    base = m[:3, 3] - np.asarray(origin, np.float64)
+    if camera.orthographic:
+        d_cam = normalize(np.stack([-p_lens[:, 0], -p_lens[:, 1], np.full(n, -f)], axis=-1))
+        start = np.stack([x, y, np.zeros(n)], axis=-1) + lens
+        d = normalize(d_cam @ m[:3, :3].T)
+        o = start @ m[:3, :3].T + base + d * (camera.clip_start / -d_cam[:, 2])[:, None]
+        t_max = np.full(n, min(camera.clip_end - camera.clip_start, 3.0e38))
+        return o.astype(np.float32), d.astype(np.float32), t_max.astype(np.float32)
+    local = np.stack([x, y, -np.ones(n)], axis=-1)
+    cos_axis = 1.0 / np.sqrt(dot(local, local))            # cosine between the pinhole ray and the view axis
+    d = normalize((local * f - lens) @ m[:3, :3].T)
+    t_min = camera.clip_start / cos_axis
+    t_max = np.minimum(camera.clip_end / cos_axis - t_min, 3.0e38)
+    o = base + lens @ m[:3, :3].T + d * t_min[:, None]
+    return o.astype(np.float32), d.astype(np.float32), t_max.astype(np.float32)
+
+
+def sample_aperture(u, blades=0, rotation=0.0, ratio=1.0):
+    """A uniform point on the unit aperture: (N, 2) float64, camera x, y (multiply by the lens radius for meters).
+
+    u: (N, 2) uniform in [0, 1). blades < 3: the unit disk by the Shirley-Chiu concentric map (area-preserving).
+    blades = n >= 3: the regular n-gon of circumradius 1 with vertices at angles rotation + (2k + 1) pi / n
+    (Cycles' orientation), as a fan of n triangles (0, v_k, v_k+1): u_x picks the triangle k = floor(n u_x) and
+    is reused as the remainder s = n u_x - k; the point sqrt(s) lerp(v_k, v_k+1, u_y) is uniform on it (the
+    triangle's width grows linearly with the distance from its apex). ratio: x is divided by it (anamorphic).
+    The density is aperture_pdf() per unit area whatever the branch; u = 0 gives finite points.
+    """
+    u = np.asarray(u, np.float64)
+    if blades < 3:
+        p = sample_concentric_disk(u)
+    else:
+        scaled = u[:, 0] * blades
+        k = np.minimum(np.floor(scaled), blades - 1)
+        s = np.sqrt(np.clip(scaled - k, 0.0, 1.0))
+        a0 = rotation + (2.0 * k + 1.0) * np.pi / blades                   # vertex v_k
+        a1 = a0 + 2.0 * np.pi / blades                                      # vertex v_k+1
+        t = u[:, 1]
+        p = s[:, None] * np.stack([(1.0 - t) * np.cos(a0) + t * np.cos(a1),
+                                   (1.0 - t) * np.sin(a0) + t * np.sin(a1)], axis=-1)
+    if ratio != 1.0:
+        p[:, 0] /= ratio
+    return p
+
+
+def aperture_area(blades=0, ratio=1.0):
+    """Area of the unit aperture of sample_aperture: pi / ratio (disk) or (n / 2) sin(2 pi / n) / ratio (n-gon)."""
+    area = np.pi if blades < 3 else 0.5 * blades * np.sin(2.0 * np.pi / blades)
+    return area / ratio
+
+
+def aperture_pdf(blades=0, ratio=1.0):
+    """Density of sample_aperture on the unit aperture, per unit area: 1 / aperture_area (0 outside it)."""
+    return 1.0 / aperture_area(blades, ratio)
+
+
 def film_jitter(sampler, keys):
     """Dimensions 0 and 1 of every path: the position inside the pixel (box filter)."""
     return sampler.get2d(keys, 0)
+
+
+def camera_sample(sampler, keys, camera):
+    """The camera's sample dimensions for generate_rays: (N, 2) film jitter, or (N, 4) film jitter and lens (u, v).
+
+    The lens pair (sampler.DIM_LENS) is drawn only when the camera has an aperture, so a pinhole camera's
+    dimensions, and so its image, are the same bit for bit as without depth of field support.
+    """
+    u_film = film_jitter(sampler, keys)
+    if not camera.has_dof:
+        return u_film
+    return np.concatenate([u_film, sampler.get2d(keys, DIM_LENS)], axis=1)

@@ -101,10 +101,20 @@ class Camera:
     clip_start: float = 0.0        # meters along the view axis
     clip_end: float = np.inf       # meters along the view axis
     orthographic: bool = False     # parallel rays along -z; ``frame`` is then the view's extent in meters
+    aperture_radius: float = 0.0   # meters, lens radius (a polygon's circumradius); 0: no depth of field
+    focus_distance: float = 10.0   # meters along the view axis to the plane in focus (used when the radius > 0)
+    aperture_blades: int = 0       # polygonal aperture with this many sides; below 3: a round one
+    aperture_rotation: float = 0.0  # radians, counter-clockwise turn of the polygon in camera x, y
+    aperture_ratio: float = 1.0    # anamorphic bokeh: the lens's x extent is divided by this ratio
 
     @property
     def position(self):
         return np.asarray(self.world_from_camera, np.float64)[:3, 3]
+
+    @property
+    def has_dof(self):
+        """True when camera rays start on a lens of finite area (and so draw the two lens dimensions)."""
+        return bool(np.isfinite(self.aperture_radius) and self.aperture_radius > 0.0)
 
 
 @dataclass

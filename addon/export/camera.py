@@ -1,4 +1,5 @@
-"""The scene camera -> core.Camera, using Blender's own view frame (sensor fit, shift, aspect) so it matches Cycles."""
+"""The scene camera -> core.Camera, using Blender's own view frame (sensor fit, shift, aspect) so it matches Cycles,
+and its depth of field as Cycles reads it (intern/cycles/blender/camera.cpp)."""
 import numpy as np
 
 
@@ -24,4 +25,38 @@ def export_camera(b_scene, b_depsgraph, width, height):
     # Remove scale so directions stay rigidly transformed.
     m[:3, :3] = m[:3, :3] / np.linalg.norm(m[:3, :3], axis=0, keepdims=True)
     return Camera(world_from_camera=m, frame=(x_min, x_max, y_min, y_max), width=int(width), height=int(height),
-                  clip_start=float(b_cam.clip_start), clip_end=float(b_cam.clip_end), orthographic=ortho)
+                  clip_start=float(b_cam.clip_start), clip_end=float(b_cam.clip_end), orthographic=ortho,
+                  **_depth_of_field(b_cam, m, ortho, b_depsgraph))
+
+
+def _depth_of_field(b_cam, m, ortho, b_depsgraph):
+    """Camera keyword arguments of the thin lens; none (a pinhole) when Depth of Field is off.
+
+    Cycles' aperture radius: lens (mm) * 1e-3 / (2 f-stop) m, or 1 / (2 f-stop) m for an orthographic camera (the
+    f-stop is clamped to at least 1e-5); blades, rotation and ratio are passed through. The scene's unit scale plays
+    no part (measured: Cycles' render with unit scale 0.01 is the same bit for bit).
+    """
+    dof = b_cam.dof
+    if not dof.use_dof:
+        return {}
+    fstop = max(float(dof.aperture_fstop), 1e-5)
+    radius = 1.0 / (2.0 * fstop) if ortho else float(b_cam.lens) * 1e-3 / (2.0 * fstop)
+    return {"aperture_radius": radius, "focus_distance": _focus_distance(dof, m, b_depsgraph),
+            "aperture_blades": int(dof.aperture_blades), "aperture_rotation": float(dof.aperture_rotation),
+            "aperture_ratio": max(float(dof.aperture_ratio), 1e-6)}
+
+
+def _focus_distance(dof, m, b_depsgraph):
+    """Focus distance in m: the setting, or, with a Focus Object, Cycles' |view axis . (camera - target)|, the
+    depth of the object's origin (of its Focus Bone's head, for an armature) along the view axis."""
+    b_target = dof.focus_object
+    if b_target is None:
+        return float(dof.focus_distance)
+    b_target = b_target.evaluated_get(b_depsgraph)
+    target = np.array(b_target.matrix_world, np.float64)
+    pose = getattr(b_target, "pose", None)
+    b_bone = pose.bones.get(dof.focus_subtarget) if pose is not None and dof.focus_subtarget else None
+    if b_bone is not None:
+        target = target @ np.array(b_bone.matrix, np.float64)
+    view_axis = m[:3, 2]                                   # unit (scale removed); the camera looks down -z
+    return float(abs(np.dot(view_axis, m[:3, 3] - target[:3, 3])))

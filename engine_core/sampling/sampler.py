@@ -1,8 +1,8 @@
 """The sampler behind every random decision of a path: (seed, pixel, sample, dimension) -> u in [0, 1).
 
 Two modes share one interface. ``stratified`` (default) draws Owen-scrambled Sobol points (sobol.py) for the
-dimensions that matter most, the film position and the first vertices' BSDF, light and roulette choices (the
-integrator sets how many: integrators/path.py STRATIFIED_VERTICES); deeper dimensions, whose variance is averaged
+dimensions that matter most, the film and lens positions and the first vertices' BSDF, light and roulette choices
+(the integrator sets how many: integrators/path.py STRATIFIED_VERTICES); deeper dimensions, whose variance is averaged
 over many paths, use the independent hash (rng.py), which is cheaper.
 ``independent`` uses the hash for every dimension. Either way the value is a pure function of its key.
 """
@@ -12,6 +12,12 @@ import numpy as np
 
 from . import rng, sobol
 from ..vec import take
+
+# The camera lens position (u, v) of depth of field: a named pair of dimensions past every path vertex's
+# (integrators/path.py: DIM_BOUNCE + DIMS_PER_BOUNCE * depth stays below it for any depth Blender allows) and
+# below the light-splitting ones (DIM_SPLIT_BASE = 2^20). It is drawn only by a camera with an aperture, so
+# turning depth of field on or off moves no other dimension, and a pinhole camera's image keeps its bits.
+DIM_LENS = (1 << 20) - 2
 
 
 @dataclass
@@ -54,6 +60,7 @@ class Sampler:
         return rng.uniform(keys.path_key, dim)
 
     def get2d(self, keys, dim):
-        if dim + 1 < self.stratified_dims:
+        # The lens pair is stratified like the film position it is paired with (Cycles does the same).
+        if dim + 1 < self.stratified_dims or (dim == DIM_LENS and self.stratified_dims > 0):
             return sobol.sample_2d(keys.pixel_key, keys.index, dim)
         return rng.uniform2(keys.path_key, dim)
