@@ -94,8 +94,9 @@ def test_mesh_without_faces_and_with_nan_vertices(kajiya, tmp_path, capfd):
     out = capfd.readouterr()
     assert np.all(np.isfinite(img)) and np.isclose(img[..., 0].min(), 0.8, atol=1e-5)
     text = out.out + out.err
-    assert text.count("1 triangles dropped: a vertex is not a finite float32 number") == 1, text
-    assert text.count("1 triangles dropped: over 1e18 m across") == 1, text
+    # one report each (4.2 also echoes the status line, which repeats the message: count the reports)
+    assert text.count("Warning: 1 triangles dropped: a vertex is not a finite float32 number") == 1, text
+    assert text.count("Warning: 1 triangles dropped: over 1e18 m across") == 1, text
     assert "RuntimeWarning" not in text, text
 
 
