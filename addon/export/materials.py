@@ -285,6 +285,9 @@ def _principled(node, problems):
         problems.append(f"Principled BSDF {', '.join(dropped)} not modelled yet: dropped")
     _warn_anisotropy(node, problems)
     coat = min(max(_value(node, "Coat Weight", problems), 0.0), 1.0) if "Coat Weight" in node.inputs else 0.0
+    if "Normal" in node.inputs and node.inputs["Normal"].is_linked:
+        problems.append("Principled BSDF normal input (normal or bump map) not modelled yet: the mesh's shading "
+                        "normal is used")
     if coat > 0.0 and node.inputs["Coat Normal"].is_linked:
         problems.append("Principled BSDF coat normal not modelled yet: the surface's normal is used")
     return _principled_closure(

@@ -206,3 +206,16 @@ def test_node_groups_are_flattened(kajiya, monkeypatch, inline):
     assert np.allclose(closure.rgb["glass_tint"], 0.75 * np.array([0.9, 0.5, 0.2]), atol=1e-6)
     assert np.isclose(closure.par["glass_alpha"], 0.25) and np.isclose(closure.par["glass_eta"], 1.33)
     assert np.allclose(closure.rgb["albedo"], 0.25 * 0.8, atol=1e-6)
+
+
+def test_a_normal_map_is_not_dropped_silently(kajiya):
+    """Until normal maps are evaluated, a linked Principled Normal input says so (it used to be ignored quietly)."""
+    from kajiya.addon.export import ExportReport, materials
+    bpy.ops.wm.read_homefile(use_empty=True)
+    mat = bpy.data.materials.new("bumpy")
+    tree = node_tree(mat)
+    bump = tree.nodes.new("ShaderNodeBump")
+    tree.links.new(bump.outputs["Normal"], tree.nodes["Principled BSDF"].inputs["Normal"])
+    report = ExportReport()
+    materials.convert_material(mat, report)
+    assert any("normal input" in w and "'bumpy'" in w for w in report.warnings), report.warnings
