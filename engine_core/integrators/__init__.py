@@ -1,1 +1,2 @@
-"""Kajiya's estimator (integrators/path.py) and the wave loop that drives it (integrators/render.py)."""
+"""Kajiya's estimator (integrators/path.py), the shading normal each vertex's BSDF is built on (shading.py), the
+passes it fills (passes.py), and the wave loop that drives it (engine_core/render.py)."""

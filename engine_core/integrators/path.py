@@ -26,6 +26,7 @@ Estimators (``estimator``), each a truncation of the same series, so each one's 
              vertex by its direct light: the seed's I = g eps + g sum_i [M0 g]^i eps0, eps0 = direct light.
 """
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -35,6 +36,7 @@ from ..lights import analytic, selection
 from ..lights import world as world_light
 from ..sampling.sampler import Sampler
 from ..vec import dot, finite_rows, max_rgb, take
+from . import shading
 from .passes import Accumulator, PassRequest
 
 ESTIMATORS = ("PATH", "DIRECT", "WHITTED")
@@ -76,6 +78,11 @@ class SceneData:
     @property
     def emission(self):
         return self.materials.emission
+
+    @cached_property
+    def lambertian(self):
+        """(M,) bool: materials whose only lobe is Lambert's (shading.lambertian_materials), computed once."""
+        return shading.lambertian_materials(self.materials)
 
     @property
     def world(self):
@@ -198,8 +205,7 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
             if len(path) == 0:
                 break
         dim = DIM_BOUNCE + DIMS_PER_BOUNCE * depth
-        bsdf = principled.prepare(scene.materials, si.material, si.ns, si.wo, si.front, scene.active_lobes,
-                                  ng=si.ng if scene.corner_normals is not None else None)
+        bsdf = shading.prepare_bsdf(scene, si)        # on the normal each lobe needs (shading.py)
         if depth == 0 and acc.aov:
             _record_first_hit(scene, acc, path.row, si, hits, bsdf, scene.emission[si.material])
         if use_nee:

@@ -1,0 +1,62 @@
+"""Which shading normal each vertex's BSDF is built on: the integrator's half of the shading-normal treatment.
+
+An interpolated (smooth) normal ns is not the facet's normal ng, so a vertex can see wo above the facet but below
+ns, and a lobe's mirror direction can point into the facet. Cycles treats the two kinds of lobe differently, and
+so does Kajiya, to match it:
+
+    glossy, metal, glass  the normal is bent until the mirror direction of wo clears the facet
+                          (principled.valid_reflection_normal; Cycles' ensure_valid_specular_reflection), or
+                          smooth mirror and glass spheres get black rims
+    Lambert               the interpolated ns itself, whatever wo: Cycles' diffuse closure keeps N and its
+                          value is max(N . wi, 0) / pi for every wo (kernel/closure/bsdf_diffuse.h); the
+                          directions below ng that ns sees are removed by the integrator (consistent_side)
+
+Bending a Lambertian normal toward wo instead brightened the far side of a smooth 90° edge (two quads, one
+smoothing group, a diffuse material: the image mean was 1.07 to 1.8 x Cycles' where the camera looks against the
+tilt of the normals, and 0.997 where only indirect rays do), and testing wo against ns blacked out the pixels
+beyond the shading terminator (tests/addon/test_smooth_normals.py).
+
+A material with a Lambertian lobe and a glossy one (the Principled BSDF's specular layer) has one frame in
+principled.BSDFRecord, so both lobes share the bent normal there: matching Cycles on those needs a second
+normal in the record (the diffuse lobe's), which belongs to bsdfs/principled.py.
+"""
+import numpy as np
+
+from ..bsdfs import principled
+from ..vec import dot
+
+
+def lambertian_materials(materials):
+    """(M,) bool: the materials whose only lobe is Lambert's (no glossy, metal, glass or transparent weight;
+    Materials.lobe_counts decides, so a lobe kind added there is counted here). Black and emission-only
+    materials count as Lambertian: their BSDF reflects nothing whatever the normal."""
+    rows = range(len(materials.albedo))
+    return np.array([sum(n for kind, n in materials.lobe_counts([m]).items() if kind != "diffuse") == 0
+                     for m in rows], bool)
+
+
+def prepare_bsdf(scene, si):
+    """The principled.BSDFRecord at each vertex of ``si``, built on the normal its material's lobes need.
+
+    Flat shading (no corner normals): ns = ng, nothing to bend (the record of principled.prepare as it is).
+    Smooth shading: rows of materials with a non-Lambertian lobe get ns bent by valid_reflection_normal (as
+    principled.prepare(ng=...) does); rows of purely Lambertian materials keep the interpolated ns, and where wo is
+    at or below it (the viewer past the shading terminator, still above the facet) the record is handed wo = ns:
+    Lambert's f = rho / pi is the same for every wo, so only the record's test of wo's side changes, a test that
+    Cycles' diffuse closure does not make. si.wo itself is untouched (MIS and the passes read it).
+    """
+    m, active = scene.materials, scene.active_lobes
+    if scene.corner_normals is None:
+        return principled.prepare(m, si.material, si.ns, si.wo, si.front, active)
+    lambert = scene.lambertian[si.material]
+    if not lambert.any():                   # every row bends: principled.prepare does it (the record as before)
+        return principled.prepare(m, si.material, si.ns, si.wo, si.front, active, ng=si.ng)
+    ns, wo = si.ns, si.wo
+    bend = np.flatnonzero(~lambert)
+    if len(bend):                           # bent here, so that prepare (ng=None) keeps every row's normal
+        ns = ns.copy()
+        ns[bend] = principled.valid_reflection_normal(ns[bend], si.ng[bend], wo[bend])
+    beyond = lambert & ~(dot(wo, ns) > 0.0)
+    if beyond.any():
+        wo = np.where(beyond[:, None], ns, wo)
+    return principled.prepare(m, si.material, ns, wo, si.front, active)
