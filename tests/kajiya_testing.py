@@ -41,6 +41,9 @@ CYCLES_MATCHED = {
     "device": "CPU", "pixel_filter_type": "BOX", "filter_width": 1.0, "use_denoising": False,
     "use_adaptive_sampling": False, "sample_clamp_direct": 0.0, "sample_clamp_indirect": 0.0,
     "light_sampling_threshold": 0.0, "blur_glossy": 0.0, "use_guiding": False, "sampling_pattern": "TABULATED_SOBOL",
+    # only max_bounces truncates, as in Kajiya: Cycles' per-kind defaults (diffuse 4, glossy 4) cut paths earlier
+    "diffuse_bounces": 1024, "glossy_bounces": 1024, "transmission_bounces": 1024, "volume_bounces": 1024,
+    "transparent_max_bounces": 1024,
 }
 
 
