@@ -37,6 +37,26 @@ def robust_extent(points):
     return float(np.max(hi - lo))
 
 
+def _triangle_geometry(rebased, finite, tris, chunk=1 << 20):
+    """Per triangle, from the float32 vertices (V, 3) Embree sees: (n (T, 3) float64 unnormalised normal e1 x e2,
+    its length (T,), the largest side of the bounding box (T,) in m, all vertices finite (T,) bool).
+    Worked in chunks of ``chunk`` triangles, so the float64 temporaries stay ~200 MB whatever the scene's size
+    (on the whole scene at once they cost ~200 B per triangle: 2.4 GB at 12 M triangles)."""
+    count = len(tris)
+    n, length, extent = np.empty((count, 3)), np.empty(count), np.empty(count)
+    finite_tri = np.empty(count, bool)
+    for a in range(0, count, chunk):
+        rows = slice(a, min(a + chunk, count))
+        v = np.take(rebased, tris[rows], axis=0).astype(np.float64)        # (C, 3, 3)
+        e1, e2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
+        n[rows] = np.stack([e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1], e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2],
+                            e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]], axis=1)
+        length[rows] = np.sqrt(np.einsum("ij,ij->i", n[rows], n[rows]))
+        extent[rows] = np.max(v.max(axis=1) - v.min(axis=1), axis=1)
+        finite_tri[rows] = np.take(finite, tris[rows]).all(axis=1)
+    return n, length, extent, finite_tri
+
+
 class Accel:
     """An Embree BVH over the scene's valid triangles, in the frame ``world - origin``."""
 
@@ -49,13 +69,7 @@ class Accel:
         tris = np.asarray(triangles, np.int64).reshape(-1, 3)
         # Validity and normals from the float32 vertices Embree sees, so the side of a surface is judged
         # consistently and a triangle that collapses in float32 is dropped too.
-        v = np.take(rebased, tris, axis=0).astype(np.float64)              # (T, 3, 3)
-        e1, e2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
-        n = np.stack([e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1], e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2],
-                      e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]], axis=1)
-        length = np.sqrt(np.einsum("ij,ij->i", n, n))
-        finite_tri = np.take(finite, tris).all(axis=1)
-        extent = np.max(v.max(axis=1) - v.min(axis=1), axis=1)             # (T,) largest side of each bbox
+        n, length, extent, finite_tri = _triangle_geometry(rebased, finite, tris)
         self.scene_extent = robust_extent(rebased[finite])
         far = finite_tri & (extent > FAR_ABSOLUTE)
         valid = finite_tri & ~far & (length > 0.0)
@@ -66,7 +80,7 @@ class Accel:
         self.far_extent = float(extent[far | outlier].max()) if self.n_far + self.n_outliers else 0.0
         self.tri_idx = np.flatnonzero(valid)                   # (T',) int64, scene triangle of each Embree prim
         self.in_bounds = ~outlier[valid]                       # (T',) bool: counts for the scene's bounds
-        self.vertices = np.ascontiguousarray(v[valid], np.float32)        # (T', 3, 3) float32, rebased
+        self.vertices = np.take(rebased, tris[valid], axis=0)  # (T', 3, 3) float32, rebased
         self.normals = n[valid] / length[valid][:, None]       # (T', 3) float64 unit geometric normals
         self.n_dropped = int(len(tris) - len(self.tri_idx))
         self.rays = 0                 # rays traced so far (closest-hit and shadow)
