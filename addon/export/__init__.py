@@ -14,19 +14,23 @@ class ExportReport:
     n_objects: int = 0
     n_instances: int = 0
     n_triangles: int = 0
+    cancelled: bool = False   # test_break() stopped the export: the geometry is empty
 
     def warn(self, message):
         if message not in self.warnings:
             self.warnings.append(message)
 
 
-def export_scene(b_depsgraph, width, height, test_break=None):
-    """Export the evaluated depsgraph; returns (core.Scene, core.Camera, ExportReport)."""
+def export_scene(b_depsgraph, width, height, test_break=None, progress=None):
+    """Export the evaluated depsgraph; returns (core.Scene, core.Camera, ExportReport).
+
+    test_break() is polled during the mesh export (every few thousand instances); progress(message) receives a
+    status line about twice a second while a large mesh export runs (mesh.export_meshes)."""
     from ...engine_core import Scene
 
     report = ExportReport()
     table = materials.MaterialTable(report)
-    geometry = mesh.export_meshes(b_depsgraph, table, report, test_break=test_break)
+    geometry = mesh.export_meshes(b_depsgraph, table, report, test_break=test_break, progress=progress)
     b_scene = b_depsgraph.scene
     core_camera = camera.export_camera(b_scene, b_depsgraph, width, height)
     core_world = world.export_world(b_scene.world, report)

@@ -1,11 +1,26 @@
 """Meshes from the evaluated depsgraph: every object instance (modifiers, particles, collection instances),
 triangulated by Blender's loop_triangles and read with foreach_get into NumPy (no Python loop per vertex or face).
+
+Export runs in two steps. Recording lists the placements (prototype, world matrix) in the depsgraph's order and
+reads each prototype's mesh once: geometry-nodes instances come in bulk from the GeometrySet attributes
+(``instance_transform``, ``.reference_index``, Blender 4.3+), everything else from one light loop over
+``depsgraph.object_instances``. Placing then transforms each prototype's arrays for all of its instances at once,
+in chunks of about CHUNK_TRIANGLES triangles, into arrays allocated once. Both routes give the same arrays, bit for
+bit (a test): the bulk route multiplies the nested matrices in float32 in Blender's own order.
 """
+import time
+from array import array
 from dataclasses import dataclass
 
 import numpy as np
 
 GEOMETRY_TYPES = {'MESH', 'CURVE', 'SURFACE', 'FONT', 'META'}
+CHECK_EVERY = 4096               # depsgraph instances between two test_break() calls (and progress checks)
+READS_PER_CHECK = 64             # mesh reads (to_mesh and foreach_get, ~0.1 ms each and more) between two calls
+CHUNK_TRIANGLES = 1 << 18        # triangles placed per NumPy batch: temporaries stay under glibc's 32 MB mmap
+                                 #   threshold, so they are reused instead of faulted in afresh every batch
+PROGRESS_SECONDS = 0.5           # at most two progress messages a second
+BULK = True                      # geometry-nodes instances through GeometrySet attributes where Blender has them
 
 
 @dataclass
@@ -28,6 +43,7 @@ class _ObjectMesh:
     slot_rows: np.ndarray      # (S,) int64 MaterialTable row per slot
     normals: np.ndarray        # (T, 3, 3) float32 object-space corner normals, None for a flat-shaded mesh
     uvs: np.ndarray            # (T, 3, 2) float32 active UV map per corner, None without a UV map
+    pass_index: float = 0.0    # the object's pass_index (a geometry-nodes instance reports its host's)
 
 
 def _read_mesh(b_obj, table):
@@ -36,39 +52,43 @@ def _read_mesh(b_obj, table):
     if b_mesh is None:
         return None
     try:
-        b_mesh.calc_loop_triangles()
-        nv, nt = len(b_mesh.vertices), len(b_mesh.loop_triangles)
-        if nt == 0:
-            return None
-        co = np.empty(nv * 3, np.float32)
-        b_mesh.vertices.foreach_get("co", co)
-        tri = np.empty(nt * 3, np.int32)
-        b_mesh.loop_triangles.foreach_get("vertices", tri)
-        slot = np.empty(nt, np.int32)
-        b_mesh.loop_triangles.foreach_get("material_index", slot)
-        domain, uv_layer = b_mesh.normals_domain, b_mesh.uv_layers.active
-        if domain == 'CORNER' or uv_layer is not None:           # per-corner data: which loop each corner is
-            loops = np.empty(nt * 3, np.int32)
-            b_mesh.loop_triangles.foreach_get("loops", loops)
-        normals = None                                           # 'FACE': every face flat, none needed
-        if domain == 'POINT':                                    # smooth everywhere: one normal per vertex
-            vn = np.empty(nv * 3, np.float32)
-            b_mesh.vertex_normals.foreach_get("vector", vn)
-            normals = np.take(vn.reshape(-1, 3), tri, axis=0).reshape(-1, 3, 3)
-        elif domain == 'CORNER':                                 # mixed flat/smooth, sharp edges, custom normals
-            corner = np.empty(len(b_mesh.loops) * 3, np.float32)
-            b_mesh.corner_normals.foreach_get("vector", corner)  # flat faces give their face normal
-            normals = np.take(corner.reshape(-1, 3), loops, axis=0).reshape(-1, 3, 3)
-        uvs = None
-        if uv_layer is not None:
-            uv = np.empty(len(b_mesh.loops) * 2, np.float32)
-            uv_layer.uv.foreach_get("vector", uv)
-            uvs = np.take(uv.reshape(-1, 2), loops, axis=0).reshape(-1, 3, 2)
-        slots = [s.material for s in b_obj.material_slots] or [None]
-        slot_rows = np.array([table.row(m) for m in slots], np.int64)
-        return _ObjectMesh(co.reshape(-1, 3), tri.reshape(-1, 3), slot, slot_rows, normals, uvs)
+        return _mesh_arrays(b_mesh, [s.material for s in b_obj.material_slots], b_obj.pass_index, table)
     finally:
         b_obj.to_mesh_clear()
+
+
+def _mesh_arrays(b_mesh, slot_materials, pass_index, table):
+    """_ObjectMesh of a Mesh with these slot materials, or None if it has no faces."""
+    b_mesh.calc_loop_triangles()
+    nv, nt = len(b_mesh.vertices), len(b_mesh.loop_triangles)
+    if nt == 0:
+        return None
+    co = np.empty(nv * 3, np.float32)
+    b_mesh.vertices.foreach_get("co", co)
+    tri = np.empty(nt * 3, np.int32)
+    b_mesh.loop_triangles.foreach_get("vertices", tri)
+    slot = np.empty(nt, np.int32)
+    b_mesh.loop_triangles.foreach_get("material_index", slot)
+    domain, uv_layer = b_mesh.normals_domain, b_mesh.uv_layers.active
+    if domain == 'CORNER' or uv_layer is not None:           # per-corner data: which loop each corner is
+        loops = np.empty(nt * 3, np.int32)
+        b_mesh.loop_triangles.foreach_get("loops", loops)
+    normals = None                                           # 'FACE': every face flat, none needed
+    if domain == 'POINT':                                    # smooth everywhere: one normal per vertex
+        vn = np.empty(nv * 3, np.float32)
+        b_mesh.vertex_normals.foreach_get("vector", vn)
+        normals = np.take(vn.reshape(-1, 3), tri, axis=0).reshape(-1, 3, 3)
+    elif domain == 'CORNER':                                 # mixed flat/smooth, sharp edges, custom normals
+        corner = np.empty(len(b_mesh.loops) * 3, np.float32)
+        b_mesh.corner_normals.foreach_get("vector", corner)  # flat faces give their face normal
+        normals = np.take(corner.reshape(-1, 3), loops, axis=0).reshape(-1, 3, 3)
+    uvs = None
+    if uv_layer is not None:
+        uv = np.empty(len(b_mesh.loops) * 2, np.float32)
+        uv_layer.uv.foreach_get("vector", uv)
+        uvs = np.take(uv.reshape(-1, 2), loops, axis=0).reshape(-1, 3, 2)
+    slot_rows = np.array([table.row(m) for m in slot_materials or [None]], np.int64)
+    return _ObjectMesh(co.reshape(-1, 3), tri.reshape(-1, 3), slot, slot_rows, normals, uvs, float(pass_index))
 
 
 def _prototype_key(b_obj):
@@ -82,78 +102,351 @@ def _prototype_key(b_obj):
     return b_obj.original.as_pointer(), b_obj.data.as_pointer()
 
 
-def export_meshes(b_depsgraph, table, report, test_break=None):
-    """All visible geometry of the depsgraph in world space (float64). Instances of one mesh share one read
-    (report.n_objects counts reads, report.n_instances the placed copies)."""
-    cache = {}          # instances share one read per _prototype_key
-    positions, triangles, material_idx, normals, object_index, uvs = [], [], [], [], [], []
-    n_vertices = 0
-    for inst in b_depsgraph.object_instances:
-        b_obj = inst.object
-        if b_obj.type not in GEOMETRY_TYPES:
-            continue
-        if not inst.is_instance and not inst.show_self:
-            continue
-        if test_break is not None and test_break():
-            break
-        key = _prototype_key(b_obj)
-        if inst.is_instance and key in cache:
-            data = cache[key]
-        else:
-            data = _read_mesh(b_obj, table)
-            if inst.is_instance:
-                cache[key] = data
-            report.n_objects += 1
+class _Prototypes:
+    """The meshes read so far (one read per _prototype_key for instances, one per object otherwise); ids index
+    ``meshes``, -1 for geometry without faces. ``tick`` is polled every READS_PER_CHECK reads."""
+
+    def __init__(self, table, report, tick):
+        self.table, self.report, self.tick = table, report, tick
+        self.meshes, self._ids = [], {}
+
+    def _add(self, data):
+        self.report.n_objects += 1
+        if self.report.n_objects % READS_PER_CHECK == 0:
+            self.tick(lambda: f"Exporting: {self.report.n_objects:,} meshes read")
         if data is None:
-            continue
-        report.n_instances += 1
-        m = np.array(inst.matrix_world, np.float64)
-        positions.append(data.co.astype(np.float64) @ m[:3, :3].T + m[:3, 3])
-        normals.append(None if data.normals is None else _transform_normals(data.normals, m[:3, :3]))
-        object_index.append(np.full(len(data.tri), float(b_obj.pass_index)))
-        uvs.append(data.uvs)
-        triangles.append(data.tri.astype(np.int64) + n_vertices)
-        material_idx.append(data.slot_rows[np.clip(data.slot, 0, len(data.slot_rows) - 1)])
-        n_vertices += len(data.co)
-    if not positions:
+            return -1
+        self.meshes.append(data)
+        return len(self.meshes) - 1
+
+    def of_object(self, b_obj, shared):
+        if not shared:
+            return self._add(_read_mesh(b_obj, self.table))
+        key = _prototype_key(b_obj)
+        if key not in self._ids:
+            self._ids[key] = self._add(_read_mesh(b_obj, self.table))
+        return self._ids[key]
+
+    def of_mesh(self, b_host, b_mesh):
+        """A mesh of the host's geometry-nodes instances: the loop's temporary object has the host as original,
+        the mesh as data and the mesh's materials as slots (hosts with object-linked slots take the loop)."""
+        key = b_host.original.as_pointer(), b_mesh.as_pointer()
+        if key not in self._ids:
+            self._ids[key] = self._add(_mesh_arrays(b_mesh, list(b_mesh.materials), b_host.pass_index, self.table))
+        return self._ids[key]
+
+
+class _Cancelled(Exception):
+    pass
+
+
+class _Ticker:
+    """test_break() and the optional progress(message) every CHECK_EVERY instances (progress at most every
+    PROGRESS_SECONDS); raises _Cancelled when test_break() says so."""
+
+    def __init__(self, test_break, progress):
+        self.test_break, self.progress = test_break, progress
+        self.last = time.perf_counter()
+
+    def __call__(self, message):
+        if self.test_break is not None and self.test_break():
+            raise _Cancelled
+        if self.progress is not None and time.perf_counter() - self.last >= PROGRESS_SECONDS:
+            self.last = time.perf_counter()
+            self.progress(message())
+
+
+def export_meshes(b_depsgraph, table, report, test_break=None, progress=None):
+    """All visible geometry of the depsgraph in world space (float64), in the depsgraph's instance order.
+    Instances of one mesh share one read (report.n_objects counts reads, report.n_instances the placed copies).
+
+    test_break() is polled every CHECK_EVERY instances and between batches; when it returns True the export stops
+    with report.cancelled set and no geometry. progress(message) gets a status line such as "Exporting: placing
+    1,000,000 instances, 40 %" about every PROGRESS_SECONDS."""
+    tick = _Ticker(test_break, progress)
+    protos = _Prototypes(table, report, tick)
+    try:
+        placed = _record_bulk(b_depsgraph, protos) if BULK else None
+        if placed is None:
+            placed = _record_loop(b_depsgraph, protos, tick)
+        geometry = _place(protos.meshes, *placed, tick)
+    except _Cancelled:
+        report.cancelled = True
+        geometry = None
+    if geometry is None:
         return MeshArrays(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64), np.zeros((0, 3, 3)))
-    positions, per_instance = np.concatenate(positions), triangles     # per_instance: each instance's rows
-    corner_normals = None
-    if any(n is not None for n in normals):     # flat meshes beside smooth ones: their corners take the face normal
-        corner_normals = np.concatenate([_face_normals(positions, tri) if n is None else n
-                                         for n, tri in zip(normals, per_instance)])
-    corner_uvs = None
-    if any(uv is not None for uv in uvs):
-        corner_uvs = np.concatenate([np.zeros((len(tri), 3, 2), np.float32) if uv is None else uv
-                                     for uv, tri in zip(uvs, per_instance)])
-    geometry = MeshArrays(positions, np.concatenate(per_instance), np.concatenate(material_idx), corner_normals,
-                          np.concatenate(object_index), corner_uvs)
+    report.n_instances = len(placed[0])
     report.n_triangles = len(geometry.triangles)
     return geometry
 
 
-def _transform_normals(normals, linear):
-    """Object-space unit normals (T, 3, 3) to world space by the inverse transpose of ``linear``; unit length,
-    float32. A rotation with uniform scale keeps their lengths equal, so one scalar renormalises them."""
+def _record_loop(b_depsgraph, protos, tick):
+    """(proto (N,) int32, world (N, 3, 4) float32) from depsgraph.object_instances; per instance only a key
+    lookup and the matrix's three rows (a mathutils Matrix must not outlive its iteration step: copy it)."""
+    ids, rows = array('i'), array('f')
+    for n, inst in enumerate(b_depsgraph.object_instances):
+        if n % CHECK_EVERY == 0:
+            tick(lambda: f"Exporting: {n:,} object instances")
+        b_obj = inst.object
+        if b_obj.type not in GEOMETRY_TYPES:
+            continue
+        shared = inst.is_instance
+        if not shared and not inst.show_self:
+            continue
+        pid = protos.of_object(b_obj, shared)
+        if pid < 0:
+            continue
+        m = inst.matrix_world
+        ids.append(pid)
+        rows.extend(m[0])
+        rows.extend(m[1])
+        rows.extend(m[2])
+    return np.frombuffer(ids, np.int32), np.frombuffer(rows, np.float32).reshape(-1, 3, 4)
+
+
+def _record_bulk(b_depsgraph, protos):
+    """Like _record_loop without a Python step per instance, or None where Blender lacks GeometrySet (4.2) or
+    the scene has instances the bulk route does not expand (_bulk_objects). Meshes are read in the order the loop
+    first meets them, so the MaterialTable's rows come in the same order too."""
+    objects = _bulk_objects(b_depsgraph)
+    if objects is None:
+        return None
+    parts, start = [], 0
+    for b_obj, b_geometry, own, instances in objects:    # depsgraph.objects: only objects that show themselves
+        if own:
+            parts.append((np.array([protos.of_object(b_obj, False)]), _world(b_obj)[None], np.array([start])))
+            start += 1
+        if instances:
+            pid, world, _, slot, count = _expand(b_geometry, _world(b_obj)[None], b_obj, protos)
+            parts.append((pid, world, start + slot))
+            start += count
+    if not parts:
+        return np.zeros(0, np.int32), np.zeros((0, 3, 4), np.float32)
+    pid = np.concatenate([p for p, _, _ in parts])
+    order = np.argsort(np.concatenate([s for _, _, s in parts]))
+    order = order[pid[order] >= 0]
+    world = parts[0][1][:, :3] if len(parts) == 1 else np.concatenate([w[:, :3] for _, w, _ in parts])
+    return pid[order].astype(np.int32), world[order]
+
+
+def _bulk_objects(b_depsgraph):
+    """[(evaluated object, its GeometrySet, whether to export its own mesh, whether it has instances)] in the
+    depsgraph's order when every instance in the scene comes from geometry nodes and is a mesh or a plain object;
+    None otherwise (and on Blender 4.2).
+
+    depsgraph.objects leaves out the objects that do not show themselves, and with them their instances: an
+    instancer with "Show Instancer" off, or an emitter with "Show Emitter" off, sends the scene to the loop."""
+    objects = list(b_depsgraph.objects)
+    if not objects or not hasattr(objects[0], "evaluated_geometry"):
+        return None
+    instancer_shown = "show_instancer_for_viewport" if b_depsgraph.mode == 'VIEWPORT' else "show_instancer_for_render"
+    if any(b_id.id_type == 'OBJECT' and (_makes_duplis(b_id) or not getattr(b_id, instancer_shown))
+           for b_id in b_depsgraph.ids):
+        return None
+    out = []
+    for b_obj in objects:
+        own = b_obj.type in GEOMETRY_TYPES        # a curves or point cloud host places instances, not itself
+        b_geometry = _geometry(b_obj)             # None for cameras, lights, empties
+        if b_geometry is None and own:
+            return None
+        instances = b_geometry is not None and b_geometry.instances_pointcloud() is not None
+        if instances and (any(s.link == 'OBJECT' for s in b_obj.material_slots) or not _expandable(b_geometry)):
+            return None          # object-linked slots override the instances' materials: the loop knows how
+        if own or instances:
+            out.append((b_obj, b_geometry, own, instances))
+    return out
+
+
+def _makes_duplis(b_obj):
+    """Collection, vertex, face or particle instancing: only object_instances expands these."""
+    return b_obj.is_instancer or len(b_obj.particle_systems) > 0 or b_obj.instance_type != 'NONE'
+
+
+def _geometry(b_obj):
     try:
-        normal_matrix = np.linalg.inv(linear).T
-    except np.linalg.LinAlgError:              # a zero scale: the geometry is flat anyway
-        normal_matrix = np.eye(3)
-    n = normals.reshape(-1, 3) @ normal_matrix.T.astype(np.float32)
-    gram = normal_matrix @ normal_matrix.T
-    scale2 = gram[0, 0]
-    if scale2 > 0.0 and np.allclose(gram, scale2 * np.eye(3), rtol=1e-6, atol=0.0):
-        n /= np.float32(np.sqrt(scale2))
-    else:
-        length = np.sqrt(np.einsum("ij,ij->i", n, n))[:, None]
-        n /= np.where(length > 0.0, length, 1.0)
-    return n.reshape(-1, 3, 3)
+        return b_obj.evaluated_geometry()
+    except (TypeError, RuntimeError):
+        return None
+
+
+def _expandable(b_geometry):
+    """Whether _expand can place every instance of this GeometrySet: meshes, nested GeometrySets, and objects
+    that have no instances of their own (not collections)."""
+    points = b_geometry.instances_pointcloud()
+    if points is None:
+        return True
+    if any(points.attributes.get(name) is None for name in ("instance_transform", ".reference_index")):
+        return False
+    for ref in b_geometry.instance_references():
+        kind = type(ref).__name__
+        if kind == 'Object':
+            inner = _geometry(ref)                # an object's own instances would be nested duplis
+            if _makes_duplis(ref) or (inner is None and ref.type in GEOMETRY_TYPES) or (
+                    inner is not None and inner.instances_pointcloud() is not None):
+                return False
+        elif kind != 'GeometrySet' or not _expandable(ref):
+            return False
+    return True
+
+
+def _expand(b_geometry, parents, b_host, protos):
+    """The instances of a GeometrySet under each of ``parents`` (P, 4, 4) float32 world matrices, in the order of
+    Blender's dupli list: instance after instance, each one's mesh before its own nested instances.
+
+    Returns (proto (n,), world (n, 4, 4) float32, parent (n,) row of ``parents``, slot (n,) position in that
+    parent's run, count = the run's length); prototype -1 marks an instance without faces."""
+    points = b_geometry.instances_pointcloud()
+    n = len(points.points)
+    local = _attribute(points, "instance_transform", 16, np.float32).reshape(n, 4, 4).transpose(0, 2, 1)
+    ref_idx = _attribute(points, ".reference_index", 1, np.int32)
+    world = _blender_mul(parents, local)                            # (P, n, 4, 4)
+    refs = b_geometry.instance_references()
+    by_ref = np.argsort(ref_idx, kind="stable")                     # instances grouped by reference
+    used, first, counts = np.unique(ref_idx, return_index=True, return_counts=True)
+    ends = np.cumsum(counts)
+    size = np.zeros(len(refs), np.int64)                            # placements one instance of each ref makes
+    parts = []                                                      # (rows, proto, world, (P, rows) index, slot)
+    for g in np.argsort(first):                                     # refs in the order the loop meets them
+        r, rows = used[g], by_ref[ends[g] - counts[g]:ends[g]]
+        ref = refs[r]
+        sub_world = (world if len(rows) == n else world[:, rows]).reshape(-1, 4, 4)   # one reference: a view
+        grid = np.arange(len(sub_world))
+        if type(ref).__name__ == 'Object':
+            if ref.type in GEOMETRY_TYPES:
+                parts.append((rows, np.full(len(grid), protos.of_object(ref, True)), sub_world, grid, 0))
+                size[r] = 1
+            continue
+        if ref.mesh is not None:
+            parts.append((rows, np.full(len(grid), protos.of_mesh(b_host, ref.mesh)), sub_world, grid, 0))
+            size[r] = 1
+        if ref.instances_pointcloud() is not None:
+            pid, w, parent, slot, count = _expand(ref, sub_world, b_host, protos)
+            parts.append((rows, pid, w, parent, size[r] + slot))
+            size[r] += count
+    per_instance = size[ref_idx]
+    base = np.cumsum(per_instance) - per_instance                   # (n,) each instance's first slot
+    if not parts:
+        return np.zeros(0, np.int64), np.zeros((0, 4, 4), np.float32), np.zeros(0, np.int64), np.zeros(0, np.int64), 0
+    parent, slot = [], []
+    for rows, _, _, flat, s in parts:
+        p, j = np.divmod(flat, len(rows))
+        parent.append(p)
+        slot.append(base[rows[j]] + s)
+    return (np.concatenate([q[1] for q in parts]), np.concatenate([q[2] for q in parts]), np.concatenate(parent),
+            np.concatenate(slot), int(per_instance.sum()))
+
+
+def _attribute(points, name, width, dtype):
+    attribute = points.attributes[name]
+    out = np.empty(len(attribute.data) * width, dtype)
+    attribute.data.foreach_get("value", out)
+    return out
+
+
+def _world(b_obj):
+    return np.array(b_obj.matrix_world, np.float32)
+
+
+def _blender_mul(a, b):
+    """Every a[p] @ b[i] for float32 matrices a (P, 4, 4), b (n, 4, 4): (P, n, 4, 4), summed as Blender's float4x4
+    product does (SSE: (a0 b0 + a1 b1) + (a2 b2 + a3 b3)), so nested instance matrices equal the ones
+    object_instances reports, bit for bit."""
+    a, b = a[:, None], b[None]
+    out = np.multiply(a[..., :, 0:1], b[..., 0:1, :])
+    term = np.multiply(a[..., :, 1:2], b[..., 1:2, :])
+    out += term
+    np.multiply(a[..., :, 2:3], b[..., 2:3, :], out=term)
+    term += a[..., :, 3:4] * b[..., 3:4, :]
+    out += term
+    return out
+
+
+def _place(meshes, proto, world, tick):
+    """MeshArrays of the placements (proto (N,), world (N, 3, 4) float32) in their order, or None if there are
+    none. Each prototype is transformed for a batch of its instances at once (broadcast over (k, V, 3))."""
+    if len(proto) == 0:
+        return None
+    n_vert = np.array([len(m.co) for m in meshes], np.int64)[proto]
+    n_tri = np.array([len(m.tri) for m in meshes], np.int64)[proto]
+    v_off, t_off = np.cumsum(n_vert) - n_vert, np.cumsum(n_tri) - n_tri
+    used = np.unique(proto)
+    smooth = any(meshes[p].normals is not None for p in used)
+    textured = any(meshes[p].uvs is not None for p in used)
+    V, T = int(n_vert.sum()), int(n_tri.sum())
+    out = MeshArrays(np.empty((V, 3)), np.empty((T, 3), np.int64), np.empty(T, np.int64),
+                     np.empty((T, 3, 3), np.float32) if smooth else None, np.empty(T),
+                     np.empty((T, 3, 2), np.float32) if textured else None)
+    order = np.argsort(proto, kind="stable")
+    bounds = np.searchsorted(proto[order], used, side="right")
+    done, total = 0, len(proto)
+    for p, lo, hi in zip(used, np.r_[0, bounds[:-1]], bounds):
+        mesh = meshes[p]
+        step = max(1, CHUNK_TRIANGLES // len(mesh.tri))
+        for c0 in range(lo, hi, step):
+            tick(lambda: f"Exporting: placing {total:,} instances, {100 * done // total} %")
+            idx = order[c0:min(c0 + step, hi)]
+            _place_batch(mesh, world[idx].astype(np.float64), v_off[idx], t_off[idx], out)
+            done += len(idx)
+    return out
+
+
+def _place_batch(mesh, m, v_off, t_off, out):
+    """Write k instances of one mesh (world matrices m (k, 3, 4) float64, first vertex and triangle rows v_off,
+    t_off (k,)) into ``out``: per instance the same arithmetic as one 2-D product each, so the same bits.
+    Consecutive instances (the usual case) are written in place, without temporaries."""
+    k, nv, nt = len(m), len(mesh.co), len(mesh.tri)
+    linear = m[:, :, :3]
+    co = mesh.co.astype(np.float64)
+    if k == 1 or (np.all(np.diff(v_off) == nv) and np.all(np.diff(t_off) == nt)):
+        v_rows, t_rows = slice(v_off[0], v_off[0] + k * nv), slice(t_off[0], t_off[0] + k * nt)
+        pos = out.positions[v_rows].reshape(k, nv, 3)
+        np.matmul(co, linear.transpose(0, 2, 1), out=pos)
+        pos += m[:, None, :, 3]
+        np.add(mesh.tri, v_off[:, None, None], out=out.triangles[t_rows].reshape(k, nt, 3))
+    else:                               # instances of several meshes interleaved: scatter
+        v_rows = (v_off[:, None] + np.arange(nv)).ravel()
+        t_rows = (t_off[:, None] + np.arange(nt)).ravel()
+        pos = np.matmul(co, linear.transpose(0, 2, 1)) + m[:, None, :, 3]                # (k, V, 3)
+        out.positions[v_rows] = pos.reshape(-1, 3)
+        out.triangles[t_rows] = (mesh.tri + v_off[:, None, None]).reshape(-1, 3)
+    out.material_idx[t_rows] = np.tile(mesh.slot_rows[np.clip(mesh.slot, 0, len(mesh.slot_rows) - 1)], k)
+    out.object_index[t_rows] = mesh.pass_index
+    if out.normals is not None:         # flat meshes beside smooth ones: their corners take the face normal
+        out.normals[t_rows] = (_face_normals(pos, mesh.tri) if mesh.normals is None
+                               else _transform_normals(mesh.normals, linear)).reshape(-1, 3, 3)
+    if out.uvs is not None:
+        out.uvs[t_rows] = 0.0 if mesh.uvs is None else np.broadcast_to(mesh.uvs, (k, nt, 3, 2)).reshape(-1, 3, 2)
+
+
+def _transform_normals(normals, linear):
+    """Object-space unit normals (T, 3, 3) to world space by the inverse transpose of each ``linear`` (k, 3, 3)
+    float64: (k, T, 3, 3) float32 of unit length. A rotation with uniform scale keeps their lengths equal, so one
+    scalar renormalises them; a singular matrix (a zero scale: the geometry is flat anyway) leaves them as they are
+    (also below about 1e-100, where the determinant underflows)."""
+    inverse = np.broadcast_to(np.eye(3), linear.shape).copy()
+    invertible = np.linalg.det(linear) != 0.0
+    if invertible.any():
+        inverse[invertible] = np.linalg.inv(linear[invertible])
+    normal_matrix = inverse.transpose(0, 2, 1)
+    n = np.matmul(normals.reshape(-1, 3), inverse.astype(np.float32))                              # (k, 3T, 3)
+    gram = np.matmul(normal_matrix, normal_matrix.transpose(0, 2, 1))
+    scale2 = gram[:, 0, 0]
+    uniform = (scale2 > 0.0) & np.isclose(gram, scale2[:, None, None] * np.eye(3), rtol=1e-6, atol=0.0).all((1, 2))
+    if uniform.any():
+        n[uniform] /= np.sqrt(scale2[uniform]).astype(np.float32)[:, None, None]
+    if not uniform.all():
+        rest = n[~uniform]
+        length = np.sqrt(np.einsum("kij,kij->ki", rest, rest))[..., None]
+        rest /= np.where(length > 0.0, length, 1.0)
+        n[~uniform] = rest
+    return n.reshape(len(linear), -1, 3, 3)
 
 
 def _face_normals(positions, tri):
-    """(T, 3, 3) float32: each triangle's unit geometric normal at its three corners (flat shading)."""
-    v = np.take(positions, tri, axis=0)
+    """(k, T, 3, 3) float32: each triangle's unit geometric normal at its three corners (flat shading), for the
+    world positions (k, V, 3) of k copies of one mesh."""
+    v = positions[:, tri].reshape(-1, 3, 3)
     n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
     length = np.linalg.norm(n, axis=1, keepdims=True)
     n = (n / np.where(length > 0.0, length, 1.0)).astype(np.float32)
-    return np.repeat(n[:, None, :], 3, axis=1)
+    return np.repeat(n[:, None, :], 3, axis=1).reshape(len(positions), -1, 3, 3)

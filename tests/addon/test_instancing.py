@@ -201,3 +201,151 @@ def test_geometry_nodes_cubes_and_cones_render(kajiya, tmp_path):
             assert side[0] > 0.5 > 0.2 > side[2], (x, side)
             assert np.allclose(corner, 1.0, atol=1e-6), (x, corner)
     assert sorted(truth.values()) == ["cone", "cone", "cube", "cube"]
+
+
+# --- Instancing at scale --------------------------------------------------------------------------------------------
+# Many instances are recorded in bulk (geometry-nodes instances from the GeometrySet attributes on Blender 4.3+, a
+# light loop over object_instances otherwise) and placed per mesh with NumPy: the arrays must still be Blender's.
+
+GRID = (100, 50)    # points of the Mesh Grid: 5000 instances
+
+
+def _many_instancer():
+    """A transformed host whose geometry-nodes modifier puts, on a 100 x 50 grid of points 1 apart, randomly
+    rotated and scaled instances picked at random between a smooth ico sphere made by the nodes (20 triangles,
+    material "red") and an existing cube object (12 triangles, material "blue") instanced through Object Info:
+    two kinds of instance reference, one of them nested."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.mesh.primitive_cube_add(size=0.6, location=(0.0, 0.0, -50.0))
+    cube = bpy.context.active_object
+    cube.data.materials.append(_diffuse("blue", (0.0, 0.0, 0.0)))
+    host = bpy.data.objects.new("instancer", bpy.data.meshes.new("host"))
+    host.location, host.rotation_euler, host.scale = (0.5, -0.25, 0.0), (0.0, 0.0, 0.1), (1.0, 1.0, 1.0)
+    bpy.context.scene.collection.objects.link(host)
+    tree = bpy.data.node_groups.new("many", 'GeometryNodeTree')
+    tree.interface.new_socket("Geometry", in_out='OUTPUT', socket_type='NodeSocketGeometry')
+    host.modifiers.new("instancing", 'NODES').node_group = tree
+    nodes, links = tree.nodes, tree.links
+    grid = nodes.new("GeometryNodeMeshGrid")
+    _input(grid, "Vertices X").default_value, _input(grid, "Vertices Y").default_value = GRID
+    _input(grid, "Size X").default_value, _input(grid, "Size Y").default_value = GRID[0] - 1.0, GRID[1] - 1.0
+    ico = nodes.new("GeometryNodeMeshIcoSphere")
+    _input(ico, "Radius").default_value, _input(ico, "Subdivisions").default_value = 0.4, 1
+    smooth, set_mat = nodes.new("GeometryNodeSetShadeSmooth"), nodes.new("GeometryNodeSetMaterial")
+    _input(set_mat, "Material").default_value = _diffuse("red", (0.0, 0.0, 0.0))
+    links.new(ico.outputs["Mesh"], smooth.inputs[0])
+    links.new(smooth.outputs[0], _input(set_mat, "Geometry"))
+    info = nodes.new("GeometryNodeObjectInfo")
+    _input(info, "Object").default_value = cube
+    _input(info, "As Instance").default_value = True
+    prototypes = nodes.new("GeometryNodeGeometryToInstance")
+    links.new(set_mat.outputs[0], prototypes.inputs[0])
+    links.new(info.outputs["Geometry"], prototypes.inputs[0])
+    on_points = nodes.new("GeometryNodeInstanceOnPoints")
+    links.new(grid.outputs["Mesh"], _input(on_points, "Points"))
+    links.new(prototypes.outputs[0], _input(on_points, "Instance"))
+    _input(on_points, "Pick Instance").default_value = True
+    pick = nodes.new("FunctionNodeRandomValue")
+    pick.data_type = 'INT'
+    next(s for s in pick.inputs if s.name == "Max" and s.type == 'INT').default_value = 1
+    links.new(next(s for s in pick.outputs if s.type == 'INT' and s.enabled), _input(on_points, "Instance Index"))
+    turn, size = nodes.new("FunctionNodeRandomValue"), nodes.new("FunctionNodeRandomValue")
+    turn.data_type = size.data_type = 'FLOAT_VECTOR'
+    next(s for s in size.inputs if s.name == "Min" and s.type == 'VECTOR').default_value = (0.6, 0.6, 0.6)
+    links.new(turn.outputs[0], _input(on_points, "Rotation"))
+    links.new(size.outputs[0], _input(on_points, "Scale"))
+    links.new(on_points.outputs[0], nodes.new("NodeGroupOutput").inputs[0])
+    cam = _top_camera()
+    cam.data.ortho_scale, cam.location = 16.0, (0.0, 0.0, 10.0)    # 16 x 8 units of the grid around its middle
+    return host
+
+
+def _instance_truth():
+    """Blender's own account of every mesh it shows, in depsgraph order: (is_instance, matrix_world as a mathutils
+    copy, the mesh's vertices (V, 3) in object space, loop-triangle count); independent of the exporter. Here
+    that is the cube object itself, then the 5000 instances (the host has no faces)."""
+    out = []
+    for inst in bpy.context.evaluated_depsgraph_get().object_instances:
+        if inst.object.type != 'MESH' or (not inst.is_instance and not inst.show_self):
+            continue
+        mesh = inst.object.data
+        mesh.calc_loop_triangles()
+        if len(mesh.loop_triangles):
+            co = np.empty(len(mesh.vertices) * 3, np.float32)
+            mesh.vertices.foreach_get("co", co)
+            out.append((inst.is_instance, inst.matrix_world.copy(), co.reshape(-1, 3), len(mesh.loop_triangles)))
+    return out
+
+
+def test_five_thousand_instances_of_two_meshes_are_blenders(kajiya, monkeypatch):
+    from kajiya.addon.export import mesh
+    _many_instancer()
+    bulk = hasattr(bpy.types.Object, "evaluated_geometry")
+    if bulk:                # Blender 4.3+: no Python step per instance (the loop would fail the export)
+        monkeypatch.setattr(mesh, "_record_loop", lambda *a: pytest.fail("bulk route not taken"))
+    scene, _, report = _export()
+    monkeypatch.undo()
+    truth = _instance_truth()
+    n_tri = [t for is_instance, _, _, t in truth if is_instance]
+    assert len(n_tri) == GRID[0] * GRID[1] and len(truth) == report.n_instances == len(n_tri) + 1   # + the cube
+    assert sorted(set(n_tri)) == [12, 20] and min(n_tri.count(12), n_tri.count(20)) > 2000   # both picked
+    assert len(scene.triangles) == report.n_triangles == sum(t for *_, t in truth)
+    # sampled instances: their vertices are Blender's matrix_world times Blender's mesh, in depsgraph order
+    first = np.cumsum([0] + [len(co) for _, _, co, _ in truth])
+    assert len(scene.positions) == first[-1]
+    for i in np.random.default_rng(1).choice(len(truth), 25, replace=False):
+        _, matrix, co, _ = truth[i]
+        expected = [tuple(matrix @ Vector(v)) for v in co]
+        assert np.allclose(scene.positions[first[i]:first[i + 1]], expected, atol=2e-5), i
+    names = np.array(scene.materials.names)[scene.material_idx]
+    assert np.sum(names == "red") == 20 * n_tri.count(20)
+    assert np.sum(names == "blue") == 12 * (n_tri.count(12) + 1)
+    assert scene.normals is not None and np.allclose(np.linalg.norm(scene.normals, axis=2), 1.0, atol=1e-5)
+    # the loop over object_instances gives the same arrays bit for bit (on 4.2 both runs take it)
+    monkeypatch.setattr(mesh, "BULK", False)
+    loop, _, loop_report = _export()
+    for name in ("positions", "triangles", "material_idx", "normals", "object_index"):
+        assert np.array_equal(getattr(scene, name), getattr(loop, name)), name
+    assert (loop_report.n_objects, loop_report.n_instances) == (report.n_objects, report.n_instances)
+
+
+def test_five_thousand_instances_render_where_cycles_does(kajiya, tmp_path):
+    """Black instances on a white world seen from above: Kajiya covers the pixels Cycles covers."""
+    from kajiya_testing import render_cycles
+    _many_instancer()
+    b_scene = bpy.context.scene
+    world = bpy.data.worlds.new("white")
+    background = next(n for n in node_tree(world).nodes if n.type == 'BACKGROUND')
+    background.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    b_scene.world = world
+    b_scene.render.resolution_x, b_scene.render.resolution_y, b_scene.render.resolution_percentage = 128, 64, 100
+    b_scene.render.engine = 'KAJIYA'
+    b_scene.kajiya.samples = 8
+    ours = render_to_exr(b_scene, tmp_path / "kajiya.exr")[..., :3].mean(axis=2)
+    theirs = render_cycles(b_scene, tmp_path / "cycles.exr", samples=8)[..., :3].mean(axis=2)
+    covered = theirs < 0.5
+    assert 0.1 < covered.mean() < 0.9, covered.mean()             # instances and world both in view
+    assert np.mean((ours < 0.5) != covered) < 0.03, np.mean((ours < 0.5) != covered)
+
+
+def test_export_polls_test_break_and_reports_progress(kajiya, monkeypatch):
+    """test_break is polled every few thousand instances and between batches (not per instance); when it says
+    stop, the export ends with no geometry and report.cancelled; progress gets status lines."""
+    from kajiya.addon.export import mesh
+    _many_instancer()
+    monkeypatch.setattr(mesh, "PROGRESS_SECONDS", 0.0)
+    monkeypatch.setattr(mesh, "CHUNK_TRIANGLES", 20 * 1000)
+    for bulk in (True, False):
+        monkeypatch.setattr(mesh, "BULK", bulk)
+        polls, messages = [], []
+        scene, _, report = _export_with(lambda: polls.append(1) and False, messages.append)
+        assert len(scene.triangles) == report.n_triangles > 0 and not report.cancelled
+        assert 3 <= len(polls) <= 30, len(polls)                   # ~5000 / 1000 batches, + 5000 / 4096 loop steps
+        assert messages and all(m.startswith("Exporting") for m in messages), messages[:3]
+        scene, _, report = _export_with(lambda: True, None)
+        assert report.cancelled and len(scene.triangles) == 0 and report.n_triangles == 0
+
+
+def _export_with(test_break, progress):
+    from kajiya.addon.export import export_scene
+    return export_scene(bpy.context.evaluated_depsgraph_get(), 16, 16, test_break=test_break, progress=progress)
