@@ -85,13 +85,24 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
             raise ImportError(_missing_dependency(exc)) from exc
 
         start = time.perf_counter()
-        self.update_stats("", "Kajiya | Exporting scene")
-        scene, camera, report = export_scene(depsgraph, width, height, test_break=self._should_stop)
+        limit = float(b_scene.kajiya.time_limit)
+
+        def export_break():          # Esc / Ctrl-C, or the time limit, which counts the export too
+            return self._should_stop() or (limit > 0 and time.perf_counter() - start >= limit)
+
+        self._status("Exporting scene")
+        scene, camera, report = export_scene(depsgraph, width, height, test_break=export_break,
+                                             progress=self._status)
         for message in report.warnings:
             self.report({'WARNING'}, message)
         if self._should_stop():
             return
+        if report.cancelled:
+            self._fail(f"Kajiya: the time limit ({limit:g} s) ran out while exporting the scene: nothing rendered")
+            return
         settings = b_scene.kajiya.to_core(b_scene)
+        if settings.time_limit > 0:          # what the export left of the limit (Cycles' excludes its sync)
+            settings.time_limit = max(settings.time_limit - (time.perf_counter() - start), 1e-3)
         settings.aovs, settings.bounce_passes = passes.core_request(specs)
         if any(spec.name == "Std Error" for spec in specs):
             # two independently scrambled halves: an honest error for stratified samples (measured: +7 % MSE on
@@ -148,6 +159,15 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
         print(f"Kajiya: {_sample_text(settings, stats)}{' (cancelled)' if stats.cancelled else ''}, "
               f"{stats.paths} paths in {stats.seconds:.2f} s "
               f"({stats.paths / max(stats.seconds, 1e-9):.0f} paths/s), {summary}", flush=True)
+
+    def _status(self, text):
+        """A status line: "Kajiya | text" in the application's status bar; "Kajiya: text" on stdout (flushed) in
+        batch renders, where bpy 4.2 would print every update_stats call as its own line anyway (and "Kajiya |"
+        lines are the progress lines)."""
+        if bpy.app.background:
+            print(f"Kajiya: {text}", flush=True)
+        else:
+            self.update_stats("", f"Kajiya | {text}")
 
     def _fail(self, message):
         self.report({'ERROR'}, message)

@@ -46,8 +46,8 @@ class KajiyaRenderSettings(bpy.types.PropertyGroup):
         description="Seed of the random numbers: the same seed gives the same image, bit for bit")
     time_limit: FloatProperty(
         name="Time Limit", default=0.0, min=0.0, subtype='TIME_ABSOLUTE',
-        description="Stop rendering after this many seconds (0 means no limit); each pixel is normalised by its "
-                    "own sample count")
+        description="Stop rendering after this many seconds, the scene's export included (0 means no limit); "
+                    "each pixel is normalised by its own sample count")
 
     noise_threshold: FloatProperty(
         name="Halt at Image Noise", default=0.0, min=0.0, max=1.0, precision=4, step=0.1,

@@ -349,3 +349,16 @@ def test_export_polls_test_break_and_reports_progress(kajiya, monkeypatch):
 def _export_with(test_break, progress):
     from kajiya.addon.export import export_scene
     return export_scene(bpy.context.evaluated_depsgraph_get(), 16, 16, test_break=test_break, progress=progress)
+
+
+def test_time_limit_covers_the_export(kajiya):
+    """A time limit that runs out while 5000 instances export stops there with a clear error, not a render."""
+    _many_instancer()
+    b_scene = bpy.context.scene
+    b_scene.render.engine = 'KAJIYA'
+    b_scene.render.resolution_x = b_scene.render.resolution_y = 16
+    b_scene.kajiya.time_limit = 1e-6
+    with pytest.raises(RuntimeError, match="time limit .* ran out while exporting"):
+        bpy.ops.render.render()
+    b_scene.kajiya.time_limit = 0.0
+    bpy.ops.render.render()                                             # and without it the same scene renders
