@@ -40,6 +40,18 @@ MESHES = {"ico": 80, "cube": 12}          # triangles per instance
 
 
 # ------------------------------------------------------------------------------------------------ in the child
+def geometry_nodes_host(tree_name):
+    """(host, tree): an object "instancer" with an empty mesh, linked to the scene, whose geometry-nodes modifier
+    runs ``tree``, a new node group with one Geometry output (the tests build their instancers on it too)."""
+    import bpy
+    host = bpy.data.objects.new("instancer", bpy.data.meshes.new("host"))
+    bpy.context.scene.collection.objects.link(host)
+    tree = bpy.data.node_groups.new(tree_name, 'GeometryNodeTree')
+    tree.interface.new_socket("Geometry", in_out='OUTPUT', socket_type='NodeSocketGeometry')
+    host.modifiers.new("instancing", 'NODES').node_group = tree
+    return host, tree
+
+
 def build_scene(count, mesh, size, samples):
     """A fresh file holding the benchmark scene for about ``count`` instances (a near-square grid of rows x
     columns points, so 1000 gives 31 x 32 = 992); returns the number of instances."""
@@ -50,11 +62,7 @@ def build_scene(count, mesh, size, samples):
     bpy.ops.wm.read_homefile(use_empty=True)
     columns = max(1, int(round(count ** 0.5)))
     rows = max(1, int(round(count / columns)))
-    host = bpy.data.objects.new("instancer", bpy.data.meshes.new("instancer"))
-    bpy.context.scene.collection.objects.link(host)
-    tree = bpy.data.node_groups.new("instancing", 'GeometryNodeTree')
-    tree.interface.new_socket("Geometry", in_out='OUTPUT', socket_type='NodeSocketGeometry')
-    host.modifiers.new("instancing", 'NODES').node_group = tree
+    host, tree = geometry_nodes_host("instancing")
     nodes, links = tree.nodes, tree.links
     grid = nodes.new("GeometryNodeMeshGrid")
     grid.inputs["Vertices X"].default_value, grid.inputs["Vertices Y"].default_value = columns, rows

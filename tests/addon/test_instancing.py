@@ -7,6 +7,7 @@ so only the evaluated data block tells a cube from a cone (an exporter keyed by 
 import bpy
 import numpy as np
 import pytest
+from bench_instancing import geometry_nodes_host
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
@@ -56,11 +57,7 @@ def _instancer(n_points, with_cone=True):
     a Cube primitive (size 2, material "blue") and a Cone primitive (radius 1, depth 2, material "red"); without
     the cone, every point gets the cube. The host's own mesh is empty."""
     bpy.ops.wm.read_homefile(use_empty=True)
-    host = bpy.data.objects.new("instancer", bpy.data.meshes.new("host"))
-    bpy.context.scene.collection.objects.link(host)
-    tree = bpy.data.node_groups.new("cubes_and_cones", 'GeometryNodeTree')
-    tree.interface.new_socket("Geometry", in_out='OUTPUT', socket_type='NodeSocketGeometry')
-    host.modifiers.new("instancing", 'NODES').node_group = tree
+    host, tree = geometry_nodes_host("cubes_and_cones")
     nodes, links = tree.nodes, tree.links
     line = nodes.new("GeometryNodeMeshLine")
     _input(line, "Count").default_value = n_points
@@ -219,12 +216,8 @@ def _many_instancer():
     bpy.ops.mesh.primitive_cube_add(size=0.6, location=(0.0, 0.0, -50.0))
     cube = bpy.context.active_object
     cube.data.materials.append(_diffuse("blue", (0.0, 0.0, 0.0)))
-    host = bpy.data.objects.new("instancer", bpy.data.meshes.new("host"))
+    host, tree = geometry_nodes_host("many")
     host.location, host.rotation_euler, host.scale = (0.5, -0.25, 0.0), (0.0, 0.0, 0.1), (1.0, 1.0, 1.0)
-    bpy.context.scene.collection.objects.link(host)
-    tree = bpy.data.node_groups.new("many", 'GeometryNodeTree')
-    tree.interface.new_socket("Geometry", in_out='OUTPUT', socket_type='NodeSocketGeometry')
-    host.modifiers.new("instancing", 'NODES').node_group = tree
     nodes, links = tree.nodes, tree.links
     grid = nodes.new("GeometryNodeMeshGrid")
     _input(grid, "Vertices X").default_value, _input(grid, "Vertices Y").default_value = GRID

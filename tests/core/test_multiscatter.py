@@ -96,6 +96,22 @@ def test_layered_base_keeps_what_the_layer_does_not_reflect():
             assert total == pytest.approx(a + 0.8 * (1 - a), abs=2e-3), (roughness, cos_o, a, total)
 
 
+def _check_sampling(mat, cos_o, n, seed):
+    """Chi-square of principled.sample's directions against evaluate's pdf (graded at the specular peak), and on
+    the first 4000 rows pdf == evaluate's pdf and weight == f |cos| / pdf."""
+    keys = rng.path_keys(seed, np.arange(n), np.zeros(n, np.uint64))
+    wi, weight, pdf, _ = principled.sample(_record(mat, n, cos_o), rng.uniform(keys, 0), rng.uniform2(keys, 1))
+    kept = pdf > 0
+    stat, dof = chi2_directions(wi[kept], lambda w: principled.evaluate(_record(mat, len(w), cos_o), w)[1],
+                                n_theta=24, n_phi=48, normalise=True, theta_peaks=(np.arccos(cos_o),))
+    assert stat < chi2_quantile(dof), (stat, dof)
+    m = 4000
+    f, pdf_eval = principled.evaluate(_record(mat, m, cos_o), wi[:m])
+    ok = pdf[:m] > 0
+    assert np.allclose(pdf_eval[ok], pdf[:m][ok], rtol=1e-6)
+    assert np.allclose(weight[:m][ok], f[ok] * np.abs(wi[:m, 2])[ok, None] / pdf[:m][ok, None], rtol=1e-6)
+
+
 @pytest.mark.parametrize("cos_o", (1.0, 0.3))
 def test_multiscatter_sampling_chi_square_and_weights(cos_o):
     """The compensated lobes keep their sampling density; weight == f |cos| / pdf and pdf == evaluate's pdf."""
@@ -103,18 +119,7 @@ def test_multiscatter_sampling_chi_square_and_weights(cos_o):
     mat = Materials(albedo=[[0.5, 0.4, 0.3]], emission=[[0, 0, 0]], specular_tint=[[1, 1, 1]], specular_alpha=[0.3],
                     specular_eta=[1.5], specular_multiscatter=[1.0], metal_f0=[[0.6, 0.5, 0.4]],
                     metal_f90=[[1, 1, 1]], metal_alpha=[0.5], metal_multiscatter=[1.0])
-    keys = rng.path_keys(11, np.arange(n), np.zeros(n, np.uint64))
-    rec = _record(mat, n, cos_o)
-    wi, weight, pdf, _ = principled.sample(rec, rng.uniform(keys, 0), rng.uniform2(keys, 1))
-    kept = pdf > 0
-    stat, dof = chi2_directions(wi[kept], lambda w: principled.evaluate(_record(mat, len(w), cos_o), w)[1],
-                                n_theta=24, n_phi=48, normalise=True)
-    assert stat < chi2_quantile(dof), (stat, dof)
-    m = 4000
-    f, pdf_eval = principled.evaluate(_record(mat, m, cos_o), wi[:m])
-    ok = pdf[:m] > 0
-    assert np.allclose(pdf_eval[ok], pdf[:m][ok], rtol=1e-6)
-    assert np.allclose(weight[:m][ok], f[ok] * np.abs(wi[:m, 2])[ok, None] / pdf[:m][ok, None], rtol=1e-6)
+    _check_sampling(mat, cos_o, n, seed=11)
 
 
 def test_scale_is_one_for_smooth_lobes_and_single_scattering():
@@ -174,16 +179,6 @@ def test_coat_sampling_chi_square_and_weights():
     mat = Materials(albedo=[[0.5, 0.4, 0.3]], emission=[[0, 0, 0]], metal_f0=[[0.3, 0.3, 0.3]], metal_f90=[[1, 1, 1]],
                     metal_alpha=[0.4], coat=[[0.8, 0.8, 0.8]], coat_tint=[[0.4, 0.6, 0.8]], coat_alpha=[0.05],
                     coat_eta=[1.5], coat_multiscatter=[1.0])
-    keys = rng.path_keys(13, np.arange(n), np.zeros(n, np.uint64))
-    rec = _record(mat, n, cos_o)
+    rec = _record(mat, 8, cos_o)
     assert principled.COAT in rec.active and rec.p[:, principled.COAT].min() > 0
-    wi, weight, pdf, _ = principled.sample(rec, rng.uniform(keys, 0), rng.uniform2(keys, 1))
-    kept = pdf > 0
-    stat, dof = chi2_directions(wi[kept], lambda w: principled.evaluate(_record(mat, len(w), cos_o), w)[1],
-                                n_theta=24, n_phi=48, normalise=True, theta_peaks=(np.arccos(cos_o),))
-    assert stat < chi2_quantile(dof), (stat, dof)
-    m = 4000
-    f, pdf_eval = principled.evaluate(_record(mat, m, cos_o), wi[:m])
-    ok = pdf[:m] > 0
-    assert np.allclose(pdf_eval[ok], pdf[:m][ok], rtol=1e-6)
-    assert np.allclose(weight[:m][ok], f[ok] * np.abs(wi[:m, 2])[ok, None] / pdf[:m][ok, None], rtol=1e-6)
+    _check_sampling(mat, cos_o, n, seed=13)
