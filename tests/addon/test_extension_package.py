@@ -100,6 +100,7 @@ def test_linux_zip_contents(built_zips, manifest):
     assert "blender_manifest.toml" in names and "__init__.py" in names
     assert any(n.startswith("addon/") for n in names)
     assert any(n.startswith("engine_core/") for n in names)
+    assert "engine_core/bsdfs/ggx_albedo.npz" in names        # the Multiscatter GGX tables the BSDFs load
     wheels = sorted(n for n in names if n.endswith(".whl"))
     expected = sorted(w[2:] for w in manifest["wheels"] if build_extension.blender_platform(w) == "linux-x64")
     assert wheels == expected
