@@ -12,14 +12,10 @@ _cancel = [False]    # set by request_cancel(); a plain flag: it is set from a s
 
 
 def request_cancel():
-    """Ask the render in progress in this process to stop within one wave (and any started later, until
-    clear_cancel). For batch front ends such as tools/render.py: the bpy module leaves Ctrl-C to Python, so
-    Blender's test_break() never sees it. Safe to call from a signal handler."""
+    """Ask the render in progress in this process to stop within one wave (and any started later: batch front
+    ends such as tools/render.py exit after it). The bpy module leaves Ctrl-C to Python, so Blender's test_break()
+    never sees it. Safe to call from a signal handler."""
     _cancel[0] = True
-
-
-def clear_cancel():
-    _cancel[0] = False
 
 
 def cancel_requested():

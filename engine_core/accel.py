@@ -4,8 +4,8 @@ Geometry is rebased to camera-relative coordinates in float64 before the float32
 keep their precision where the camera looks. Degenerate and non-finite triangles are dropped before the build, and
 so are triangles over FAR_ABSOLUTE across, which float32 intersection cannot see (Embree's products overflow; Cycles
 does not render them either); ``tri_idx`` maps Embree's primitive ids back to the scene's triangles. Triangles far
-larger than the rest of the scene (OUTLIER_RATIO) are kept, but flagged: the scene's bounds leave them out. Embree's ``run()`` releases the GIL, so two
-threads can trace at once.
+larger than the rest of the scene (OUTLIER_RATIO) are kept, but flagged: the scene's bounds leave them out.
+Embree's ``run()`` releases the GIL, so two threads can trace at once.
 """
 import threading
 import time
