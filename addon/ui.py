@@ -102,8 +102,56 @@ class KAJIYA_VIEWLAYER_PT_passes(KajiyaButtonsPanel, bpy.types.Panel):
         col.prop(settings, "use_pass_sample_count")
 
 
+class KAJIYA_DATA_PT_panorama(bpy.types.Panel):
+    """The panoramic camera's settings inside Blender's Lens panel, which draws them for Cycles (and EEVEE) only."""
+    bl_label = "Panorama"
+    bl_space_type = 'PROPERTIES'
+    bl_region_type = 'WINDOW'
+    bl_context = "data"
+    bl_parent_id = "DATA_PT_lens"
+    bl_options = {'HIDE_HEADER'}
+    COMPAT_ENGINES = {ENGINE}
+
+    @classmethod
+    def poll(cls, context):
+        cam = getattr(context, "camera", None)
+        return context.engine in cls.COMPAT_ENGINES and cam is not None and cam.type == 'PANO'
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        cam = context.camera
+        col = layout.column()
+        col.prop(cam, "panorama_type")
+        kind = cam.panorama_type
+        if kind == 'FISHEYE_EQUIDISTANT':
+            col.prop(cam, "fisheye_fov")
+        elif kind == 'FISHEYE_EQUISOLID':
+            col.prop(cam, "fisheye_lens", text="Lens")
+            col.prop(cam, "fisheye_fov")
+        elif kind == 'EQUIRECTANGULAR':
+            sub = col.column(align=True)
+            sub.prop(cam, "latitude_min", text="Latitude Min")
+            sub.prop(cam, "latitude_max", text="Max")
+            sub = col.column(align=True)
+            sub.prop(cam, "longitude_min", text="Longitude Min")
+            sub.prop(cam, "longitude_max", text="Max")
+        elif kind == 'FISHEYE_LENS_POLYNOMIAL':
+            col.prop(cam, "fisheye_fov")
+            for i in range(5):
+                col.prop(cam, f"fisheye_polynomial_k{i}", text=f"K{i}")
+        elif kind == 'CENTRAL_CYLINDRICAL':
+            sub = col.column(align=True)
+            sub.prop(cam, "central_cylindrical_range_v_min", text="Height Min")
+            sub.prop(cam, "central_cylindrical_range_v_max", text="Max")
+            sub = col.column(align=True)
+            sub.prop(cam, "central_cylindrical_range_u_min", text="Longitude Min")
+            sub.prop(cam, "central_cylindrical_range_u_max", text="Max")
+            col.prop(cam, "central_cylindrical_radius", text="Cylinder Radius")
+
+
 classes = (KAJIYA_RENDER_PT_sampling, KAJIYA_RENDER_PT_sampling_adaptive, KAJIYA_RENDER_PT_light_paths,
-           KAJIYA_VIEWLAYER_PT_passes)
+           KAJIYA_VIEWLAYER_PT_passes, KAJIYA_DATA_PT_panorama)
 
 
 def get_panels():

@@ -18,6 +18,23 @@ from .sampling.warps import sample_concentric_disk
 from .vec import dot, normalize
 
 
+def camera_rays(camera, pixel, u_film, origin):
+    """generate_rays' (o, d, t_max) and ``inside``: (N,) bool, False for the samples a panoramic camera gives zero
+    weight (outside a fisheye's or mirror ball's image circle: Cycles renders them black), or None (all count)."""
+    if camera.panorama:
+        return _panorama_rays(camera, *_film_position(camera, pixel, u_film), u_film, origin)
+    return (*generate_rays(camera, pixel, u_film, origin), None)
+
+
+def _film_position(camera, pixel, u_film):
+    """Film coordinates (x, y) of the samples: the image plane at z = -1 (pinhole), meters (orthographic), or the
+    panorama's unit square (panoramas; y up)."""
+    x0, x1, y0, y1 = camera.frame
+    col = (pixel % camera.width).astype(np.float64) + u_film[:, 0]
+    row = (pixel // camera.width).astype(np.float64) + u_film[:, 1]
+    return x0 + (x1 - x0) * (col / camera.width), y1 - (y1 - y0) * (row / camera.height)
+
+
 def generate_rays(camera, pixel, u_film, origin):
     """Rays through film positions; returns (o, d, t_max).
 
@@ -27,6 +44,8 @@ def generate_rays(camera, pixel, u_film, origin):
     t_max: (N,) float32. Blender measures clip_start/clip_end along the view axis; since Embree's tnear is fixed at
     0 the origin is moved to the near plane and t_max shortened to end at the far plane.
     """
+    if camera.panorama:
+        return camera_rays(camera, pixel, u_film, origin)[:3]
     x0, x1, y0, y1 = camera.frame
     col = (pixel % camera.width).astype(np.float64) + u_film[:, 0]
     row = (pixel // camera.width).astype(np.float64) + u_film[:, 1]
@@ -81,6 +100,108 @@ def _thin_lens_rays(camera, x, y, p_lens, m, origin):
     t_max = np.minimum(camera.clip_end / cos_axis - t_min, 3.0e38)
     o = base + lens @ m[:3, :3].T + d * t_min[:, None]
     return o.astype(np.float32), d.astype(np.float32), t_max.astype(np.float32)
+
+
+PANORAMAS = ("EQUIRECTANGULAR", "FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID", "MIRRORBALL",
+             "EQUIANGULAR_CUBEMAP_FACE", "FISHEYE_LENS_POLYNOMIAL", "CENTRAL_CYLINDRICAL")
+
+
+def panorama_directions(camera, u, v):
+    """Cycles' panoramic projections (kernel/camera/projection.h), written in Blender's camera axes (x right, y up,
+    the view axis -z): (N, 3) float64 unit directions of the image coordinates u, v ((0, 0) the bottom-left corner
+    of the unshifted image, (1, 1) the top right), and (N,) bool, False outside the image circle.
+
+        EQUIRECTANGULAR   longitude lon = lerp(longitude_range, u) (positive to the right), latitude
+                          lat = lerp(latitude_range, v): d = (cos lat sin lon, sin lat, -cos lat cos lon)
+        FISHEYE_*         a point (x, y) of the image at r = |(x, y)| from its centre looks theta off the view
+                          axis toward (x, y): d = (sin theta (x, y) / r, -cos theta). EQUIDISTANT: (x, y) =
+                          2 (u, v) - 1 (the circle fills the frame, an ellipse if it is not square), theta =
+                          r fov / 2, r <= 1. EQUISOLID: (x, y) = (u - 1/2, v - 1/2) x sensor (mm), theta =
+                          2 asin(r / 2 lens), r <= 2 lens sin(fov / 4). LENS_POLYNOMIAL: the same (x, y), theta =
+                          -(k0 + k1 r + ... + k4 r^4), |theta| <= fov / 2.
+        MIRRORBALL        (a, c) = 2 (u, v) - 1 on a unit ball seen from the front, s = sqrt(1 - a^2 - c^2):
+                          the reflection d = (2 s a, 2 s c, 1 - 2 s^2): forward at the centre, backward at the rim
+        EQUIANGULAR_CUBEMAP_FACE  d ~ (tan(pi/2 (u - 1/2)), tan(pi/2 (v - 1/2)), -1)
+        CENTRAL_CYLINDRICAL       angle t = lerp(range[0:2], u), height h = lerp(range[2:4], v) (per radius):
+                                  d ~ (sin t, h, -cos t)
+    """
+    kind = camera.panorama
+    n = len(u)
+    inside = np.ones(n, bool)
+    if kind == "EQUIRECTANGULAR":
+        lon = camera.longitude_range[0] + (camera.longitude_range[1] - camera.longitude_range[0]) * u
+        lat = camera.latitude_range[0] + (camera.latitude_range[1] - camera.latitude_range[0]) * v
+        cos_lat = np.cos(lat)
+        return np.stack([cos_lat * np.sin(lon), np.sin(lat), -cos_lat * np.cos(lon)], axis=-1), inside
+    if kind == "MIRRORBALL":
+        a, c = 2.0 * u - 1.0, 2.0 * v - 1.0
+        q = a * a + c * c
+        inside = q <= 1.0
+        s = np.sqrt(np.maximum(1.0 - q, 0.0))                   # the ball's normal is (a, c, s) toward the viewer
+        return normalize(np.stack([2.0 * s * a, 2.0 * s * c, 1.0 - 2.0 * s * s], axis=-1)), inside
+    if kind == "EQUIANGULAR_CUBEMAP_FACE":
+        d = np.stack([np.tan(0.5 * np.pi * (u - 0.5)), np.tan(0.5 * np.pi * (v - 0.5)), -np.ones(n)], axis=-1)
+        return normalize(d), inside
+    if kind == "CENTRAL_CYLINDRICAL":
+        t0, t1, h0, h1 = camera.cylindrical_range
+        t, h = t0 + (t1 - t0) * u, h0 + (h1 - h0) * v
+        return normalize(np.stack([np.sin(t), h, -np.cos(t)], axis=-1)), inside
+    fov = float(camera.fisheye_fov)
+    if kind == "FISHEYE_EQUIDISTANT":
+        x, y = 2.0 * u - 1.0, 2.0 * v - 1.0
+        r = np.hypot(x, y)
+        inside, theta = r <= 1.0, r * (0.5 * fov)
+    elif kind in ("FISHEYE_EQUISOLID", "FISHEYE_LENS_POLYNOMIAL"):
+        x, y = (u - 0.5) * camera.sensor[0], (v - 0.5) * camera.sensor[1]
+        r = np.hypot(x, y)
+        if kind == "FISHEYE_EQUISOLID":
+            lens = max(float(camera.fisheye_lens), 1e-6)
+            inside = r <= 2.0 * lens * np.sin(0.25 * fov)
+            theta = 2.0 * np.arcsin(np.clip(r / (2.0 * lens), 0.0, 1.0))
+        else:
+            k = [float(c) for c in camera.fisheye_polynomial]
+            theta = -(k[0] + r * (k[1] + r * (k[2] + r * (k[3] + r * k[4]))))
+            inside = np.abs(theta) <= 0.5 * fov
+    else:
+        raise ValueError(f"unknown panorama type {kind!r}: one of {', '.join(PANORAMAS)}")
+    safe_r = np.where(r > 0.0, r, 1.0)
+    cos_phi, sin_phi = np.where(r > 0.0, x / safe_r, 0.0), np.where(r > 0.0, y / safe_r, 1.0)   # Cycles' r = 0
+    sin_theta = np.sin(theta)
+    return np.stack([cos_phi * sin_theta, sin_phi * sin_theta, -np.cos(theta)], axis=-1), inside
+
+
+def _panorama_rays(camera, u, v, u_film, origin):
+    """(o, d, t_max, inside) of a panoramic camera, as Cycles makes them (kernel/camera/camera.h).
+
+    Rays start at the camera and are clipped along the ray, not the view axis: o moves clip_start along d and t_max
+    is clip_end - clip_start. Samples outside the image circle get a valid ray with t_max 0 and inside False (the
+    renderer gives them zero weight). Depth of field as Cycles': the lens point p_l = U l_x + V l_y lies on the
+    plane through the camera perpendicular to the pinhole direction D, U along the projection's reference axis
+    (the view axis; camera x for the mirror ball) made perpendicular to D, V = D x U (x U x D for the mirror ball,
+    whose camera frame Cycles mirrors), and the ray aims at the point f D on the sphere of radius f in focus.
+    """
+    m = np.asarray(camera.world_from_camera, np.float64)
+    d_cam, inside = panorama_directions(camera, u, v)
+    n = len(u)
+    d_cam = np.where(inside[:, None], d_cam, np.array([0.0, 0.0, -1.0]))
+    p_cam = np.zeros((n, 3))
+    if camera.has_dof and u_film.shape[1] >= 4:
+        lens = camera.aperture_radius * sample_aperture(u_film[:, 2:4], camera.aperture_blades,
+                                                        camera.aperture_rotation, camera.aperture_ratio)
+        mirror = camera.panorama == "MIRRORBALL"
+        axis = np.array([1.0, 0.0, 0.0]) if mirror else np.array([0.0, 0.0, -1.0])
+        U = axis[None, :] - (d_cam @ axis)[:, None] * d_cam
+        degenerate = dot(U, U) < 1e-24                       # D along the axis (Cycles divides by zero there)
+        U = np.where(degenerate[:, None], np.array([0.0, 1.0, 0.0]) if not mirror else np.array([0.0, 0.0, 1.0]), U)
+        U = normalize(U)
+        V = np.cross(d_cam, U) * (-1.0 if mirror else 1.0)
+        p_cam = U * lens[:, 0:1] + V * lens[:, 1:2]
+        f = max(float(camera.focus_distance), 1e-5)
+        d_cam = normalize(d_cam * f - p_cam)
+    d = normalize(d_cam @ m[:3, :3].T)
+    o = (m[:3, 3] - np.asarray(origin, np.float64)) + p_cam @ m[:3, :3].T + d * camera.clip_start
+    t_max = np.where(inside, min(camera.clip_end - camera.clip_start, 3.0e38), 0.0)
+    return o.astype(np.float32), d.astype(np.float32), t_max.astype(np.float32), inside
 
 
 def sample_aperture(u, blades=0, rotation=0.0, ratio=1.0):

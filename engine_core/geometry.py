@@ -45,7 +45,7 @@ def surface_interaction(accel, hits, d, material_idx, corner_normals=None):
             ns[degenerate] = ng[degenerate]
     tri = accel.tri_idx[prim]
     return SurfaceInteraction(p=p, p_error=p_error, ng=ng, ns=ns, front=front, wo=wo, material=material_idx[tri],
-                              prim=tri, offset=spawn_offset(p, p_error, ng))
+                              prim=tri, offset=spawn_offset(p, p_error, ng), b1=hits.u, b2=hits.v)
 
 
 def shading_normals(accel, corner_normals):

@@ -40,7 +40,13 @@ class SurfaceInteraction:
     material: np.ndarray  # (N,) int64, material row
     prim: np.ndarray      # (N,) int64, scene triangle index
     offset: np.ndarray = None  # (N, 3) float64, push off the surface along ng for spawned rays (geometry.py)
+    b1: np.ndarray = None      # (N,) float32, barycentric weight of the triangle's corner 1 (Embree's u)
+    b2: np.ndarray = None      # (N,) float32, barycentric weight of corner 2 (Embree's v)
+    values: dict = None        # per-hit shader-program values {Materials field or "normal": (N,) / (N, 3)}, or None
 
     def take(self, idx):
-        return SurfaceInteraction(**{name: None if value is None else take(value, idx)
-                                     for name, value in self.__dict__.items()})
+        def part(value):
+            if isinstance(value, dict):
+                return {k: take(v, idx) for k, v in value.items()}
+            return None if value is None else take(value, idx)
+        return SurfaceInteraction(**{name: part(value) for name, value in self.__dict__.items()})

@@ -18,7 +18,7 @@ import numpy as np
 from . import adaptive, geometry, workers
 from .accel import Accel
 from .adaptive import BARRIER, Wave
-from .camera import camera_sample, generate_rays
+from .camera import camera_rays, camera_sample
 from .film import Film
 from .bsdfs import principled
 from .integrators.passes import PassRequest, bounce_pass_names
@@ -100,7 +100,8 @@ def prepare(scene, camera, prune=True):
     used = np.unique(scene.material_idx) if len(scene.material_idx) else np.zeros(0, np.int64)
     return SceneData(accel=accel, lights=table, material_idx=scene.material_idx, materials=scene.materials,
                      active_lobes=principled.active_lobes(scene.materials, used, prune),
-                     corner_normals=normals, object_index=scene.object_index, uvs=scene.uvs)
+                     corner_normals=normals, object_index=scene.object_index, uvs=scene.uvs,
+                     attributes=scene.attributes, instances=scene.instances)
 
 
 def _scene_radius(accel):
@@ -152,13 +153,16 @@ def trace_wave(data, camera, settings, wave):
     sampler = Sampler(stratified=settings.stratified, stratified_dims=STRATIFIED_DIMS,
                       batches=settings.error_batches)
     keys = sampler.keys(settings.seed, pixel, sample)
-    o, d, t_max = generate_rays(camera, pixel, camera_sample(sampler, keys, camera), data.accel.origin)
+    o, d, t_max, inside = camera_rays(camera, pixel, camera_sample(sampler, keys, camera), data.accel.origin)
     path_settings = PathSettings(max_bounces=settings.max_bounces, rr_depth=settings.rr_depth,
                                  use_nee=settings.use_nee, estimator=settings.estimator, sampler=sampler,
                                  light_samples=max(1, settings.light_samples), prune=settings.prune,
                                  strategy=settings.strategy)
     request = _pass_request(settings, camera, data.accel.origin)
     acc = radiance(data, o, d, t_max, keys, path_settings, request)
+    if inside is not None and not inside.all():      # outside a fisheye's image circle: black and opaque (Cycles)
+        _drop_rows(acc, ~inside)
+        acc.alpha[~inside] = 1.0
     finite = np.all(np.isfinite(acc.L), axis=1)
     n_bad = int(np.count_nonzero(~finite))
     if n_bad:

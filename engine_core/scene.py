@@ -23,6 +23,9 @@ class Materials:
         transparent  straight through, tint ``transparent`` (Transparent BSDF, Principled alpha < 1)
         coat         a dielectric GGX reflection layer over all the others, weight ``coat``, roughness alpha
                      ``coat_alpha``, IOR ``coat_eta``; the layers below see its absorption ``coat_tint``
+        sheen        Cycles' microfiber sheen (bsdfs/sheen.py) on top of all the others, weight x tint ``sheen``,
+                     Blender's sheen roughness ``sheen_roughness`` (not squared); ``sheen_layer`` 1 (the
+                     Principled BSDF's) takes what it reflects from the lobes below, 0 (a Sheen BSDF node) adds
     Roughness alphas are Blender's roughness squared; below 1e-4 a lobe is a delta (mirror, smooth glass).
     """
     albedo: np.ndarray      # (M, 3) float64, Lambertian reflectance rho in [0, 1]
@@ -46,12 +49,18 @@ class Materials:
     coat_alpha: np.ndarray = None      # (M,)
     coat_eta: np.ndarray = None        # (M,)
     coat_multiscatter: np.ndarray = None  # (M,) 1: Multiscatter GGX coat
+    sheen: np.ndarray = None           # (M, 3) sheen weight x sheen tint (x the lobe's weight)
+    sheen_roughness: np.ndarray = None  # (M,) Blender's Sheen Roughness in [0, 1]
+    sheen_layer: np.ndarray = None     # (M,) 1: a layer over the other lobes (Principled), 0: added (Sheen BSDF)
     pass_index: np.ndarray = None      # (M,) Blender's material pass index (Material Index pass)
+    programs: list = None              # (M,) nodes.Program or None: per-hit values replacing the row's fields
+                                       #   (textures); a textured weight's row holds 1 (the lobe is present)
 
-    _RGB = ("specular_tint", "metal_f0", "metal_f90", "glass_tint", "transparent", "coat")
+    _RGB = ("specular_tint", "metal_f0", "metal_f90", "glass_tint", "transparent", "coat", "sheen")
     _SCALAR = {"specular_alpha": 0.25, "specular_eta": 1.5, "metal_alpha": 0.25, "glass_alpha": 0.0,
                "glass_eta": 1.5, "specular_multiscatter": 0.0, "metal_multiscatter": 0.0,
-               "glass_multiscatter": 0.0, "coat_alpha": 0.0009, "coat_eta": 1.5, "coat_multiscatter": 0.0}
+               "glass_multiscatter": 0.0, "coat_alpha": 0.0009, "coat_eta": 1.5, "coat_multiscatter": 0.0,
+               "sheen_roughness": 0.5, "sheen_layer": 1.0}
 
     def __post_init__(self):
         self.albedo = np.clip(np.nan_to_num(np.asarray(self.albedo, np.float64).reshape(-1, 3)), 0.0, 1.0)
@@ -71,10 +80,27 @@ class Materials:
         self.coat_tint = np.clip(np.nan_to_num(tint), 0.0, self.coat)
         self.pass_index = (np.zeros(m) if self.pass_index is None
                            else np.nan_to_num(np.asarray(self.pass_index, np.float64).reshape(m)))
-        for name in ("specular_alpha", "metal_alpha", "glass_alpha", "coat_alpha"):
+        for name in ("specular_alpha", "metal_alpha", "glass_alpha", "coat_alpha", "sheen_roughness",
+                     "sheen_layer"):
             setattr(self, name, np.clip(getattr(self, name), 0.0, 1.0))
         for name in ("specular_eta", "glass_eta", "coat_eta"):
             setattr(self, name, np.clip(getattr(self, name), 1e-3, 1e3))
+
+    @staticmethod
+    def clean(name, value):
+        """Per-hit values of field ``name`` (a shader program's output) held to the ranges __post_init__ gives the
+        rows: weights and tints in [0, 1], emission >= 0, alphas in [0, 1], IORs in [1e-3, 1e3]."""
+        value = np.asarray(value, np.float64)
+        if name == "emission":
+            return np.maximum(np.nan_to_num(value, nan=0.0, posinf=0.0), 0.0)
+        if name.endswith("_eta"):
+            return np.clip(np.nan_to_num(value, nan=1.5), 1e-3, 1e3)
+        return np.clip(np.nan_to_num(value, nan=0.0), 0.0, 1.0)
+
+    @property
+    def textured(self):
+        """(M,) bool: rows with a shader program."""
+        return np.array([p is not None for p in self.programs or [None] * len(self.albedo)], bool)
 
     def lobe_counts(self, used=None):
         """How many of the (used) materials carry each lobe kind: for the stats line and stage pruning."""
@@ -82,7 +108,8 @@ class Materials:
         has = {
             "diffuse": self.albedo[rows].max(axis=1) > 0 if len(rows) else np.zeros(0, bool),
             "glossy": (self.specular_tint[rows].max(axis=1) > 0) | (self.metal_f0[rows].max(axis=1) > 0)
-            | (self.metal_f90[rows].max(axis=1) > 0) | (self.coat[rows].max(axis=1) > 0),
+            | (self.metal_f90[rows].max(axis=1) > 0) | (self.coat[rows].max(axis=1) > 0)
+            | (self.sheen[rows].max(axis=1) > 0),
             "glass": self.glass_tint[rows].max(axis=1) > 0,
             "transparent": self.transparent[rows].max(axis=1) > 0,
         }
@@ -106,6 +133,18 @@ class Camera:
     aperture_blades: int = 0       # polygonal aperture with this many sides; below 3: a round one
     aperture_rotation: float = 0.0  # radians, counter-clockwise turn of the polygon in camera x, y
     aperture_ratio: float = 1.0    # anamorphic bokeh: the lens's x extent is divided by this ratio
+    # Panoramic cameras (Blender's camera type 'PANO', as Cycles renders them; camera.py). ``panorama`` names
+    # Blender's panorama type; '' is a perspective or orthographic camera and leaves the fields below unused.
+    # For a panorama ``frame`` is (u_min, u_max, v_min, v_max) of the image in the projection's unit square
+    # (0, 1, 0, 1) offset by the camera shift, v up, so x = u and y = v in the mapping of the other cameras.
+    panorama: str = ""             # 'EQUIRECTANGULAR', 'FISHEYE_EQUIDISTANT', 'FISHEYE_EQUISOLID', 'MIRRORBALL', ...
+    latitude_range: tuple = (-np.pi / 2, np.pi / 2)  # radians, equirectangular: latitude of the bottom, top edge
+    longitude_range: tuple = (-np.pi, np.pi)         # radians, equirectangular: longitude of the left, right edge
+    fisheye_fov: float = np.pi     # radians, full field of view of a fisheye (the image circle's diameter)
+    fisheye_lens: float = 10.5     # mm, focal length of the equisolid fisheye
+    sensor: tuple = (36.0, 24.0)   # mm, the fitted sensor's width and height (equisolid and polynomial fisheyes)
+    fisheye_polynomial: tuple = (0.0, 0.0, 0.0, 0.0, 0.0)  # k0..k4: theta = -(k0 + k1 r + ... + k4 r^4), r in mm
+    cylindrical_range: tuple = (-np.pi, np.pi, -1.0, 1.0)  # central cylindrical: angle (rad) and height / radius
 
     @property
     def position(self):
@@ -115,6 +154,24 @@ class Camera:
     def has_dof(self):
         """True when camera rays start on a lens of finite area (and so draw the two lens dimensions)."""
         return bool(np.isfinite(self.aperture_radius) and self.aperture_radius > 0.0)
+
+
+@dataclass
+class Instances:
+    """The placed objects, for shader programs that read object space or Object Info (rows = instances)."""
+    of_triangle: np.ndarray        # (T,) int64 instance row per scene triangle
+    object_from_world: np.ndarray  # (I, 3, 4) float64 inverse placement (object space = unscaled mesh data)
+    texspace_location: np.ndarray  # (I, 3) float64 texture space centre, object space (Generated coordinates)
+    texspace_size: np.ndarray      # (I, 3) float64 texture space half extent
+    location: np.ndarray           # (I, 3) float64 world-space origin (Object Info > Location)
+    color: np.ndarray              # (I, 3) float64 the object's colour property (Object Info > Color)
+    random: np.ndarray             # (I,) float64 in [0, 1) per instance (Object Info > Random)
+    pass_index: np.ndarray         # (I,) float64 (Object Info > Object Index)
+    alpha: np.ndarray = None       # (I,) float64 the object colour's alpha
+
+    def __post_init__(self):
+        if self.alpha is None:
+            self.alpha = np.ones(len(self.location))
 
 
 @dataclass
@@ -130,6 +187,9 @@ class Scene:
     world: object = None        # lights.world.World (e.g. an environment image); None: constant world_radiance
     object_index: np.ndarray = None  # (T,) Blender's object pass index per triangle (Object Index pass)
     uvs: np.ndarray = None           # (T, 3, 2) active UV map per triangle corner, or None
+    attributes: dict = None          # name -> (T, 3, k) float32 per-corner data the shader programs read
+                                     #   ("uv:<map>", "color:<name>", "attr:<name>"; mesh export), or None
+    instances: object = None         # Instances (object space, Object Info) when a shader program reads them
 
     def __post_init__(self):
         self.positions = np.asarray(self.positions, np.float64).reshape(-1, 3)

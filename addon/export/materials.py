@@ -10,84 +10,163 @@ link by link, _follow) and the shader graph from the Material Output's Surface i
                        GGX: R + T = 1 restored by the tabulated albedo)
     Refraction BSDF    as Glass (its reflection is not removed: approximated, one warning)
     Transparent BSDF   straight-through lobe, tint = color
+    Sheen BSDF         microfiber sheen lobe, color, roughness, added to the others (Ashikhmin: rendered microfiber)
     Emission           emission color x strength (two-sided)
     Principled BSDF    metallic m, transmission t: conductor (F0 = base color, F90 = specular tint) x m; glass
                        (tint = base color) x (1-m) t; diffuse base color x (1-m)(1-t) under a dielectric
                        specular layer (tint = specular tint, IOR scaled by Specular IOR Level as Cycles does);
                        Multiscatter GGX (the default) compensates the metal and the specular layer; a clear coat
-                       (weight, roughness, IOR, tint) over all of it;
+                       (weight, roughness, IOR, tint) over all of it; microfiber sheen (weight, roughness, tint)
+                       on top, taking from everything below what it reflects, as Cycles layers it;
                        emission color x strength; alpha < 1 adds a transparent lobe x (1 - alpha)
     Add / Mix Shader   sum / (1-fac) a + fac b of the lobes
-Socket values come from the socket or from an RGB/Value node linked into it. Everything else falls back, with one
-warning per material: no material: the default surface (Principled, base 0.8); a material without nodes: its
-viewport color as diffuse; sheen, subsurface, thin film, the coat's own normal: dropped; any other shader node
-(Toon, Hair, Subsurface Scattering, Volume, Script...): diffuse grey 0.8; a texture into a socket: the socket's own
-value; two lobes of one kind with different parameters: their weight-averaged parameters.
+Socket values come from the node evaluator (nodes/): a constant where nothing varies over the surface (the
+closure's row as it always was), else an expression of the hit (textures, attributes) that becomes the material's
+shader program, run per hit by the core; the lobe algebra below works on both. Everything else falls back, with
+one warning per material: no material: the default surface (Principled, base 0.8); a material without nodes: its
+viewport color as diffuse; subsurface, thin film, the coat's own normal: dropped; any other shader node
+(Toon, Hair, Subsurface Scattering, Volume, Script...): diffuse grey 0.8; an unsupported node into a socket: the
+socket's own value (the evaluator names it); two lobes of one kind with different parameters: their
+weight-averaged parameters (per hit where they are textured).
 """
 import math
 
 import numpy as np
 
+from ...engine_core.nodes import compile_program
+from ...engine_core.nodes import expr as E
+from .nodes import Compiler, follow
+from .nodes.textures import ImageCache
+
 DEFAULT_ALBEDO = (0.8, 0.8, 0.8)
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 _RGB = ("albedo", "emission", "specular_tint", "metal_f0", "metal_f90", "glass_tint", "transparent", "coat",
-        "coat_tint")
+        "coat_tint", "sheen")
 # scalar parameter -> the lobe weight it is averaged with
 _PARAM_OF = {"specular_alpha": "specular_tint", "specular_eta": "specular_tint", "metal_alpha": "metal_f0",
              "glass_alpha": "glass_tint", "glass_eta": "glass_tint", "specular_multiscatter": "specular_tint",
              "metal_multiscatter": "metal_f0", "glass_multiscatter": "glass_tint", "coat_alpha": "coat",
-             "coat_eta": "coat", "coat_multiscatter": "coat"}
+             "coat_eta": "coat", "coat_multiscatter": "coat", "sheen_roughness": "sheen", "sheen_layer": "sheen"}
+
+
+def _mul(a, b):
+    """a b: the plain product for constants (the same bits as before the node evaluator), else an expression."""
+    return a * b if E.is_const(a) and E.is_const(b) else E.mul(a, b)
+
+
+def _add(a, b):
+    return a + b if E.is_const(a) and E.is_const(b) else E.add(a, b)
+
+
+def _sub(a, b):
+    return a - b if E.is_const(a) and E.is_const(b) else E.sub(a, b)
+
+
+def _grey(x):
+    """A float as a grey (3,) weight."""
+    return np.full(3, x) if E.is_const(x) else E.as_color(x)
+
+
+def _present(x):
+    """False only for a constant weight of 0 (a textured weight may be anything)."""
+    return not E.is_const(x) or float(np.max(x)) > 0.0
 
 
 class Closure:
-    """A weighted sum of lobes: RGB weights plus each lobe's parameters (averaged when two lobes merge)."""
+    """A weighted sum of lobes: RGB weights plus each lobe's parameters (averaged when two lobes merge), each a
+    constant or a per-hit expression; ``normal`` a per-hit world-space shading normal expression or None."""
 
     def __init__(self, **kw):
-        self.rgb = {k: np.asarray(kw.get(k, (0.0, 0.0, 0.0)), np.float64) for k in _RGB}
-        self.par = {k: float(kw.get(k, 0.0)) for k in _PARAM_OF}
+        self.rgb = {k: (kw[k] if k in kw and not E.is_const(kw[k]) else np.asarray(kw.get(k, (0.0, 0.0, 0.0)),
+                                                                                    np.float64)) for k in _RGB}
+        self.par = {k: (kw[k] if k in kw and not E.is_const(kw[k]) else float(kw.get(k, 0.0))) for k in _PARAM_OF}
+        self.normal = kw.get("normal")
 
     def scaled(self, k):
         out = Closure()
-        out.rgb = {name: v * k for name, v in self.rgb.items()}
+        out.rgb = {name: _mul(v, k) for name, v in self.rgb.items()}
         out.par = dict(self.par)
+        out.normal = self.normal
         return out
 
     def plus(self, other, problems):
         out = Closure()
-        out.rgb = {k: self.rgb[k] + other.rgb[k] for k in _RGB}
+        out.rgb = {k: _add(self.rgb[k], other.rgb[k]) for k in _RGB}
         for name, lobe in _PARAM_OF.items():
-            wa, wb = float(self.rgb[lobe] @ LUMINANCE), float(other.rgb[lobe] @ LUMINANCE)
-            a, b = self.par[name], other.par[name]
-            if wa > 0 and wb > 0 and abs(a - b) > 1e-6:
-                problems.append(f"two {lobe.split('_')[0]} lobes with different parameters: averaged")
-            out.par[name] = (wa * a + wb * b) / (wa + wb) if wa + wb > 0 else max(a, b)
+            a, b, wa, wb = self.par[name], other.par[name], self.rgb[lobe], other.rgb[lobe]
+            if all(E.is_const(x) for x in (a, b, wa, wb)):
+                wa, wb = float(wa @ LUMINANCE), float(wb @ LUMINANCE)
+                if wa > 0 and wb > 0 and abs(a - b) > 1e-6:
+                    problems.append(f"two {lobe.split('_')[0]} lobes with different parameters: averaged")
+                out.par[name] = (wa * a + wb * b) / (wa + wb) if wa + wb > 0 else max(a, b)
+            elif E.is_const(a) and E.is_const(b) and a == b:
+                out.par[name] = a
+            else:
+                out.par[name] = E.apply("weighted_mean", E.as_float(wa), a, E.as_float(wb), b)
+        if self.normal is not None and other.normal is not None and self.normal is not other.normal:
+            problems.append("two shaders with different normal inputs mixed: the first one's normal is used")
+        out.normal = self.normal if self.normal is not None else other.normal
         return out
+
+    @property
+    def textured(self):
+        """The per-hit fields {name: expression} (empty: the closure is its constant row)."""
+        fields = {k: v for k, v in {**self.rgb, **self.par}.items() if not E.is_const(v)}
+        if self.normal is not None:
+            fields["normal"] = self.normal
+        return fields
+
+
+# the row a textured field holds: weights 1 (the lobe is present), emission 0 (its hits carry their own),
+# parameters a valid mid value; the program's per-hit values replace them at render time
+_PLACEHOLDER_PAR = {"specular_alpha": 0.25, "specular_eta": 1.5, "metal_alpha": 0.25, "glass_alpha": 0.25,
+                    "glass_eta": 1.5, "coat_alpha": 0.25, "coat_eta": 1.5, "sheen_roughness": 0.5}
 
 
 class MaterialTable:
-    """Collects each distinct Blender material once and hands out its row."""
+    """Collects each distinct Blender material once and hands out its row; ``needs(rows)`` names the mesh data
+    (UV maps, colour attributes, instances) the rows' shader programs read."""
 
     def __init__(self, report):
         self.report = report
+        self.images = ImageCache(report)
         self.rows = {}        # material name (None for "no material") -> row
-        self.closures, self.names, self.pass_index = [], [], []
+        self.closures, self.names, self.pass_index, self.row_needs, self.row_nodes = [], [], [], [], []
 
     def row(self, b_mat):
         key = None if b_mat is None else b_mat.name_full
         if key not in self.rows:
             self.rows[key] = len(self.closures)
-            self.closures.append(convert_material(b_mat, self.report))
+            closure, compiler = convert_material(b_mat, self.report, self.images, with_compiler=True)
+            self.closures.append(closure)
+            self.row_needs.append(set() if compiler is None else compiler.needs)
+            self.row_nodes.append(set() if compiler is None else compiler.used)
             self.names.append(key or "<none>")
             self.pass_index.append(0.0 if b_mat is None else float(b_mat.pass_index))
         return self.rows[key]
+
+    def needs(self, rows=None):
+        rows = range(len(self.closures)) if rows is None else rows
+        return set().union(*(self.row_needs[int(r)] for r in rows)) if len(rows) else set()
 
     def to_core(self):
         from ...engine_core import Materials
         if not self.closures:
             return Materials(albedo=np.zeros((0, 3)), emission=np.zeros((0, 3)))
-        kw = {k: np.array([c.rgb[k] for c in self.closures]) for k in _RGB}
-        kw.update({k: np.array([c.par[k] for c in self.closures]) for k in _PARAM_OF})
-        return Materials(names=list(self.names), pass_index=np.array(self.pass_index), **kw)
+        programs = [compile_program(c.textured) if c.textured else None for c in self.closures]
+
+        def row_rgb(c, k):
+            v = c.rgb[k]
+            return v if E.is_const(v) else (np.zeros(3) if k == "emission" else np.ones(3))
+
+        def row_par(c, k):
+            v = c.par[k]
+            return v if E.is_const(v) else _PLACEHOLDER_PAR.get(k, 0.0)
+
+        kw = {k: np.array([row_rgb(c, k) for c in self.closures]) for k in _RGB}
+        kw.update({k: np.array([row_par(c, k) for c in self.closures]) for k in _PARAM_OF})
+        return Materials(names=list(self.names), pass_index=np.array(self.pass_index),
+                         programs=programs if any(p is not None for p in programs) else None, **kw)
 
 
 def _finite_rgb(value, fallback=(0.0, 0.0, 0.0)):
@@ -103,165 +182,135 @@ def _shader_tree(b_mat):
     return (b_mat.node_tree if b_mat.use_nodes else None), None
 
 
-def convert_material(b_mat, report):
-    """The Closure of one material; problems go to report.warn() once per material."""
+def convert_material(b_mat, report, images=None, with_compiler=False):
+    """The Closure of one material (and its node Compiler with ``with_compiler``); problems go to report.warn()
+    once per material."""
+    closure, compiler = _convert(b_mat, report, images)
+    return (closure, compiler) if with_compiler else closure
+
+
+def _convert(b_mat, report, images):
     if b_mat is None:
         report.warn("Object without material: rendered as Blender's default surface (Principled, base 0.8)")
         return _principled_closure(base=DEFAULT_ALBEDO, metallic=0.0, roughness=0.5, ior=1.5, level=0.5,
                                    tint=(1, 1, 1), transmission=0.0, alpha=1.0, emission=(0, 0, 0),
-                                   multiscatter=1.0)
+                                   multiscatter=1.0), None
     name = b_mat.name_full
     tree, _keep = _shader_tree(b_mat)
     if tree is None:
         report.warn(f"Material '{name}' has no node tree: rendered with its viewport color as a diffuse surface")
-        return Closure(albedo=np.clip(_finite_rgb(b_mat.diffuse_color, DEFAULT_ALBEDO), 0, 1))
+        return Closure(albedo=np.clip(_finite_rgb(b_mat.diffuse_color, DEFAULT_ALBEDO), 0, 1)), None
     output = tree.get_output_node('CYCLES') or tree.get_output_node('ALL')
     surface = output.inputs.get("Surface") if output is not None else None
     if surface is None or not surface.is_linked:
-        return Closure()                            # Blender renders an unconnected surface black
+        return Closure(), None                      # Blender renders an unconnected surface black
     problems = []
-    source = _follow(surface, ())
-    if source is None:
-        return Closure()
-    closure = _closure(source, problems, depth=0)
+    compiler = Compiler(problems, images if images is not None else ImageCache(report))
+    source, _ = follow(surface, ())
+    closure = Closure() if source is None else _closure(source, compiler, depth=0)
     for p in dict.fromkeys(problems):
         report.warn(f"Material '{name}': {p}")
-    return closure
+    return closure, compiler
 
 
-class _Ref:
-    """A node seen through the node groups that contain it (outermost first)."""
-    __slots__ = ("node", "groups")
-
-    def __init__(self, node, groups):
-        self.node, self.groups = node, groups
-
-    @property
-    def type(self):
-        return self.node.type
-
-    @property
-    def inputs(self):
-        return self.node.inputs
+def _rgb(ref, name, c):
+    value = c.input(ref, name, 'RGBA')
+    if E.is_const(value):
+        return np.clip(_finite_rgb(value), 0.0, None)
+    return E.apply("max0", value, width=3)
 
 
-def _group_output(tree):
-    outs = [n for n in tree.nodes if n.type == 'GROUP_OUTPUT']
-    return next((n for n in outs if n.is_active_output), outs[0] if outs else None)
-
-
-def _step(sock, groups):
-    """One hop up a link from input socket ``sock``: (node, output socket, groups), the next input socket to
-    follow (through reroutes and into or out of node groups), or None when unlinked."""
-    if not sock.is_linked:
-        return None
-    link = sock.links[0]
-    node, out = link.from_node, link.from_socket
-    if node.type == 'REROUTE':
-        return ("socket", node.inputs[0], groups)
-    if node.type == 'GROUP' and node.node_tree is not None:
-        inner = _group_output(node.node_tree)
-        if inner is None:
-            return None
-        return ("socket", inner.inputs[list(node.outputs).index(out)], groups + (node,))
-    if node.type == 'GROUP_INPUT':
-        if not groups:
-            return None
-        outer = groups[-1]
-        return ("socket", outer.inputs[list(node.outputs).index(out)], groups[:-1])
-    return ("node", node, out, groups)
-
-
-def _follow(sock, groups):
-    """The node (a _Ref) whose output feeds input ``sock``, through reroutes and node groups (Blender 4.x has no
-    inline_shader_nodes()); None if nothing does."""
-    hop = _step(sock, groups)
-    while hop is not None and hop[0] == "socket":
-        hop = _step(hop[1], hop[2])
-    return None if hop is None else _Ref(hop[1], hop[3])
-
-
-def _socket(ref, name, problems):
-    """A socket's value, through groups and reroutes, following an RGB or Value node; a texture or other node
-    linked in falls back to the default of the socket it feeds."""
-    sock, groups = ref.inputs[name], ref.groups
-    while True:
-        hop = _step(sock, groups)
-        if hop is None:
-            return sock.default_value
-        if hop[0] == "socket":
-            sock, groups = hop[1], hop[2]
-            continue
-        src = hop[1]
-        if src.type in {'RGB', 'VALUE'}:
-            return src.outputs[0].default_value
-        problems.append(f"{src.bl_label} node into '{name}' is not supported yet: its socket value is used")
-        return ref.inputs[name].default_value
-
-
-def _rgb(node, name, problems):
-    return np.clip(_finite_rgb(_socket(node, name, problems)), 0.0, None)
-
-
-def _value(node, name, problems, fallback=0.0):
-    v = float(_socket(node, name, problems))
+def _value(ref, name, c, fallback=0.0):
+    value = c.input(ref, name, 'VALUE')
+    if not E.is_const(value):
+        return value
+    v = float(value)
     if not math.isfinite(v):
-        problems.append(f"'{name}' is not a finite number: {fallback} is used")
+        c.warn(f"'{name}' is not a finite number: {fallback} is used")
         return fallback
     return v
 
 
-def _closure(ref, problems, depth):
+def _unit(ref, name, c):
+    """A value held to [0, 1] (a constant as a float)."""
+    v = _value(ref, name, c)
+    return min(max(v, 0.0), 1.0) if E.is_const(v) else E.clip(v, 0.0, 1.0)
+
+
+def _color01(ref, name, c):
+    v = _rgb(ref, name, c)
+    return np.clip(v, 0, 1) if E.is_const(v) else E.clip(v, 0.0, 1.0)
+
+
+def _normal(ref, c, name="Normal"):
+    """The per-hit normal feeding a BSDF's Normal input, or None (unlinked, or nothing that varies)."""
+    if name not in ref.inputs or not ref.inputs[name].is_linked:
+        return None
+    value = c.input(ref, name, 'VECTOR')
+    return None if E.is_const(value) else value
+
+
+def _closure(ref, c, depth):
     if depth > 64:
-        problems.append("shader graph too deep: cut")
+        c.warn("shader graph too deep: cut")
         return Closure()
     node, kind = ref.node, ref.type
     if kind == 'BSDF_DIFFUSE':
-        if _value(ref, "Roughness", problems) > 0.0:
-            problems.append("Diffuse BSDF roughness (Oren-Nayar) not modelled yet: rendered Lambertian")
-        return Closure(albedo=np.clip(_rgb(ref, "Color", problems), 0, 1))
+        roughness = _value(ref, "Roughness", c)
+        if not E.is_const(roughness) or roughness > 0.0:
+            c.warn("Diffuse BSDF roughness (Oren-Nayar) not modelled yet: rendered Lambertian")
+        return Closure(albedo=_color01(ref, "Color", c), normal=_normal(ref, c))
     if kind == 'EMISSION':
-        return Closure(emission=_rgb(ref, "Color", problems) * max(_value(ref, "Strength", problems), 0.0))
+        strength = _value(ref, "Strength", c)
+        strength = max(strength, 0.0) if E.is_const(strength) else E.apply("max0", strength)
+        return Closure(emission=_mul(_rgb(ref, "Color", c), strength))
     if kind == 'BSDF_GLOSSY':
-        color = np.clip(_rgb(ref, "Color", problems), 0, 1)
-        _warn_anisotropy(ref, problems)
-        return Closure(metal_f0=color, metal_f90=color, metal_alpha=_alpha(ref, problems),
-                       metal_multiscatter=_multiscatter(node))
+        color = _color01(ref, "Color", c)
+        _warn_anisotropy(ref, c)
+        return Closure(metal_f0=color, metal_f90=color, metal_alpha=_alpha(ref, c),
+                       metal_multiscatter=_multiscatter(node), normal=_normal(ref, c))
     if kind in {'BSDF_GLASS', 'BSDF_REFRACTION'}:
         if kind == 'BSDF_REFRACTION':
-            problems.append("Refraction BSDF rendered as Glass (its reflection is kept)")
-        return Closure(glass_tint=np.clip(_rgb(ref, "Color", problems), 0, 1), glass_alpha=_alpha(ref, problems),
-                       glass_eta=_ior(ref, "IOR", problems), glass_multiscatter=_multiscatter(node))
+            c.warn("Refraction BSDF rendered as Glass (its reflection is kept)")
+        return Closure(glass_tint=_color01(ref, "Color", c), glass_alpha=_alpha(ref, c),
+                       glass_eta=_ior(ref, "IOR", c), glass_multiscatter=_multiscatter(node), normal=_normal(ref, c))
     if kind == 'BSDF_TRANSPARENT':
-        return Closure(transparent=np.clip(_rgb(ref, "Color", problems), 0, 1))
+        return Closure(transparent=_color01(ref, "Color", c))
+    if kind == 'BSDF_SHEEN':
+        if getattr(node, "distribution", 'MICROFIBER') != 'MICROFIBER':
+            c.warn("Sheen BSDF Ashikhmin (velvet) not modelled yet: rendered as Microfiber")
+        return Closure(sheen=_color01(ref, "Color", c), sheen_roughness=_unit(ref, "Roughness", c),
+                       sheen_layer=0.0, normal=_normal(ref, c))
     if kind == 'BSDF_PRINCIPLED':
-        return _principled(ref, problems)
+        return _principled(ref, c)
     if kind == 'ADD_SHADER':
-        return _linked(ref, 0, problems, depth).plus(_linked(ref, 1, problems, depth), problems)
+        return _linked(ref, 0, c, depth).plus(_linked(ref, 1, c, depth), c.problems)
     if kind == 'MIX_SHADER':
-        fac = min(max(_value(ref, "Fac", problems), 0.0), 1.0)
-        a = _linked(ref, 1, problems, depth).scaled(1.0 - fac)
-        return a.plus(_linked(ref, 2, problems, depth).scaled(fac), problems)
-    problems.append(f"{node.bl_label} node is not supported yet: rendered as diffuse grey 0.8")
+        fac = _unit(ref, "Fac", c)
+        a = _linked(ref, 1, c, depth).scaled(_sub(1.0, fac))
+        return a.plus(_linked(ref, 2, c, depth).scaled(fac), c.problems)
+    c.warn(f"{node.bl_label} node is not supported yet: rendered as diffuse grey 0.8")
     return Closure(albedo=np.array(DEFAULT_ALBEDO))
 
 
-def _linked(ref, index, problems, depth):
-    source = _follow(ref.inputs[index], ref.groups)
+def _linked(ref, index, c, depth):
+    source, _ = follow(ref.inputs[index], ref.groups)
     if source is None:
         return Closure()
-    return _closure(source, problems, depth + 1)
+    return _closure(source, c, depth + 1)
 
 
-def _alpha(node, problems):
-    r = min(max(_value(node, "Roughness", problems), 0.0), 1.0)
-    return r * r
+def _alpha(ref, c):
+    r = _unit(ref, "Roughness", c)
+    return _mul(r, r)
 
 
-def _ior(node, name, problems):
-    ior = _value(node, name, problems, fallback=1.5)
+def _ior(ref, name, c):
+    ior = _value(ref, name, c, fallback=1.5)
+    if not E.is_const(ior):
+        return E.apply("positive_or", ior, fallback=1.5)
     if ior <= 0.0:
-        problems.append(f"IOR {ior} is not positive: 1.5 is used")
+        c.warn(f"IOR {ior} is not positive: 1.5 is used")
         return 1.5
     return ior
 
@@ -272,62 +321,100 @@ def _multiscatter(node):
     return 1.0 if getattr(node, "distribution", "MULTI_GGX") == 'MULTI_GGX' else 0.0
 
 
-def _warn_anisotropy(node, problems):
-    if "Anisotropy" in node.inputs and abs(_value(node, "Anisotropy", problems)) > 0.0:
-        problems.append("anisotropic roughness not modelled yet: rendered isotropic")
+def _warn_anisotropy(ref, c):
+    if "Anisotropy" in ref.inputs:
+        v = _value(ref, "Anisotropy", c)
+        if not E.is_const(v) or abs(v) > 0.0:
+            c.warn("anisotropic roughness not modelled yet: rendered isotropic")
 
 
-def _principled(node, problems):
-    dropped = [label for label, sock in (("sheen", "Sheen Weight"), ("subsurface", "Subsurface Weight"),
+def _principled(ref, c):
+    dropped = [label for label, sock in (("subsurface", "Subsurface Weight"),
                                          ("thin film", "Thin Film Thickness"))
-               if sock in node.inputs and _value(node, sock, problems) > 0.0]
+               if sock in ref.inputs and _present(_value(ref, sock, c))]
     if dropped:
-        problems.append(f"Principled BSDF {', '.join(dropped)} not modelled yet: dropped")
-    _warn_anisotropy(node, problems)
-    coat = min(max(_value(node, "Coat Weight", problems), 0.0), 1.0) if "Coat Weight" in node.inputs else 0.0
-    if "Normal" in node.inputs and node.inputs["Normal"].is_linked:
-        problems.append("Principled BSDF normal input (normal or bump map) not modelled yet: the mesh's shading "
-                        "normal is used")
-    if coat > 0.0 and node.inputs["Coat Normal"].is_linked:
-        problems.append("Principled BSDF coat normal not modelled yet: the surface's normal is used")
+        c.warn(f"Principled BSDF {', '.join(dropped)} not modelled yet: dropped")
+    _warn_anisotropy(ref, c)
+    coat = _unit(ref, "Coat Weight", c) if "Coat Weight" in ref.inputs else 0.0
+    has_coat = _present(coat)
+    if has_coat and ref.inputs["Coat Normal"].is_linked:
+        c.warn("Principled BSDF coat normal not modelled yet: the surface's normal is used")
+    sheen = _unit(ref, "Sheen Weight", c) if "Sheen Weight" in ref.inputs else 0.0
+    has_sheen = _present(sheen)
     return _principled_closure(
-        coat=coat, coat_roughness=min(max(_value(node, "Coat Roughness", problems), 0.0), 1.0) if coat else 0.03,
-        coat_ior=_ior(node, "Coat IOR", problems) if coat else 1.5,
-        coat_tint=np.clip(_rgb(node, "Coat Tint", problems), 0, 1) if coat else np.ones(3),
-        multiscatter=_multiscatter(node.node),
-        base=np.clip(_rgb(node, "Base Color", problems), 0, 1),
-        metallic=min(max(_value(node, "Metallic", problems), 0.0), 1.0),
-        roughness=min(max(_value(node, "Roughness", problems), 0.0), 1.0),
-        ior=_ior(node, "IOR", problems),
-        level=max(_value(node, "Specular IOR Level", problems), 0.0),
-        tint=np.clip(_rgb(node, "Specular Tint", problems), 0, 1),
-        transmission=min(max(_value(node, "Transmission Weight", problems), 0.0), 1.0),
-        alpha=min(max(_value(node, "Alpha", problems, fallback=1.0), 0.0), 1.0),
-        emission=_rgb(node, "Emission Color", problems) * max(_value(node, "Emission Strength", problems), 0.0))
+        sheen=sheen, sheen_roughness=_unit(ref, "Sheen Roughness", c) if has_sheen else 0.5,
+        sheen_tint=_color01(ref, "Sheen Tint", c) if has_sheen else np.ones(3),
+        coat=coat, coat_roughness=_unit(ref, "Coat Roughness", c) if has_coat else 0.03,
+        coat_ior=_ior(ref, "Coat IOR", c) if has_coat else 1.5,
+        coat_tint=_color01(ref, "Coat Tint", c) if has_coat else np.ones(3),
+        multiscatter=_multiscatter(ref.node),
+        base=_color01(ref, "Base Color", c),
+        metallic=_unit(ref, "Metallic", c),
+        roughness=_unit(ref, "Roughness", c),
+        ior=_ior(ref, "IOR", c),
+        level=_nonnegative(_value(ref, "Specular IOR Level", c)),
+        tint=_color01(ref, "Specular Tint", c),
+        transmission=_unit(ref, "Transmission Weight", c),
+        alpha=_unit_fallback(ref, "Alpha", c),
+        emission=_mul(_rgb(ref, "Emission Color", c), _nonnegative(_value(ref, "Emission Strength", c))),
+        normal=_normal(ref, c))
 
 
-def _principled_closure(base, metallic, roughness, ior, level, tint, transmission, alpha, emission,
-                        multiscatter=0.0, coat=0.0, coat_roughness=0.03, coat_ior=1.5, coat_tint=(1.0, 1.0, 1.0)):
-    """Cycles' Principled v2 split into lobes. Specular IOR Level l scales the normal-incidence reflectance
-    F0 = ((ior - 1) / (ior + 1))^2 by 2 l, and the layer's IOR is the one with that F0 (l = 0.5: the IOR itself).
-    The base keeps its IOR under a coat (taking it relative to the coat made the coated sphere 1-3 % off Cycles;
-    kept as is, 0.5 %: measured in tests/addon/test_principled_cycles.py)."""
-    base, tint = np.asarray(base, np.float64), np.asarray(tint, np.float64)
-    a = roughness * roughness
+def _nonnegative(v):
+    return max(v, 0.0) if E.is_const(v) else E.apply("max0", v)
+
+
+def _unit_fallback(ref, name, c):
+    v = _value(ref, name, c, fallback=1.0)
+    return min(max(v, 0.0), 1.0) if E.is_const(v) else E.clip(v, 0.0, 1.0)
+
+
+def _layer_eta(ior, level):
+    """(has a specular layer, the layer's IOR) for IOR ``ior`` and Specular IOR Level ``level`` (constants)."""
     f0 = ((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * level
     f0 = min(f0, 0.999)
     sqrt_f0 = math.sqrt(f0)
     layer_eta = (1.0 + sqrt_f0) / (1.0 - sqrt_f0) if f0 > 0 else 1.0
     if ior < 1.0 and f0 > 0:
         layer_eta = 1.0 / layer_eta
-    w_base = (1.0 - metallic) * (1.0 - transmission)
+    return f0 > 0, layer_eta
+
+
+def _principled_closure(base, metallic, roughness, ior, level, tint, transmission, alpha, emission,
+                        multiscatter=0.0, coat=0.0, coat_roughness=0.03, coat_ior=1.5, coat_tint=(1.0, 1.0, 1.0),
+                        normal=None, sheen=0.0, sheen_roughness=0.5, sheen_tint=(1.0, 1.0, 1.0)):
+    """Cycles' Principled v2 split into lobes. Specular IOR Level l scales the normal-incidence reflectance
+    F0 = ((ior - 1) / (ior + 1))^2 by 2 l, and the layer's IOR is the one with that F0 (l = 0.5: the IOR itself).
+    The base keeps its IOR under a coat (taking it relative to the coat made the coated sphere 1-3 % off Cycles;
+    kept as is, 0.5 %: measured in tests/addon/test_principled_cycles.py). Every input may be a per-hit
+    expression (a texture): the same arithmetic then runs per hit."""
+    base = np.asarray(base, np.float64) if E.is_const(base) else base
+    tint = np.asarray(tint, np.float64) if E.is_const(tint) else tint
+    a = _mul(roughness, roughness)
+    if E.is_const(ior) and E.is_const(level):
+        has_specular, layer_eta = _layer_eta(ior, level)
+        specular_on = 1.0 if has_specular else 0.0
+    else:
+        layer_eta = E.apply("principled.layer_eta", ior, level)
+        specular_on = E.apply("principled.has_specular", ior, level)
+    w_base = _mul(_sub(1.0, metallic), _sub(1.0, transmission))
+    specular = _mul(_mul(tint, w_base), alpha)
+    if E.is_const(specular_on):
+        specular = specular if specular_on else np.zeros(3)
+    else:
+        specular = _mul(specular, specular_on)
+    coat_tint = np.asarray(coat_tint, np.float64) if E.is_const(coat_tint) else coat_tint
+    sheen_tint = np.asarray(sheen_tint, np.float64) if E.is_const(sheen_tint) else sheen_tint
     return Closure(
-        albedo=base * w_base * alpha,
-        specular_tint=(tint * w_base * alpha) if f0 > 0 else np.zeros(3), specular_alpha=a, specular_eta=layer_eta,
+        sheen=_mul(_mul(sheen_tint, sheen), alpha), sheen_roughness=sheen_roughness, sheen_layer=1.0,
+        albedo=_mul(_mul(base, w_base), alpha),
+        specular_tint=specular, specular_alpha=a, specular_eta=layer_eta,
         specular_multiscatter=multiscatter, metal_multiscatter=multiscatter,
-        metal_f0=base * metallic * alpha, metal_f90=tint * metallic * alpha, metal_alpha=a,
-        glass_tint=base * (1.0 - metallic) * transmission * alpha, glass_alpha=a, glass_eta=ior,
+        metal_f0=_mul(_mul(base, metallic), alpha), metal_f90=_mul(_mul(tint, metallic), alpha), metal_alpha=a,
+        glass_tint=_mul(_mul(_mul(base, _sub(1.0, metallic)), transmission), alpha), glass_alpha=a, glass_eta=ior,
         glass_multiscatter=multiscatter,
-        transparent=np.full(3, 1.0 - alpha), emission=np.asarray(emission, np.float64),
-        coat=np.full(3, coat * alpha), coat_tint=np.asarray(coat_tint, np.float64) * coat * alpha,
-        coat_alpha=coat_roughness * coat_roughness, coat_eta=coat_ior, coat_multiscatter=multiscatter)
+        transparent=_grey(_sub(1.0, alpha)),
+        emission=np.asarray(emission, np.float64) if E.is_const(emission) else emission,
+        coat=_grey(_mul(coat, alpha)), coat_tint=_mul(_mul(coat_tint, coat), alpha),
+        coat_alpha=_mul(coat_roughness, coat_roughness), coat_eta=coat_ior, coat_multiscatter=multiscatter,
+        normal=normal)

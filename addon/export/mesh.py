@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import attributes
 from .instances import GEOMETRY_TYPES, record_bulk
 CHECK_EVERY = 4096               # depsgraph instances between two test_break() calls (and progress checks)
 READS_PER_CHECK = 64             # mesh reads (to_mesh and foreach_get, ~0.1 ms each and more) between two calls
@@ -33,6 +34,9 @@ class MeshArrays:
     object_index: np.ndarray = None  # (T,) float64 the object's pass_index
     uvs: np.ndarray = None           # (T, 3, 2) float32 active UV map per corner (0 without one), None if
                                      #   no mesh has a UV map
+    attributes: dict = None          # name -> (T, 3, k) float32 corner data the shader programs read (zeros on
+                                     #   meshes without it): "uv:<map>", "color:<name>", "attr:<name>"
+    instances: object = None         # core Instances, when a shader program reads object space or Object Info
 
 
 @dataclass
@@ -44,6 +48,8 @@ class _ObjectMesh:
     normals: np.ndarray        # (T, 3, 3) float32 object-space corner normals, None for a flat-shaded mesh
     uvs: np.ndarray            # (T, 3, 2) float32 active UV map per corner, None without a UV map
     pass_index: float = 0.0    # the object's pass_index (a geometry-nodes instance reports its host's)
+    corners: dict = None       # name -> (T, 3, k) float32: the attributes its materials' programs read
+    texspace: tuple = None     # (location (3,), size (3,)) float64 texture space, object space (Generated)
 
 
 def _read_mesh(b_obj, table):
@@ -88,7 +94,11 @@ def _mesh_arrays(b_mesh, slot_materials, pass_index, table):
         uv_layer.uv.foreach_get("vector", uv)
         uvs = np.take(uv.reshape(-1, 2), loops, axis=0).reshape(-1, 3, 2)
     slot_rows = np.array([table.row(m) for m in slot_materials or [None]], np.int64)
-    return _ObjectMesh(co.reshape(-1, 3), tri.reshape(-1, 3), slot, slot_rows, normals, uvs, float(pass_index))
+    needs = table.needs(slot_rows)
+    corners = attributes.read(b_mesh, needs, tri, loops if domain == 'CORNER' or uv_layer is not None else None)
+    texspace = attributes.texspace(b_mesh, co.reshape(-1, 3)) if "instances" in needs else None
+    return _ObjectMesh(co.reshape(-1, 3), tri.reshape(-1, 3), slot, slot_rows, normals, uvs, float(pass_index),
+                       corners, texspace)
 
 
 def _prototype_key(b_obj):
@@ -167,9 +177,13 @@ def export_meshes(b_depsgraph, table, report, test_break=None, progress=None):
     protos = _Prototypes(table, report, tick)
     try:
         placed = record_bulk(b_depsgraph, protos) if BULK else None
+        if placed is not None and "instances" in table.needs():     # Object Info needs each instance's own data
+            placed = None
         if placed is None:
             placed = _record_loop(b_depsgraph, protos, tick)
-        geometry = _place(protos.meshes, *placed, tick)
+        geometry = _place(protos.meshes, *placed[:2], tick)
+        if geometry is not None and "instances" in table.needs():
+            geometry.instances = _instances(protos.meshes, *placed)
     except _Cancelled:
         report.cancelled = True
         geometry = None
@@ -183,7 +197,7 @@ def export_meshes(b_depsgraph, table, report, test_break=None, progress=None):
 def _record_loop(b_depsgraph, protos, tick):
     """(proto (N,) int32, world (N, 3, 4) float32) from depsgraph.object_instances; per instance only a key
     lookup and the matrix's three rows (a mathutils Matrix must not outlive its iteration step: copy it)."""
-    ids, rows = array('i'), array('f')
+    ids, rows, random, color = array('i'), array('f'), array('d'), array('f')
     for n, inst in enumerate(b_depsgraph.object_instances):
         if n % CHECK_EVERY == 0:
             tick(lambda: f"Exporting: {n:,} object instances")
@@ -201,7 +215,31 @@ def _record_loop(b_depsgraph, protos, tick):
         rows.extend(m[0])
         rows.extend(m[1])
         rows.extend(m[2])
-    return np.frombuffer(ids, np.int32), np.frombuffer(rows, np.float32).reshape(-1, 3, 4)
+        random.append(inst.random_id)
+        color.extend(b_obj.color)
+    return (np.frombuffer(ids, np.int32), np.frombuffer(rows, np.float32).reshape(-1, 3, 4),
+            np.frombuffer(random, np.float64), np.frombuffer(color, np.float32).reshape(-1, 4))
+
+
+def _instances(meshes, proto, world, random_id, color):
+    """core Instances of the placements (for Object Info and object-space texture coordinates): one row per
+    placement, in the triangles' order. Random is Blender's per-instance random_id scaled to [0, 1]."""
+    from ...engine_core.scene import Instances
+    n_tri = np.array([len(m.tri) for m in meshes], np.int64)[proto]
+    m = np.zeros((len(proto), 4, 4))
+    m[:, :3] = world
+    m[:, 3, 3] = 1.0
+    det = np.linalg.det(m[:, :3, :3])
+    m[det == 0.0, :3, :3] += np.eye(3) * 1e-12            # a zero scale: object space is degenerate anyway
+    inverse = np.linalg.inv(m)[:, :3]
+    spaces = [m_.texspace or attributes.texspace(None, m_.co) for m_ in meshes]
+    loc = np.array([t[0] for t in spaces])[proto]
+    size = np.array([t[1] for t in spaces])[proto]
+    return Instances(of_triangle=np.repeat(np.arange(len(proto)), n_tri), object_from_world=inverse,
+                     texspace_location=loc, texspace_size=size, location=world[:, :, 3].astype(np.float64),
+                     color=color[:, :3].astype(np.float64), alpha=color[:, 3].astype(np.float64),
+                     random=np.asarray(random_id, np.float64) / 4294967295.0,
+                     pass_index=np.array([m_.pass_index for m_ in meshes], np.float64)[proto])
 
 
 def _place(meshes, proto, world, tick):
@@ -219,6 +257,12 @@ def _place(meshes, proto, world, tick):
     out = MeshArrays(np.empty((V, 3)), np.empty((T, 3), np.int64), np.empty(T, np.int64),
                      np.empty((T, 3, 3), np.float32) if smooth else None, np.empty(T),
                      np.empty((T, 3, 2), np.float32) if textured else None)
+    widths = {}
+    for p in used:
+        for name, values in (meshes[p].corners or {}).items():
+            widths[name] = max(widths.get(name, 0), values.shape[2])
+    if widths:
+        out.attributes = {name: np.zeros((T, 3, k), np.float32) for name, k in widths.items()}
     order = np.argsort(proto, kind="stable")
     bounds = np.searchsorted(proto[order], used, side="right")
     done, total = 0, len(proto)
@@ -259,6 +303,9 @@ def _place_batch(mesh, m, v_off, t_off, out):
                                else _transform_normals(mesh.normals, linear)).reshape(-1, 3, 3)
     if out.uvs is not None:
         out.uvs[t_rows] = 0.0 if mesh.uvs is None else np.broadcast_to(mesh.uvs, (k, nt, 3, 2)).reshape(-1, 3, 2)
+    for name, values in (mesh.corners or {}).items():
+        w = values.shape[2]
+        out.attributes[name][t_rows, :, :w] = np.broadcast_to(values, (k, nt, 3, w)).reshape(-1, 3, w)
 
 
 def _transform_normals(normals, linear):

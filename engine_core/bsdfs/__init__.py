@@ -7,6 +7,8 @@
     albedo.py      tabulated single-scattering GGX albedos (ggx_albedo.npz, tools/make_ggx_tables.py) and the
                    Multiscatter GGX energy scale built on them
     layering.py    how a Principled BSDF's layers share energy: Multiscatter scales, specular layer, clear coat
+    sheen.py       microfiber sheen: an LTC lobe with the albedo table sheen_ltc.npz measured from Cycles
+                   (tools/make_sheen_table.py)
     principled.py  a material row's lobes summed (Lambertian diffuse included), one lobe sampled per vertex
 
 Adding a material kind: a lobe module here with eval_f/pdf/sample, its weights and parameters in scene.Materials

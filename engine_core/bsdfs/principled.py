@@ -1,6 +1,7 @@
 """A material's BSDF at a path vertex: the sum of its lobes (scene.Materials), one lobe sampled per vertex.
 
-    f(wo, wi) = c (f_diffuse (1 - A_spec) + f_specular + f_metal + f_glass) + f_coat + f_transparent     [sr⁻¹]
+    f(wo, wi) = k (c (f_diffuse (1 - A_spec) + f_specular + f_metal + f_glass) + f_coat) + f_sheen + f_transparent
+                                                                                                          [sr⁻¹]
 
     f_diffuse   rho / pi                                          Lambertian base
     f_specular  tint F_dielectric(wo.wm, eta_layer) D G2 / (4 |cos θo| |cos θi|)   dielectric reflection layer
@@ -8,6 +9,9 @@
     f_glass     tint x dielectric.eval_f (reflection and refraction; radiance form)
     f_coat      w F_dielectric(wo.wm, eta_coat) D G2 / (4 |cos θo| |cos θi|)     the clear coat on top
     c           what the coat leaves below it: (1 - A_coat) x its tint's absorption (layering.py)
+    f_sheen     w A_sheen(cos θo, r) D_ltc(wi) / cos θi     microfiber sheen on top of everything (sheen.py)
+    k           what the sheen leaves below it: 1 - max_c w A_sheen(cos θo) (Cycles' order: sheen, coat, base);
+                1 for a Sheen BSDF node's sheen (Materials.sheen_layer 0), which Cycles adds to the other closures
 
 Smooth lobes (alpha < 1e-4: mirror, smooth glass) and the transparent lobe are deltas: only sampling reaches them.
 Multiscatter GGX (Blender's default distribution) scales the rough GGX lobes so they keep the energy single
@@ -27,12 +31,12 @@ import numpy as np
 
 from ..sampling.warps import INV_PI, orthonormal_basis, sample_cosine_hemisphere
 from ..vec import dot, take
-from . import conductor, dielectric, layering
+from . import conductor, dielectric, layering, sheen
 from .fresnel import fresnel_dielectric
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
-LOBES = ("diffuse", "specular", "metal", "glass", "transparent", "coat")
-DIFFUSE, SPECULAR, METAL, GLASS, TRANSPARENT, COAT = range(6)
+LOBES = ("diffuse", "specular", "metal", "glass", "transparent", "coat", "sheen")
+DIFFUSE, SPECULAR, METAL, GLASS, TRANSPARENT, COAT, SHEEN = range(7)
 REFLECTION = (SPECULAR, METAL, COAT)    # the GGX reflection lobes: conductor.sample's shape, each its own Fresnel
 
 
@@ -62,8 +66,11 @@ class BSDFRecord:
     coat_alpha: np.ndarray   # (N,)
     coat_eta: np.ndarray     # (N,) IOR of the coat relative to the outside
     coat_scale: np.ndarray   # (N, 3) Multiscatter GGX scale of the coat (1: single scattering, smooth)
-    p: np.ndarray            # (N, 6) lobe selection probabilities (rows of zeros: the surface absorbs all)
-    active: tuple            # lobe indices present anywhere in the scene (others are skipped: pruning)
+    sheen: np.ndarray = None    # (N, 3) sheen weight x tint x its albedo A(cos θo): what the sheen reflects
+    sheen_a: np.ndarray = None  # (N,) LTC parameters of the sheen lobe at cos θo (sheen.py)
+    sheen_b: np.ndarray = None  # (N,)
+    p: np.ndarray = None     # (N, 7) lobe selection probabilities (rows of zeros: the surface absorbs all)
+    active: tuple = ()       # lobe indices present anywhere in the scene (others are skipped: pruning)
 
     def take(self, idx):
         """The record of the rows ``idx``."""
@@ -76,21 +83,22 @@ class BSDFRecord:
         """(N,) rows where some lobe with a density (not a delta) can be chosen: next-event estimation helps."""
         rough = np.zeros(len(self.p), bool)
         for j, delta in ((DIFFUSE, None), (SPECULAR, self.spec_alpha), (METAL, self.metal_alpha),
-                         (GLASS, self.glass_alpha), (COAT, self.coat_alpha)):
+                         (GLASS, self.glass_alpha), (COAT, self.coat_alpha), (SHEEN, None)):
             if j in self.active:
                 rough |= (self.p[:, j] > 0) & (True if delta is None else delta >= 1e-4)
         return rough
 
 
 def active_lobes(materials, used=None, prune=True):
-    """Lobe kinds a scene's materials use (all five when pruning is off)."""
+    """Lobe kinds a scene's materials use (all of them when pruning is off)."""
     if not prune:
         return tuple(range(len(LOBES)))
     counts = materials.lobe_counts(used)
     present = {DIFFUSE: counts["diffuse"], SPECULAR: int(np.any(materials.specular_tint.max(axis=1) > 0)),
                METAL: int(np.any(np.maximum(materials.metal_f0, materials.metal_f90).max(axis=1) > 0)),
                GLASS: counts["glass"], TRANSPARENT: counts["transparent"],
-               COAT: int(np.any(materials.coat.max(axis=1) > 0))}
+               COAT: int(np.any(materials.coat.max(axis=1) > 0)),
+               SHEEN: int(np.any(materials.sheen.max(axis=1) > 0))}
     return tuple(j for j in range(len(LOBES)) if present[j])
 
 
@@ -136,7 +144,7 @@ def valid_reflection_normal(ns, ng, wo):
     return out
 
 
-def prepare(materials, row, ns, wo, front, active, ng=None):
+def prepare(materials, row, ns, wo, front, active, ng=None, values=None):
     """The BSDFRecord of material rows ``row`` at vertices with shading normal ns (on wo's side), wo (world) and
     ``front`` (wo on the side the triangle's winding faces). With the geometric normal ng (on wo's side) the
     shading normal is first made valid for reflection (valid_reflection_normal)."""
@@ -145,8 +153,14 @@ def prepare(materials, row, ns, wo, front, active, ng=None):
     s, t = orthonormal_basis(ns)
     m = materials
 
+    # per-hit values of textured fields (shader programs, integrators/shading.py) replace the rows' gather
+    per_hit = {} if values is None else {id(getattr(m, name)): v for name, v in values.items() if hasattr(m, name)}
+
+    def pick(a):
+        return per_hit[id(a)] if id(a) in per_hit else take(a, row)
+
     def gather(lobe, *arrays):             # lobes absent from the scene carry no arrays at all (pruning)
-        return [take(a, row) if lobe in active else None for a in arrays]
+        return [pick(a) if lobe in active else None for a in arrays]
 
     spec, spec_alpha, spec_eta, spec_ms = gather(SPECULAR, m.specular_tint, m.specular_alpha, m.specular_eta,
                                                  m.specular_multiscatter)
@@ -157,7 +171,8 @@ def prepare(materials, row, ns, wo, front, active, ng=None):
     (transparent,) = gather(TRANSPARENT, m.transparent)
     coat, coat_tint, coat_alpha, coat_eta, coat_ms = gather(COAT, m.coat, m.coat_tint, m.coat_alpha, m.coat_eta,
                                                             m.coat_multiscatter)
-    rec = BSDFRecord(s=s, t=t, n=ns, flip=np.where(front, 1.0, -1.0), wo=None, diffuse=take(m.albedo, row),
+    sheen_w, sheen_rough, sheen_layer = gather(SHEEN, m.sheen, m.sheen_roughness, m.sheen_layer)
+    rec = BSDFRecord(s=s, t=t, n=ns, flip=np.where(front, 1.0, -1.0), wo=None, diffuse=pick(m.albedo),
                      spec=spec, spec_alpha=spec_alpha, spec_eta=spec_eta, spec_scale=None, metal_f0=metal_f0,
                      metal_f90=metal_f90, metal_alpha=metal_alpha, metal_scale=None, glass=glass,
                      glass_scale=None, glass_alpha=glass_alpha, glass_eta=glass_eta,
@@ -166,7 +181,11 @@ def prepare(materials, row, ns, wo, front, active, ng=None):
     rec.wo = _local(rec, wo)
     cos_o = np.clip(rec.wo[:, 2], 0.0, 1.0)
     weight = np.zeros((len(row), len(LOBES)))
-    spec_albedo = None
+    spec_albedo = coat_albedo = sheen_below = None
+    if SHEEN in rec.active:             # the top layer: what it reflects, everything below it loses (Cycles)
+        rec.sheen_a, rec.sheen_b, A = sheen.lookup(cos_o, sheen_rough)
+        rec.sheen = sheen_w * A[:, None]
+        sheen_below = layering.below_layer(rec.sheen * sheen_layer[:, None])   # a Sheen BSDF node: adds (1)
     if SPECULAR in rec.active:
         spec_albedo, rec.spec_scale = layering.dielectric_layer(cos_o, rec.spec, rec.spec_alpha, rec.spec_eta,
                                                                 spec_ms)
@@ -189,6 +208,16 @@ def prepare(materials, row, ns, wo, front, active, ng=None):
             if value is not None:
                 setattr(rec, name, value * below)
         spec_albedo = None if spec_albedo is None else spec_albedo * below
+    if SHEEN in rec.active:
+        rec.diffuse = rec.diffuse * sheen_below
+        for name in ("spec", "metal_f0", "metal_f90", "glass", "coat"):
+            value = getattr(rec, name)
+            if value is not None:
+                setattr(rec, name, value * sheen_below)
+        spec_albedo = None if spec_albedo is None else spec_albedo * sheen_below
+        coat_albedo = None if coat_albedo is None else coat_albedo * sheen_below
+        weight[:, SHEEN] = rec.sheen @ LUMINANCE
+    if COAT in rec.active:
         weight[:, COAT] = coat_albedo @ LUMINANCE
     if SPECULAR in rec.active:
         weight[:, SPECULAR] = spec_albedo @ LUMINANCE
@@ -237,6 +266,9 @@ def _eval_local(rec, wo, wi):
         c = np.clip(dot(wo, wm), 0.0, 1.0)
         f += shape * _reflection_F(rec, j, c)
         pdf += np.where(rec.p[:, j] > 0, rec.p[:, j] * conductor.pdf(alpha, wo, wi), 0.0)
+    if SHEEN in rec.active:
+        f += sheen.eval_f(rec.sheen, rec.sheen_a, rec.sheen_b, wo, wi)
+        pdf += np.where(rec.p[:, SHEEN] > 0, rec.p[:, SHEEN] * sheen.pdf(rec.sheen_a, rec.sheen_b, wo, wi), 0.0)
     if GLASS in rec.active:
         wo_g = np.concatenate([wo[:, :2], wo[:, 2:3] * rec.flip[:, None]], axis=1)
         wi_g = np.concatenate([wi[:, :2], wi[:, 2:3] * rec.flip[:, None]], axis=1)
@@ -258,7 +290,8 @@ def evaluate(rec, wi):
 
 def lobe_colors(rec):
     """(diffuse, glossy, transmission) colors (N, 3) of each vertex's lobes seen from wo: the diffuse weight after
-    the specular layer, the specular layer's and the metal's Fresnel reflectance at cos θo, the glass tint."""
+    the specular layer, plus the sheen's albedo (Cycles labels the sheen diffuse), the specular layer's and the
+    metal's Fresnel reflectance at cos θo, the glass tint."""
     n = len(rec.p)
     cos_o = np.clip(rec.wo[:, 2], 0.0, 1.0)
     glossy = np.zeros((n, 3))
@@ -268,7 +301,8 @@ def lobe_colors(rec):
     transmission = rec.glass / rec.glass_scale[:, None] if GLASS in rec.active else np.zeros((n, 3))
     if TRANSPARENT in rec.active:
         transmission += rec.transparent
-    return rec.diffuse.copy(), glossy, transmission
+    diffuse = rec.diffuse + rec.sheen if SHEEN in rec.active else rec.diffuse.copy()
+    return diffuse, glossy, transmission
 
 
 def eta_scale(rec, wi):
@@ -293,7 +327,8 @@ def sample(rec, u_lobe, u):
     n = len(u_lobe)
     u_lobe = np.asarray(u_lobe, np.float64)
     cdf = np.cumsum(rec.p, axis=1)
-    lobe = np.minimum(np.sum(u_lobe[:, None] >= cdf, axis=1), len(LOBES) - 1)
+    last = SHEEN if SHEEN in rec.active else COAT        # without sheen: the six-lobe choice, bit for bit
+    lobe = np.minimum(np.sum(u_lobe[:, None] >= cdf[:, :last + 1], axis=1), last)
     absorbed = cdf[:, -1] <= 0.0
     lo = np.take_along_axis(np.concatenate([np.zeros((n, 1)), cdf], axis=1), lobe[:, None], axis=1)[:, 0]
     p_lobe = rec.p[np.arange(n), lobe]
@@ -311,6 +346,8 @@ def sample(rec, u_lobe, u):
             continue
         if j == DIFFUSE:
             wi[rows] = sample_cosine_hemisphere(u[rows])
+        elif j == SHEEN:
+            wi[rows] = sheen.sample(rec.sheen[rows], rec.sheen_a[rows], rec.sheen_b[rows], wo[rows], u[rows])[0]
         elif j in REFLECTION:
             alpha = _reflection_alpha(rec, j)[rows]
             w_j, wt, pdf_j, delta = conductor.sample(alpha, ones[rows], wo[rows], u_re[rows], u[rows])
@@ -368,7 +405,7 @@ class _Rows:
     def __init__(self, rec, rows):
         for name in ("diffuse", "spec", "spec_alpha", "spec_eta", "spec_scale", "metal_f0", "metal_f90",
                      "metal_alpha", "metal_scale", "glass", "glass_scale", "coat", "coat_alpha", "coat_eta",
-                     "coat_scale",
+                     "coat_scale", "sheen", "sheen_a", "sheen_b",
                      "glass_alpha", "glass_eta", "p", "flip"):
             value = getattr(rec, name)
             setattr(self, name, None if value is None else take(value, rows))

@@ -74,6 +74,8 @@ class SceneData:
     corner_normals: np.ndarray = None  # (T', 3, 3) per accelerator primitive, or None (flat shading)
     object_index: np.ndarray = None    # (T,) object pass index per scene triangle, or None
     uvs: np.ndarray = None             # (T, 3, 2) UV per scene triangle corner, or None
+    attributes: dict = None            # name -> (T, 3, k) per-corner attributes the shader programs read
+    instances: object = None           # scene.Instances the shader programs read (object space, Object Info)
 
     @property
     def emission(self):
@@ -87,6 +89,11 @@ class SceneData:
     @property
     def world(self):
         return self.lights.world
+
+    @cached_property
+    def textured(self):
+        """(M,) bool: materials with a shader program (per-hit values), computed once."""
+        return self.materials.textured
 
 
 def power_heuristic(pdf_a, pdf_b):
@@ -173,7 +180,7 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
     mis = _MIS(n_light, settings.strategy)
     use_nee = settings.use_nee and not (settings.prune and table.empty)
     light_hits = len(table.lights) > 0 and analytic.hittable(table.lights).any()
-    emissive = max_rgb(scene.emission) > 0.0            # (M,) materials with an emission lobe
+    emissive = (max_rgb(scene.emission) > 0.0) | scene.textured   # (M,) materials that may emit
     path = _Path(len(o), keys)
     for depth in range(max_bounces + 2):
         ok = finite_rows(o, d)
@@ -194,6 +201,7 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
         if len(path) == 0:
             break
         si = geometry.surface_interaction(scene.accel, hits, d, scene.material_idx, scene.corner_normals)
+        si.values = shading.shader_values(scene, si)  # textured materials: their programs, once per vertex
         # Emission found by the BSDF strategy: a = Le at vertex `depth`, MIS-weighted against light sampling.
         _gather_emission(scene, acc, path, si, hits, np.flatnonzero(emissive[si.material]), depth, mis)
         if depth == max_bounces + 1:
@@ -207,7 +215,7 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
         dim = DIM_BOUNCE + DIMS_PER_BOUNCE * depth
         bsdf = shading.prepare_bsdf(scene, si)        # on the normal each lobe needs (shading.py)
         if depth == 0 and acc.aov:
-            _record_first_hit(scene, acc, path.row, si, hits, bsdf, scene.emission[si.material])
+            _record_first_hit(scene, acc, path.row, si, hits, bsdf, _emission(scene, si))
         if use_nee:
             acc.add(path.row, path.beta * direct_light(scene, si, bsdf, sampler, path.keys, dim, mis), depth + 1)
         # Scatter: sample omega_{i+1} from the BSDF; beta *= m_i / p = f |cos| / pdf.
@@ -242,13 +250,20 @@ def _gather_emission(scene, acc, path, si, hits, rows, depth, mis):
     materials), weighted by beta and by MIS against the light strategy."""
     if len(rows) == 0:
         return
-    Le = take(scene.emission, si.material[rows])
+    Le = _emission(scene, si, rows)
     table = scene.lights
     if mis and not table.emitters.empty:
         pdf_light = selection.pdf_emitter_hit(table, hits.prim[rows], hits.t[rows].astype(np.float64) ** 2,
                                               take(si.ng, rows), take(si.wo, rows))
         Le = Le * mis.bsdf_weight(_Subset(path, rows), pdf_light)[:, None]
     acc.add(path.row[rows], take(path.beta, rows) * Le, depth)
+
+
+def _emission(scene, si, rows=None):
+    """Le (N, 3) of the surface at the vertices ``rows`` (None: all): the material's, or its program's per hit."""
+    if si.values is not None and "emission" in si.values:
+        return si.values["emission"] if rows is None else take(si.values["emission"], rows)
+    return take(scene.emission, si.material if rows is None else si.material[rows])
 
 
 def _record_first_hit(scene, acc, rows, si, hits, bsdf, Le):

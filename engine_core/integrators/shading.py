@@ -23,7 +23,9 @@ normal in the record (the diffuse lobe's), which belongs to bsdfs/principled.py.
 import numpy as np
 
 from ..bsdfs import principled
-from ..vec import dot
+from ..nodes import HitContext
+from ..scene import Materials
+from ..vec import dot, normalize, take
 
 
 def lambertian_materials(materials):
@@ -35,6 +37,33 @@ def lambertian_materials(materials):
                      for m in rows], bool)
 
 
+def shader_values(scene, si):
+    """Per-hit values of the fields the hits' shader programs set ({field: (N,) or (N, 3)}), with the rows'
+    constants at hits of untextured materials; None when no hit's material has a program (nothing changes).
+
+    Each textured material's program runs once over its hits (nodes/program.py): a loop over materials, never over
+    hits. The values are held to the rows' ranges (Materials.clean); a ``normal`` is unit length (world space).
+    """
+    programs = scene.materials.programs
+    if not programs:
+        return None
+    textured = scene.textured[si.material]
+    if not textured.any():
+        return None
+    values = {}
+    for row in np.unique(si.material[textured]):
+        rows = np.flatnonzero(si.material == row)
+        for name, value in programs[row].run(HitContext(scene, si, rows)).items():
+            if name not in values:
+                values[name] = (si.ns.copy() if name == "normal"
+                                else take(getattr(scene.materials, name), si.material))
+            values[name][rows] = normalize(value) if name == "normal" else Materials.clean(name, value)
+    if "normal" in values:                 # a zero-length normal (a degenerate map) keeps the mesh's own
+        bad = ~(dot(values["normal"], values["normal"]) > 0.0)
+        values["normal"][bad] = si.ns[bad]
+    return values
+
+
 def prepare_bsdf(scene, si):
     """The principled.BSDFRecord at each vertex of ``si``, built on the normal its material's lobes need.
 
@@ -43,15 +72,19 @@ def prepare_bsdf(scene, si):
     principled.prepare(ng=...) does); rows of purely Lambertian materials keep the interpolated ns, and where wo is
     at or below it (the viewer past the shading terminator, still above the facet) the record is handed wo = ns:
     Lambert's f = rho / pi is the same for every wo, so only the record's test of wo's side changes, a test that
-    Cycles' diffuse closure does not make. si.wo itself is untouched (MIS and the passes read it).
+    Cycles' diffuse closure does not make. si.wo itself is untouched (MIS and the passes read it). A shader
+    program's ``normal`` (normal and bump maps) replaces the interpolated ns and is treated the same way.
     """
-    m, active = scene.materials, scene.active_lobes
-    if scene.corner_normals is None:
-        return principled.prepare(m, si.material, si.ns, si.wo, si.front, active)
+    m, active, values = scene.materials, scene.active_lobes, si.values
+    ns = si.ns
+    if values is not None and "normal" in values:
+        ns = values["normal"]
+    elif scene.corner_normals is None:
+        return principled.prepare(m, si.material, si.ns, si.wo, si.front, active, values=values)
     lambert = scene.lambertian[si.material]
     if not lambert.any():                   # every row bends: principled.prepare does it (the record as before)
-        return principled.prepare(m, si.material, si.ns, si.wo, si.front, active, ng=si.ng)
-    ns, wo = si.ns, si.wo
+        return principled.prepare(m, si.material, ns, si.wo, si.front, active, ng=si.ng, values=values)
+    wo = si.wo
     bend = np.flatnonzero(~lambert)
     if len(bend):                           # bent here, so that prepare (ng=None) keeps every row's normal
         ns = ns.copy()
@@ -59,4 +92,4 @@ def prepare_bsdf(scene, si):
     beyond = lambert & ~(dot(wo, ns) > 0.0)
     if beyond.any():
         wo = np.where(beyond[:, None], ns, wo)
-    return principled.prepare(m, si.material, ns, wo, si.front, active)
+    return principled.prepare(m, si.material, ns, wo, si.front, active, values=values)

@@ -209,13 +209,14 @@ def test_node_groups_are_flattened(kajiya, monkeypatch, inline):
 
 
 def test_a_normal_map_is_not_dropped_silently(kajiya):
-    """Until normal maps are evaluated, a linked Principled Normal input says so (it used to be ignored quietly)."""
+    """A node the evaluator does not know, linked into the Principled Normal input, is named in a warning (it used
+    to be ignored quietly)."""
     from kajiya.addon.export import ExportReport, materials
     bpy.ops.wm.read_homefile(use_empty=True)
     mat = bpy.data.materials.new("bumpy")
     tree = node_tree(mat)
-    bump = tree.nodes.new("ShaderNodeBump")
-    tree.links.new(bump.outputs["Normal"], tree.nodes["Principled BSDF"].inputs["Normal"])
+    node = tree.nodes.new("ShaderNodeVectorDisplacement")      # nothing the evaluator compiles
+    tree.links.new(node.outputs[0], tree.nodes["Principled BSDF"].inputs["Normal"])
     report = ExportReport()
     materials.convert_material(mat, report)
-    assert any("normal input" in w and "'bumpy'" in w for w in report.warnings), report.warnings
+    assert any("Vector Displacement" in w and "'bumpy'" in w for w in report.warnings), report.warnings

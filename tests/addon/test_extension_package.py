@@ -101,6 +101,7 @@ def test_linux_zip_contents(built_zips, manifest):
     assert any(n.startswith("addon/") for n in names)
     assert any(n.startswith("engine_core/") for n in names)
     assert "engine_core/bsdfs/ggx_albedo.npz" in names        # the Multiscatter GGX tables the BSDFs load
+    assert "engine_core/bsdfs/sheen_ltc.npz" in names         # the sheen's LTC table (tools/make_sheen_table.py)
     wheels = sorted(n for n in names if n.endswith(".whl"))
     expected = sorted(w[2:] for w in manifest["wheels"] if build_extension.blender_platform(w) == "linux-x64")
     assert wheels == expected

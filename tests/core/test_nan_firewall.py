@@ -16,22 +16,22 @@ render_module = importlib.import_module("engine_core.render")   # the package ex
 
 
 def _poisoned_generate_rays(every=7):
-    real = render_module.generate_rays
+    real = render_module.camera_rays
     injected = []
 
     def generate(camera, pixel, u_film, origin):
-        o, d, t_max = real(camera, pixel, u_film, origin)
+        o, d, t_max, inside = real(camera, pixel, u_film, origin)
         bad = (pixel % every == 0) & (u_film[:, 0] < 0.5)        # about half the samples of every 7th pixel
         d = d.copy()
         d[bad] = np.nan
         injected.append(int(bad.sum()))
-        return o, d, t_max
+        return o, d, t_max, inside
     return generate, injected
 
 
 def test_bad_samples_are_counted_exactly_and_dropped(monkeypatch):
     generate, injected = _poisoned_generate_rays()
-    monkeypatch.setattr(render_module, "generate_rays", generate)
+    monkeypatch.setattr(render_module, "camera_rays", generate)
     camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(16, 16))
     film, stats = render(closed_box_scene(), camera, RenderSettings(samples=8, use_nee=False, rr_depth=1 << 30,
                                                                     max_bounces=2, workers="THREADS"))
@@ -47,7 +47,7 @@ def test_bad_samples_are_counted_exactly_and_dropped(monkeypatch):
 
 def test_debug_setting_raises_at_the_first_bad_sample(monkeypatch):
     generate, _ = _poisoned_generate_rays()
-    monkeypatch.setattr(render_module, "generate_rays", generate)
+    monkeypatch.setattr(render_module, "camera_rays", generate)
     camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), size=(8, 8))
     with pytest.raises(NonFiniteSample, match=r"at pixel \d+, sample \d+") as info:
         render(closed_box_scene(), camera, RenderSettings(samples=2, debug_nan=True, threads=1))

@@ -1,0 +1,96 @@
+"""Input kernels: what the hit point offers a shader (Cycles' Geometry, Texture Coordinate, UV Map, Attribute).
+
+World space, meters; normals unit and facing the ray's side (context.py). A mesh without the named attribute
+reads zeros, as Cycles does.
+"""
+import numpy as np
+
+from .expr import kernel
+
+
+@kernel("input.position", reads_hit=True)
+def position(ctx):
+    return ctx.position
+
+
+@kernel("input.normal", reads_hit=True)
+def normal(ctx):
+    return ctx.normal
+
+
+@kernel("input.true_normal", reads_hit=True)
+def true_normal(ctx):
+    return ctx.true_normal
+
+
+@kernel("input.incoming", reads_hit=True)
+def incoming(ctx):
+    return ctx.incoming
+
+
+@kernel("input.backfacing", reads_hit=True)
+def backfacing(ctx):
+    return ctx.backfacing
+
+
+@kernel("input.attribute", reads_hit=True)
+def attribute(ctx, name, channels):
+    """A per-corner attribute (colour attribute, UV map, float/vector attribute) interpolated at the hit: its
+    first channel (channels = 1) or first three (3; a UV map's third is 0)."""
+    value = ctx.corner_attribute(name, 3)
+    return value[:, 0] if channels == 1 else value
+
+
+@kernel("input.attribute_alpha", reads_hit=True)
+def attribute_alpha(ctx, name):
+    """The fourth channel of a colour attribute (1 where the mesh has none)."""
+    if name not in (ctx.scene.attributes or {}):
+        return np.ones(ctx.n)
+    return ctx.corner_attribute(name, 4)[:, 3]
+
+
+def _object_from_world(ctx):
+    m = ctx.instance_field("object_from_world")                     # (N, 3, 4)
+    return m[:, :, :3], m[:, :, 3]
+
+
+@kernel("input.object", reads_hit=True)
+def object_position(ctx):
+    """Texture Coordinate > Object: the hit in the object's own space (meters of the unscaled object)."""
+    def make():
+        linear, offset = _object_from_world(ctx)
+        return np.einsum("nij,nj->ni", linear, ctx.position) + offset
+    return ctx.cached("object_P", make)
+
+
+@kernel("input.generated", reads_hit=True)
+def generated(ctx):
+    """Texture Coordinate > Generated: the object-space hit mapped by the mesh's texture space (its bounding box
+    by default) to [0, 1]^3: (P_object - (loc - size)) / (2 size)."""
+    loc, size = ctx.instance_field("texspace_location"), ctx.instance_field("texspace_size")
+    p = object_position(ctx)
+    size = np.where(np.abs(size) > 1e-12, size, 1.0)
+    return (p - (loc - size)) / (2.0 * size)
+
+
+@kernel("input.object_normal", reads_hit=True)
+def object_normal(ctx):
+    """Texture Coordinate > Normal: the shading normal in object space (the normal transform), unit."""
+    linear, _ = _object_from_world(ctx)
+    # normals map by the inverse transpose of world_from_object, i.e. the transpose of object_from_world
+    n = np.einsum("nji,nj->ni", np.linalg.inv(linear), ctx.normal)
+    length = np.sqrt(np.einsum("ij,ij->i", n, n))
+    return n / np.where(length > 0.0, length, 1.0)[:, None]
+
+
+@kernel("input.reflection", reads_hit=True)
+def reflection(ctx):
+    """Texture Coordinate > Reflection: wo mirrored about the shading normal, world space."""
+    n, wo = ctx.normal, ctx.incoming
+    return 2.0 * np.einsum("ij,ij->i", n, wo)[:, None] * n - wo
+
+
+@kernel("input.object_info", reads_hit=True)
+def object_info(ctx, field):
+    """Object Info: location (3), color (3), random (1), pass index (1) of the hit's instance."""
+    return ctx.instance_field(field)
