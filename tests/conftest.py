@@ -13,6 +13,7 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "tools"))
 sys.path.insert(0, str(REPO / "tests"))
 sys.path.insert(0, str(REPO / "tests" / "core"))
+sys.path.insert(0, str(REPO / "tests" / "addon"))              # nodes_rig, the flat-lit shader-node rig
 
 
 @pytest.fixture(scope="session")

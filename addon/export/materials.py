@@ -380,6 +380,12 @@ def _layer_eta(ior, level):
     return f0 > 0, layer_eta
 
 
+def _emission_under_alpha(emission, alpha):
+    """Cycles scales the Principled BSDF's emission by its alpha too (a cut-out does not glow)."""
+    emission = np.asarray(emission, np.float64) if E.is_const(emission) else emission
+    return emission if E.is_const(alpha) and alpha == 1.0 else _mul(emission, alpha)
+
+
 def _principled_closure(base, metallic, roughness, ior, level, tint, transmission, alpha, emission,
                         multiscatter=0.0, coat=0.0, coat_roughness=0.03, coat_ior=1.5, coat_tint=(1.0, 1.0, 1.0),
                         normal=None, sheen=0.0, sheen_roughness=0.5, sheen_tint=(1.0, 1.0, 1.0)):
@@ -414,7 +420,7 @@ def _principled_closure(base, metallic, roughness, ior, level, tint, transmissio
         glass_tint=_mul(_mul(_mul(base, _sub(1.0, metallic)), transmission), alpha), glass_alpha=a, glass_eta=ior,
         glass_multiscatter=multiscatter,
         transparent=_grey(_sub(1.0, alpha)),
-        emission=np.asarray(emission, np.float64) if E.is_const(emission) else emission,
+        emission=_emission_under_alpha(emission, alpha),
         coat=_grey(_mul(coat, alpha)), coat_tint=_mul(_mul(coat_tint, coat), alpha),
         coat_alpha=_mul(coat_roughness, coat_roughness), coat_eta=coat_ior, coat_multiscatter=multiscatter,
         normal=normal)
