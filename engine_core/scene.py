@@ -224,8 +224,15 @@ class Scene:
             "world": bool(self.world_radiance.max() > 0) if self.world is None else not self.world.black,
             "environment_image": self.world is not None and self.world.image is not None,
             "lights": 0 if self.lights is None else len(self.lights),
+            **self._textured(used),
             "light_kinds": {} if self.lights is None else self._light_kinds(),
         }
+
+    def _textured(self, used):
+        """How many used materials run a shader program, and the node labels those programs evaluate."""
+        programs = [self.materials.programs[m] for m in used] if self.materials.programs else []
+        programs = [p for p in programs if p is not None]
+        return {"textured": len(programs), "nodes": sorted({n for p in programs for n in p.nodes})}
 
     def _light_kinds(self):
         from .lights.light_set import KIND_NAMES
@@ -238,6 +245,8 @@ class Scene:
         parts = [f"{f['diffuse']} diffuse"] + [f"{f[k]} {k}" for k in ("glossy", "glass", "transparent") if f[k]]
         if f["emissive"]:
             parts.append(f"{f['emissive']} emissive ({f['emitter_triangles']} triangles)")
+        if f["textured"]:
+            parts.append(f"{f['textured']} textured ({', '.join(f['nodes'])})")
         for kind, count in f["light_kinds"].items():
             parts.append(f"{count} {kind} light{'s' if count > 1 else ''}")
         if f["environment_image"]:

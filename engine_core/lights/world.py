@@ -7,6 +7,11 @@ constant density over pixels, proportional to luminance x sin(theta) (rows near 
 a row is picked from the marginal CDF, a column from that row's conditional CDF, then a point uniformly inside the
 pixel. Its solid-angle pdf is  p(w) = P_pixel W H / (2 pi^2 sin theta).  A constant world is sampled uniformly over
 the sphere, p(w) = 1 / (4 pi).
+
+The image's vector input (a Mapping node before the Environment Texture: the HDRI rotated, scaled) is a linear map
+A of directions, ``map_from_world``: the map is read at m = A d / |A d|. Sampling draws m in map space from the
+density above and returns d = A^-1 m / |A^-1 m|; the solid-angle Jacobian of d -> m is |det A| / |A d|^3, so
+p(d) = p_map(m) |det A| / |A d|^3 (a rotation: p(d) = p_map(m), unchanged).
 """
 from dataclasses import dataclass
 from functools import cached_property
@@ -25,6 +30,7 @@ class World:
     row_cdf: np.ndarray = None    # (H,) inclusive marginal CDF over rows
     col_cdf: np.ndarray = None    # (H, W) inclusive conditional CDFs, each ending at 1 (rows of zero weight: uniform)
     pixel_p: np.ndarray = None    # (H, W) probability of each pixel
+    map_from_world: np.ndarray = None   # (3, 3) linear map of lookup directions (Mapping), None: the identity
 
     @cached_property
     def black(self):
@@ -43,11 +49,21 @@ class World:
         return float(np.sum(lum * sin_t[:, None]) / (np.sum(sin_t) * self.image.shape[1]))
 
 
-def build_world(radiance, image=None):
-    """A World; ``image`` (H, W, 3) linear radiance (non-finite or negative texels are zeroed)."""
+def build_world(radiance, image=None, map_from_world=None):
+    """A World; ``image`` (H, W, 3) linear radiance (non-finite or negative texels are zeroed); ``map_from_world``
+    (3, 3) the linear map of lookup directions into the image's space (invertible; None or the identity: none)."""
     radiance = np.maximum(np.nan_to_num(np.asarray(radiance, np.float64).reshape(3), posinf=0.0), 0.0)
     if image is None:
         return World(radiance=radiance)
+    world = _build_image_world(radiance, image)
+    if map_from_world is not None:
+        a = np.asarray(map_from_world, np.float64).reshape(3, 3)
+        if not np.allclose(a, np.eye(3), rtol=0.0, atol=1e-12):
+            world.map_from_world = a
+    return world
+
+
+def _build_image_world(radiance, image):
     image = np.asarray(image, np.float64)[..., :3]
     image = np.where(np.isfinite(image) & (image > 0.0), image, 0.0)
     h, w = image.shape[:2]
@@ -81,12 +97,22 @@ def uv_to_direction(u, v):
     return np.stack([sin_t * np.cos(phi), sin_t * np.sin(phi), np.cos(theta)], axis=-1)
 
 
+def _to_map(world, d):
+    """Directions d (N, 3) in the image's space: (unit m (N, 3), |A d| (N,)); A the identity without a mapping."""
+    if world.map_from_world is None:
+        return d, np.ones(len(d))
+    m = np.asarray(d, np.float64) @ world.map_from_world.T
+    length = np.sqrt(np.einsum("ij,ij->i", m, m))
+    safe = np.where(length > 0.0, length, 1.0)
+    return m / safe[:, None], length
+
+
 def eval_radiance(world, d):
-    """Radiance arriving from directions d (N, 3) unit: (N, 3) float64 (bilinear texel lookup)."""
+    """Radiance arriving from directions d (N, 3) unit: (N, 3) float64 (bilinear texel lookup at A d)."""
     if world.image is None:
         return np.broadcast_to(world.radiance, (len(d), 3)).copy()
     h, w = world.image.shape[:2]
-    u, v = direction_to_uv(d)
+    u, v = direction_to_uv(_to_map(world, d)[0])
     x = u * w - 0.5                               # texel centers at integer + 0.5
     y = (1.0 - v) * h - 0.5                       # row 0 is the top of the image
     x0 = np.floor(x)
@@ -121,7 +147,10 @@ def sample(world, u):
     u_col = np.clip((u[:, 1] - col_lo) / np.where(col_p > 0, col_p, 1.0), 0.0, 1.0 - 1e-12)
     tex_u = (col + u_col) / w
     tex_v = 1.0 - (row + u_row) / h
-    wi = uv_to_direction(tex_u, tex_v)
+    wi = uv_to_direction(tex_u, tex_v)                             # in map space
+    if world.map_from_world is not None:
+        wi = wi @ np.linalg.inv(world.map_from_world).T
+        wi = wi / np.sqrt(np.einsum("ij,ij->i", wi, wi))[:, None]
     return wi, eval_radiance(world, wi), pdf(world, wi)
 
 
@@ -130,9 +159,13 @@ def pdf(world, d):
     if world.image is None:
         return np.full(len(d), 1.0 / (4.0 * np.pi))
     h, w = world.pixel_p.shape
-    u, v = direction_to_uv(d)
+    m, length = _to_map(world, d)
+    u, v = direction_to_uv(m)
     col = np.minimum((u * w).astype(np.int64), w - 1)
     row = np.minimum(((1.0 - v) * h).astype(np.int64), h - 1)
-    sin_t = np.sqrt(np.maximum(0.0, 1.0 - np.clip(d[:, 2], -1, 1) ** 2))
+    sin_t = np.sqrt(np.maximum(0.0, 1.0 - np.clip(m[:, 2], -1, 1) ** 2))
     p = world.pixel_p[row, col] * (w * h) / (2.0 * np.pi * np.pi * np.maximum(sin_t, _SIN_FLOOR))
-    return np.where(sin_t > _SIN_FLOOR, p, 0.0)
+    if world.map_from_world is not None:                         # the Jacobian |det A| / |A d|^3 (module doc)
+        det = abs(float(np.linalg.det(world.map_from_world)))
+        p = p * det / np.maximum(length, 1e-300) ** 3
+    return np.where((sin_t > _SIN_FLOOR) & (length > 0.0), p, 0.0)

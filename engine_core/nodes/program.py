@@ -26,7 +26,8 @@ class Program:
     steps: list                                   # Step, in dependency order
     outputs: dict                                 # output name -> register index (or ("const", value))
     widths: dict                                  # output name -> 1 or 3 channels
-    ops: dict = field(default_factory=dict)       # kernel name -> number of steps using it (the stats line)
+    ops: dict = field(default_factory=dict)       # kernel name -> number of steps using it
+    nodes: list = field(default_factory=list)     # the Blender node labels it evaluates (the stats line)
 
     def run(self, ctx):
         """Evaluate every step over the hits of ``ctx``; returns the outputs broadcast to (N,) or (N, 3)."""

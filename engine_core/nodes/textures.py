@@ -5,7 +5,7 @@ Image texture (Cycles' svm_image_texture): texel centres at ((i + 1/2) / W, (j +
 point; Linear: bilinear; Cubic: the uniform cubic B-spline over 4 x 4 texels, as Cycles' cubic is), then the
 colour is un-premultiplied where the Alpha output is used, then an 8-bit sRGB image (kept in sRGB, as Cycles keeps
 it) is decoded to linear. Extension: Repeat wraps, Extend clamps to the edge texel, Clip reads transparent black
-outside [0, 1]^2 (its texels too), Mirror reflects. A missing image reads magenta (1, 0, 1, 1), as in Cycles.
+texels outside the image (so a filtered lookup fades out over half a texel past the edge, as Cycles'), Mirror reflects. A missing image reads magenta (1, 0, 1, 1), as in Cycles.
 """
 from dataclasses import dataclass
 
@@ -69,8 +69,6 @@ def lookup(image, uv, interpolation='Linear', extension='REPEAT'):
     texels = image.texels
     h, w = texels.shape[:2]
     u, v = uv[:, 0] * w, uv[:, 1] * h
-    if extension == 'CLIP':
-        outside = (uv[:, 0] < 0.0) | (uv[:, 0] > 1.0) | (uv[:, 1] < 0.0) | (uv[:, 1] > 1.0)
     if interpolation == 'Closest':
         value = _fetch(texels, np.floor(u).astype(np.int64), np.floor(v).astype(np.int64), extension)
     elif interpolation == 'Cubic':
@@ -91,8 +89,6 @@ def lookup(image, uv, interpolation='Linear', extension='REPEAT'):
                                                                                             extension))
                  + fy * ((1.0 - fx) * _fetch(texels, ix, iy + 1, extension)
                          + fx * _fetch(texels, ix + 1, iy + 1, extension)))
-    if extension == 'CLIP':
-        value[outside] = 0.0
     return value
 
 
