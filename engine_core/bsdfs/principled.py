@@ -71,12 +71,24 @@ class BSDFRecord:
     sheen_b: np.ndarray = None  # (N,)
     p: np.ndarray = None     # (N, 7) lobe selection probabilities (rows of zeros: the surface absorbs all)
     active: tuple = ()       # lobe indices present anywhere in the scene (others are skipped: pruning)
+    nd: np.ndarray = None    # (N, 3) local normal of the diffuse lobe where it differs from n (Cycles keeps the
+                             #   diffuse closure on the unbent shading normal); exactly (0, 0, 1) elsewhere;
+                             #   None: the diffuse lobe is on n at every row
 
     def take(self, idx):
         """The record of the rows ``idx``."""
         kw = {name: (take(value, idx) if isinstance(value, np.ndarray) else value)
               for name, value in self.__dict__.items()}
         return BSDFRecord(**kw)
+
+    @property
+    def side_normal(self):
+        """(N, 3) world normal that, with the geometric one, bounds the directions that may leave the vertex
+        (integrators/path.py consistent_side): n, or on split rows the diffuse lobe's unbent normal."""
+        if self.nd is None:
+            return self.n
+        split = self.nd[:, 2] != 1.0
+        return np.where(split[:, None], _world(self, self.nd), self.n)
 
     @property
     def has_rough(self):
@@ -144,11 +156,14 @@ def valid_reflection_normal(ns, ng, wo):
     return out
 
 
-def prepare(materials, row, ns, wo, front, active, ng=None, values=None):
+def prepare(materials, row, ns, wo, front, active, ng=None, values=None, nd=None):
     """The BSDFRecord of material rows ``row`` at vertices with shading normal ns (on wo's side), wo (world) and
     ``front`` (wo on the side the triangle's winding faces). With the geometric normal ng (on wo's side) the
-    shading normal is first made valid for reflection (valid_reflection_normal)."""
+    shading normal is first made valid for reflection (valid_reflection_normal). ``nd`` (world, unit) is the
+    diffuse lobe's own normal where it must stay unbent (as Cycles' diffuse closure does); with ng it defaults
+    to ns as given, so the diffuse lobe keeps the interpolated normal wherever the glossy ones are bent."""
     if ng is not None:
+        nd = ns if nd is None else nd
         ns = valid_reflection_normal(ns, ng, wo)
     s, t = orthonormal_basis(ns)
     m = materials
@@ -179,6 +194,12 @@ def prepare(materials, row, ns, wo, front, active, ng=None, values=None):
                      transparent=transparent, coat=coat, coat_alpha=coat_alpha, coat_eta=coat_eta,
                      coat_scale=None, p=None, active=tuple(active))
     rec.wo = _local(rec, wo)
+    if nd is not None and DIFFUSE in rec.active:
+        split = np.any(nd != ns, axis=1)
+        if split.any():
+            rec.nd = np.zeros((len(ns), 3))
+            rec.nd[:, 2] = 1.0
+            rec.nd[split] = _local(_Frame(s[split], t[split], ns[split]), nd[split])
     cos_o = np.clip(rec.wo[:, 2], 0.0, 1.0)
     weight = np.zeros((len(row), len(LOBES)))
     spec_albedo = coat_albedo = sheen_below = None
@@ -247,6 +268,31 @@ def _reflection_alpha(rec, j):
     return {SPECULAR: rec.spec_alpha, METAL: rec.metal_alpha, COAT: rec.coat_alpha}[j]
 
 
+def _diffuse_local(rec, wo, wi, same_side):
+    """Lambert's f (N, 3) and cosine pdf (N,) for local directions. On a split row (rec.nd: the diffuse normal is not
+    the frame's) f carries the ratio of its cosine to the frame's, cos_d / |cos θi|, so that the f |cos θi| the
+    integrator forms is rho / pi max(cos_d, 0), Cycles' diffuse closure on its own normal (no test of wo's side)."""
+    f = rec.diffuse * (INV_PI * same_side)[:, None]
+    pdf = np.where(same_side, wi[:, 2] * INV_PI, 0.0)
+    if rec.nd is None:
+        return f, pdf
+    split = rec.nd[:, 2] != 1.0
+    cos_d = dot(wi, rec.nd)
+    cos_i = np.abs(wi[:, 2])
+    lit = split & (cos_d > 0.0) & (cos_i > 1e-12)
+    ratio = np.where(lit, cos_d / np.where(lit, cos_i, 1.0), 0.0)
+    f = np.where(split[:, None], rec.diffuse * (INV_PI * ratio)[:, None], f)
+    pdf = np.where(split, np.where(cos_d > 0.0, cos_d * INV_PI, 0.0), pdf)
+    return f, pdf
+
+
+class _Frame:
+    """s, t, n of some rows (for _local)."""
+
+    def __init__(self, s, t, n):
+        self.s, self.t, self.n = s, t, n
+
+
 def _eval_local(rec, wo, wi):
     """Sum of the rough lobes' f (N, 3) and of p_j pdf_j (N,) for local directions."""
     n = len(wo)
@@ -254,8 +300,9 @@ def _eval_local(rec, wo, wi):
     ones = np.ones((n, 3))
     same_side = (wo[:, 2] > 0.0) & (wi[:, 2] > 0.0)
     if DIFFUSE in rec.active:
-        f += rec.diffuse * (INV_PI * same_side)[:, None]
-        pdf += rec.p[:, DIFFUSE] * np.where(same_side, wi[:, 2] * INV_PI, 0.0)
+        f_d, pdf_d = _diffuse_local(rec, wo, wi, same_side)
+        f += f_d
+        pdf += rec.p[:, DIFFUSE] * pdf_d
     for j in REFLECTION:
         if j not in rec.active:
             continue
@@ -346,6 +393,10 @@ def sample(rec, u_lobe, u):
             continue
         if j == DIFFUSE:
             wi[rows] = sample_cosine_hemisphere(u[rows])
+            if rec.nd is not None:          # split rows: the cosine lobe about the diffuse normal
+                split = rows[rec.nd[rows, 2] != 1.0]
+                if len(split):
+                    wi[split] = _about(rec.nd[split], sample_cosine_hemisphere(u[split]))
         elif j == SHEEN:
             wi[rows] = sheen.sample(rec.sheen[rows], rec.sheen_a[rows], rec.sheen_b[rows], wo[rows], u[rows])[0]
         elif j in REFLECTION:
@@ -374,6 +425,8 @@ def sample(rec, u_lobe, u):
     # Rows whose only lobe is the diffuse one: f |cos| / pdf = rho exactly (no rounding through pi and cos), the
     # same bits whether or not other lobes exist elsewhere in the scene.
     only_diffuse = (rec.p[:, DIFFUSE] == 1.0) & ~absorbed
+    if rec.nd is not None:                  # split rows go through _eval_local (their cosines differ)
+        only_diffuse &= rec.nd[:, 2] == 1.0
     d_rows = np.flatnonzero(only_diffuse)
     if len(d_rows):
         up = (wo[d_rows, 2] > 0.0) & (wi[d_rows, 2] > 0.0)
@@ -388,6 +441,12 @@ def sample(rec, u_lobe, u):
         weight[rough_rows] = np.where(ok[:, None], f * (cos_i / np.where(ok, pdf, 1.0))[:, None], 0.0)
         pdf_out[rough_rows] = pdf
     return _world(rec, wi), weight, pdf_out, is_delta
+
+
+def _about(n, w):
+    """Local directions w (N, 3) about the z axis turned to be about the unit vectors n (N, 3)."""
+    s, t = orthonormal_basis(n)
+    return w[:, 0:1] * s + w[:, 1:2] * t + w[:, 2:3] * n
 
 
 def _sample_diffuse(rec, u):
@@ -406,7 +465,7 @@ class _Rows:
         for name in ("diffuse", "spec", "spec_alpha", "spec_eta", "spec_scale", "metal_f0", "metal_f90",
                      "metal_alpha", "metal_scale", "glass", "glass_scale", "coat", "coat_alpha", "coat_eta",
                      "coat_scale", "sheen", "sheen_a", "sheen_b",
-                     "glass_alpha", "glass_eta", "p", "flip"):
+                     "glass_alpha", "glass_eta", "p", "flip", "nd"):
             value = getattr(rec, name)
             setattr(self, name, None if value is None else take(value, rows))
         self.active = rec.active

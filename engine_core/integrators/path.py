@@ -230,7 +230,7 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
         path.eta_scale = path.eta_scale * principled.eta_scale(bsdf, wi)
         path.pdf_prev, path.delta_prev, path.final = pdf, is_delta, path.final | ~is_delta
         # A direction on different sides of the shading and the geometric surface would leak light: it ends.
-        alive = (max_rgb(path.beta) > 0.0) & consistent_side(wi, si.ng, bsdf.n)
+        alive = (max_rgb(path.beta) > 0.0) & consistent_side(wi, si.ng, bsdf.side_normal)
         if depth + 1 >= settings.rr_depth:
             survive, path.beta = russian_roulette(path.beta, sampler.get1d(path.keys, dim + DIM_RR), path.eta_scale)
             alive &= survive
@@ -393,7 +393,7 @@ def _one_light_sample(scene, si, bsdf, u_select, u_point, mis, mask=None):
     wi = ls.wi
     cos_x = np.abs(dot(bsdf.n, wi))
     # the light must be on one side of both the shading and the geometric surface (no light through it)
-    ok = consistent_side(wi, si.ng, bsdf.n) & (ls.pdf > 0.0) & (max_rgb(ls.Li) > 0.0)
+    ok = consistent_side(wi, si.ng, bsdf.side_normal) & (ls.pdf > 0.0) & (max_rgb(ls.Li) > 0.0)
     if mask is not None:
         ok &= mask
     contrib = np.zeros((len(wi), 3))

@@ -16,9 +16,9 @@ smoothing group, a diffuse material: the image mean was 1.07 to 1.8 x Cycles' wh
 tilt of the normals, and 0.997 where only indirect rays do), and testing wo against ns blacked out the pixels
 beyond the shading terminator (tests/addon/test_smooth_normals.py).
 
-A material with a Lambertian lobe and a glossy one (the Principled BSDF's specular layer) has one frame in
-principled.BSDFRecord, so both lobes share the bent normal there: matching Cycles on those needs a second
-normal in the record (the diffuse lobe's), which belongs to bsdfs/principled.py.
+A material with a Lambertian lobe and a glossy one (the Principled BSDF's specular layer) gets both: the record's
+frame is the bent normal (the glossy lobes'), and where bending moved it the diffuse lobe keeps the interpolated
+one (principled.BSDFRecord.nd: its own cosine and sampling, and the side test of its directions).
 """
 import numpy as np
 
@@ -84,7 +84,7 @@ def prepare_bsdf(scene, si):
     lambert = scene.lambertian[si.material]
     if not lambert.any():                   # every row bends: principled.prepare does it (the record as before)
         return principled.prepare(m, si.material, ns, si.wo, si.front, active, ng=si.ng, values=values)
-    wo = si.wo
+    wo, unbent = si.wo, ns
     bend = np.flatnonzero(~lambert)
     if len(bend):                           # bent here, so that prepare (ng=None) keeps every row's normal
         ns = ns.copy()
@@ -92,4 +92,4 @@ def prepare_bsdf(scene, si):
     beyond = lambert & ~(dot(wo, ns) > 0.0)
     if beyond.any():
         wo = np.where(beyond[:, None], ns, wo)
-    return principled.prepare(m, si.material, ns, wo, si.front, active, values=values)
+    return principled.prepare(m, si.material, ns, wo, si.front, active, values=values, nd=unbent)

@@ -37,7 +37,7 @@ MEAN_TOL = 0.002    # 6 sigma of the noisier case
 BAND_TOL = 0.006    # 6 sigma
 
 
-def _scene(winding, smooth=True):
+def _scene(winding, smooth=True, principled=False):
     """The crease scene: floor z = 0 (y in [0, 1]) and wall y = 0 (z in [0, 1]), x in [-1, 1], one mesh."""
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
@@ -62,6 +62,8 @@ def _scene(winding, smooth=True):
     diffuse = nodes.new("ShaderNodeBsdfDiffuse")
     diffuse.inputs["Color"].default_value = (0.8, 0.8, 0.8, 1.0)
     links.new(diffuse.outputs[0], nodes["Material Output"].inputs["Surface"])
+    if principled:              # Blender's default material: a diffuse base under a rough specular layer
+        links.new(nodes.new("ShaderNodeBsdfPrincipled").outputs[0], nodes["Material Output"].inputs["Surface"])
     mesh.materials.append(mat)
     cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
     cam.data.lens = 40
@@ -138,6 +140,29 @@ def test_smooth_crease_matches_cycles(renders, winding):
     assert abs(mean - 1.0) < MEAN_TOL, (mean, noise)
     assert abs(band - 1.0) < BAND_TOL, (band, noise)
     assert noise[0] < MEAN_TOL / 2 and noise[1] < BAND_TOL / 2, noise   # the tolerances stay above the noise
+
+
+@pytest.fixture(scope="module")
+def principled_renders(kajiya, tmp_path_factory):
+    out = {}
+    for winding in ("against", "along"):
+        scene = _scene(winding, principled=True)
+        path = tmp_path_factory.mktemp(f"principled_{winding}")
+        out[winding] = (_crease_rows(scene), *_kajiya(scene, path), *_cycles(scene, path))
+    return out
+
+
+@pytest.mark.parametrize("winding", ["against", "along"])
+def test_smooth_crease_principled_matches_cycles(principled_renders, winding):
+    """The default Principled BSDF (diffuse base + specular layer): the specular lobe is on the bent normal, the
+    diffuse lobe keeps the interpolated one (BSDFRecord.nd). Both on the bent normal, it was 1.067x Cycles'
+    image mean and 1.69x in the crease rows (against), 0.995 and 0.986 (along); split, 0.9995 / 0.9995 and
+    0.998 / 0.9965 (Blender 5.3.1, 256 spp, two seeds)."""
+    rows, kajiya, kajiya_seeds, cycles, cycles_seeds = principled_renders[winding]
+    mean, band = _ratios(kajiya, cycles, rows)
+    noise = _spread(kajiya_seeds, cycles_seeds, rows)
+    assert abs(mean - 1.0) < MEAN_TOL, (mean, noise)
+    assert abs(band - 1.0) < BAND_TOL, (band, noise)
 
 
 def _old_treatment(data, si):
