@@ -154,6 +154,9 @@ class MaterialTable:
         if not self.closures:
             return Materials(albedo=np.zeros((0, 3)), emission=np.zeros((0, 3)))
         programs = [compile_program(c.textured) if c.textured else None for c in self.closures]
+        for program, nodes in zip(programs, self.row_nodes):
+            if program is not None:
+                program.nodes = sorted(nodes)
 
         def row_rgb(c, k):
             v = c.rgb[k]
