@@ -3,7 +3,8 @@ texture space of Generated coordinates, read with foreach_get only for what some
 
 Names (nodes/inputs.py): "uv:<map>" (the render-active map for ""), "color:<name>" (the render colour attribute for
 ""), "attr:<name>" (any attribute; a UV map or colour attribute of that name too, as Cycles' Attribute node finds
-them). Point, corner and face domains map to the loop triangles' corners; a missing one is left out (reads 0).
+them), "tangent:<map>" (MikkTSpace tangent and bitangent sign of a UV map, for tangent-space normal maps). Point,
+corner and face domains map to the loop triangles' corners; a missing one is left out (reads 0).
 """
 import numpy as np
 
@@ -62,12 +63,23 @@ def _corner_values(b_mesh, attribute, tri, loops):
     return np.take(values, index, axis=0).reshape(nt, 3, width)
 
 
-def read(b_mesh, needs, tri, loops=None):
-    """{name: (T, 3, k) float32} for the "uv:", "color:" and "attr:" names in ``needs`` the mesh has."""
+def read(b_mesh, needs, tri, loops=None, warn=None):
+    """{name: (T, 3, k) float32} for the "uv:", "color:", "attr:" and "tangent:" names in ``needs`` the mesh has;
+    ``warn(message)`` hears of tangents that cannot be computed (n-gons)."""
     out = {}
     nt = len(tri) // 3
-    for name in sorted(n for n in needs if n.startswith(("uv:", "color:", "attr:"))):
+    for name in sorted(n for n in needs if n.startswith(("uv:", "color:", "attr:", "tangent:"))):
         kind, _, key = name.partition(":")
+        if kind == "tangent":
+            values = tangents(b_mesh, key, nt, loops)
+            if values is None and warn is not None:
+                warn(f"Mesh '{b_mesh.name}': " + (
+                    f"no UV map '{key}' for a tangent-space normal map" if _uv_layer(b_mesh, key) is None else
+                    "tangents need faces of 3 or 4 corners (MikkTSpace; triangulate it to keep the map)")
+                    + ": the unperturbed normal is used, as Cycles does")
+            if values is not None:
+                out[name] = values
+            continue
         if kind == "uv":
             layer = _uv_layer(b_mesh, key)
             if layer is None:
@@ -91,6 +103,26 @@ def read(b_mesh, needs, tri, loops=None):
         if values is not None:
             out[name] = values
     return out
+
+
+def tangents(b_mesh, uv_map, nt, loops=None):
+    """(T, 3, 4) float32 at the loop triangles' corners: the MikkTSpace tangent (object space, unit) and the
+    bitangent sign of UV map ``uv_map`` ("" the render-active one), as Blender computes them
+    (Mesh.calc_tangents), or None: no such UV map, or faces of more than four corners, which MikkTSpace in Blender
+    refuses (Cycles then renders the normal map as the unperturbed normal; the exporter names the mesh)."""
+    layer = _uv_layer(b_mesh, uv_map)
+    if layer is None:
+        return None
+    try:
+        b_mesh.calc_tangents(uvmap=layer.name)
+    except RuntimeError:
+        return None
+    n = len(b_mesh.loops)
+    tangent, sign = np.empty(n * 3, np.float32), np.empty(n, np.float32)
+    b_mesh.loops.foreach_get("tangent", tangent)
+    b_mesh.loops.foreach_get("bitangent_sign", sign)
+    corner = np.concatenate([tangent.reshape(n, 3), sign[:, None]], axis=1)
+    return np.take(corner, _loops(b_mesh, nt, loops), axis=0).reshape(nt, 3, 4)
 
 
 def texspace(b_mesh, co):

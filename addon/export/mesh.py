@@ -95,7 +95,8 @@ def _mesh_arrays(b_mesh, slot_materials, pass_index, table):
         uvs = np.take(uv.reshape(-1, 2), loops, axis=0).reshape(-1, 3, 2)
     slot_rows = np.array([table.row(m) for m in slot_materials or [None]], np.int64)
     needs = table.needs(slot_rows)
-    corners = attributes.read(b_mesh, needs, tri, loops if domain == 'CORNER' or uv_layer is not None else None)
+    corners = attributes.read(b_mesh, needs, tri, loops if domain == 'CORNER' or uv_layer is not None else None,
+                              warn=getattr(table.report, "warn", None))
     texspace = attributes.texspace(b_mesh, co.reshape(-1, 3)) if "instances" in needs else None
     return _ObjectMesh(co.reshape(-1, 3), tri.reshape(-1, 3), slot, slot_rows, normals, uvs, float(pass_index),
                        corners, texspace)
@@ -305,7 +306,21 @@ def _place_batch(mesh, m, v_off, t_off, out):
         out.uvs[t_rows] = 0.0 if mesh.uvs is None else np.broadcast_to(mesh.uvs, (k, nt, 3, 2)).reshape(-1, 3, 2)
     for name, values in (mesh.corners or {}).items():
         w = values.shape[2]
+        if name.startswith("tangent:"):         # object-space directions: by the linear part, the sign by its det
+            values = _transform_tangents(values, linear)
         out.attributes[name][t_rows, :, :w] = np.broadcast_to(values, (k, nt, 3, w)).reshape(-1, 3, w)
+
+
+def _transform_tangents(values, linear):
+    """Object-space corner tangents (T, 3, 4: unit direction, bitangent sign) to world space for each ``linear``
+    (k, 3, 3): (k, T, 3, 4), the direction mapped and renormalised, the sign times sign(det) (a mirroring
+    instance: the world-space cross product n x t turns with the handedness, the object-space one did not)."""
+    t = np.einsum("kij,tcj->ktci", linear, values[..., :3].astype(np.float64))
+    length = np.sqrt(np.einsum("ktci,ktci->ktc", t, t))[..., None]
+    t = np.where(length > 0.0, t / np.where(length > 0.0, length, 1.0), 0.0)
+    det = np.sign(np.linalg.det(linear))[:, None, None, None]
+    sign = np.broadcast_to(values[None, ..., 3:], t.shape[:3] + (1,)) * np.where(det == 0.0, 1.0, det)
+    return np.concatenate([t, sign], axis=-1).astype(np.float32)
 
 
 def _transform_normals(normals, linear):

@@ -10,7 +10,7 @@ hit offers). Kernels, one module per node family, implement Cycles' semantics on
 
 Adding a node: its kernel here, its handler in addon/export/nodes/, a test against a Cycles render of its output.
 """
-from . import closures, converters, inputs, textures  # noqa: F401  (register the kernels)
+from . import closures, converters, inputs, procedural, textures, vectors  # noqa: F401  (register the kernels)
 from .context import HitContext
 from .expr import KERNELS, Expr, apply, const, is_const
 from .program import Program, compile_program

@@ -177,4 +177,4 @@ class Compiler:
 
 
 # the node families register their handlers on import
-from . import converters, inputs, textures  # noqa: E402,F401
+from . import converters, inputs, procedural, textures, vectors  # noqa: E402,F401

@@ -1,0 +1,215 @@
+"""Normal and view-dependent kernels: Fresnel, Layer Weight, Normal Map, Bump (Cycles' svm_node_fresnel,
+svm_node_layer_weight, svm_node_normal_map, svm_node_set_bump).
+
+Every normal here is world space and unit; ``ctx.normal`` is the shading normal on the ray's side (context.py),
+which the maps perturb and fall back to (a zero-length result, a mesh without tangents). The output ``normal`` of a
+program replaces the shading normal before the BSDF frame is built (integrators/shading.py), which also bends it
+for glossy lobes as Cycles' closures do (ensure_valid_specular_reflection), so no kernel here does.
+
+Bump without ray differentials: Cycles evaluates the height at P, P + dPdx and P + dPdy (a pixel's footprint)
+and takes finite differences. Here the height's own sub-program runs three times, on the hit and on two views of
+it shifted by EPS along an orthonormal basis of the triangle's plane (ShiftedContext: its position and barycentric
+weights move together, so positions, UV maps, attributes, Generated and Object coordinates all follow). The limit
+of Cycles' formula for a smooth height is the same surface gradient; a height that varies within a pixel (a
+Closest-filtered texture's texel edges, fine noise) is differentiated at the point instead of over the footprint.
+"""
+import numpy as np
+
+from ..vec import take
+from .context import HitContext
+from .expr import kernel
+
+EPS = 1e-4          # m: the bump's finite-difference step, scaled up with |P| beyond 1 km (float64 positions)
+
+
+def _dot(a, b):
+    return np.einsum("ij,ij->i", a, b)
+
+
+def _safe_normalize(v):
+    """v / |v|, and 0 where |v| is 0 or not finite."""
+    length = np.sqrt(_dot(v, v))
+    good = np.isfinite(length) & (length > 0.0)
+    return np.where(good[:, None], v / np.where(good, length, 1.0)[:, None], 0.0)
+
+
+def _vectors(value, n):
+    return np.broadcast_to(np.asarray(value, np.float64), (n, 3))
+
+
+def _floats(value, n):
+    return np.broadcast_to(np.asarray(value, np.float64), (n,))
+
+
+def fresnel_dielectric_cos(cos_i, eta):
+    """Unpolarised Fresnel reflectance of a dielectric interface of relative IOR eta at |cos_i| (1 under total
+    internal reflection): (N,) float64."""
+    c = np.abs(cos_i)
+    g2 = eta * eta - 1.0 + c * c
+    tir = g2 <= 0.0
+    g = np.sqrt(np.where(tir, 1.0, g2))
+    A = (g - c) / (g + c)
+    B = (c * (g + c) - 1.0) / (c * (g - c) + 1.0)
+    return np.where(tir, 1.0, 0.5 * A * A * (1.0 + B * B))
+
+
+@kernel("fresnel", reads_hit=True)
+def fresnel(ctx, ior, normal):
+    """Fresnel node: the dielectric reflectance for wo about ``normal`` with eta = max(IOR, 1e-5), inverted on a
+    back face (the ray leaves the medium). (N,) in [0, 1]."""
+    eta = np.maximum(_floats(ior, ctx.n), 1e-5)
+    eta = np.where(ctx.backfacing > 0.0, 1.0 / eta, eta)
+    return fresnel_dielectric_cos(_dot(ctx.incoming, _vectors(normal, ctx.n)), eta)
+
+
+@kernel("layer_weight", reads_hit=True)
+def layer_weight(ctx, blend, normal, output):
+    """Layer Weight node. 'Fresnel': the dielectric reflectance with eta = 1 / max(1 - Blend, 1e-5) (inverted on
+    a back face). 'Facing': 1 - |wo.N|^p with p = 2 Blend below 1/2, 1 / (2 (1 - Blend)) above (Blend clamped to
+    [0, 1 - 1e-5]; p = 1 at exactly 1/2). (N,) in [0, 1]."""
+    blend = _floats(blend, ctx.n)
+    cos = _dot(ctx.incoming, _vectors(normal, ctx.n))
+    if output == "Fresnel":
+        eta = np.maximum(1.0 - blend, 1e-5)
+        eta = np.where(ctx.backfacing > 0.0, eta, 1.0 / eta)
+        return fresnel_dielectric_cos(cos, eta)
+    b = np.clip(blend, 0.0, 1.0 - 1e-5)
+    power = np.where(b < 0.5, 2.0 * b, 0.5 / (1.0 - b))
+    f = np.abs(cos)
+    return 1.0 - np.where(blend == 0.5, f, f ** power)
+
+
+def _finish(ctx, N, strength):
+    """A map's normal N (N, 3) on the ray's side blended toward the shading normal by Strength (Cycles:
+    normalize(ns + (N - ns) max(strength, 0)) unless strength is exactly 1); zero-length results keep ns."""
+    ns = ctx.normal
+    s = _floats(strength, ctx.n)
+    mixed = _safe_normalize(ns + (N - ns) * np.maximum(s, 0.0)[:, None])
+    N = np.where((s == 1.0)[:, None], N, mixed)
+    zero = ~(_dot(N, N) > 0.0)
+    return np.where(zero[:, None], ns, N)
+
+
+def tangent_frame(ctx, name):
+    """The interpolated (unnormalised) MikkTSpace tangent (N, 3), world space, and bitangent sign (N,) of the UV
+    map ``name`` ("tangent:<map>", mesh export), and where the mesh has them (N,) bool."""
+    t4 = ctx.corner_attribute(name, 4)
+    tangent, sign = t4[:, :3], t4[:, 3]
+    return tangent, sign, _dot(tangent, tangent) > 0.0
+
+
+@kernel("normal_map.tangent", reads_hit=True)
+def normal_map_tangent(ctx, color, strength, name):
+    """Normal Map node, tangent space: c = 2 color - 1 in the frame (T, sign n x T, n) of the interpolated tangent T
+    and the surface's own normal n (the smooth normal, or the facet's on a flat face; not yet flipped to the ray's
+    side), normalised, then flipped on a back face and blended by Strength. Meshes without tangents (no such UV
+    map, n-gons) keep the shading normal. (N, 3) unit, world space.
+
+    The frame is built in world space from world-space tangents and normals (Cycles builds it in object space and
+    transforms the result): the same under rotation, uniform scale and mirroring (the sign carries det), not
+    under non-uniform scale. n is the normalised smooth normal (Cycles' is unnormalised: a relative difference of
+    the order of 1 - |n| ~ 1e-3 on a 64-segment sphere)."""
+    c = 2.0 * (_vectors(color, ctx.n) - 0.5)
+    back = ctx.backfacing > 0.0
+    n = np.where(back[:, None], -ctx.normal, ctx.normal)               # the mesh's own side
+    tangent, sign, has = tangent_frame(ctx, name)
+    B = sign[:, None] * np.cross(n, tangent)
+    N = _safe_normalize(c[:, 0:1] * tangent + c[:, 1:2] * B + c[:, 2:3] * n)
+    N = np.where(back[:, None], -N, N)
+    N = np.where(has[:, None], N, ctx.normal)
+    return _finish(ctx, N, strength)
+
+
+@kernel("normal_map.space", reads_hit=True)
+def normal_map_space(ctx, color, strength, space):
+    """Normal Map node, object and world space: c = 2 color - 1 (Blender Object/World: y and z negated) as a normal
+    of object space (mapped by the normal transform) or world space, normalised, flipped on a back face and
+    blended by Strength. (N, 3) unit, world space."""
+    c = 2.0 * (_vectors(color, ctx.n) - 0.5)
+    if space in {'BLENDER_OBJECT', 'BLENDER_WORLD'}:
+        c = c * np.array([1.0, -1.0, -1.0])
+    if space in {'OBJECT', 'BLENDER_OBJECT'}:
+        linear = ctx.instance_field("object_from_world")[:, :, :3]    # world_from_object^-1: its transpose maps normals
+        c = np.einsum("nji,nj->ni", linear, c)
+    N = _safe_normalize(c)
+    N = np.where((ctx.backfacing > 0.0)[:, None], -N, N)
+    return _finish(ctx, N, strength)
+
+
+class ShiftedContext(HitContext):
+    """The hits of ``base`` moved by dP (N, 3) within their triangles' planes: position P + dP and barycentric
+    weights moved by the (b1, b2) that solve dP = db1 e1 + db2 e2 (least squares; e1, e2 the triangle's edges), so
+    every interpolated attribute moves with the position (linear extrapolation past an edge). Normals, the ray
+    and the instance stay those of the hit, as in Cycles' bump evaluation."""
+
+    def __init__(self, base, dP):
+        super().__init__(base.scene, base.si, base.rows)
+        self.base, self.dP = base, dP
+
+    @property
+    def position(self):
+        return self.cached("P", lambda: self.base.position + self.dP)
+
+    @property
+    def normal(self):
+        return self.base.normal
+
+    @property
+    def barycentrics(self):
+        def make():
+            e1, e2 = _edges(self.base)
+            a, b, c = _dot(e1, e1), _dot(e1, e2), _dot(e2, e2)
+            r1, r2 = _dot(e1, self.dP), _dot(e2, self.dP)
+            det = a * c - b * b
+            ok = det > 0.0
+            det = np.where(ok, det, 1.0)
+            d1 = np.where(ok, (c * r1 - b * r2) / det, 0.0)[:, None]
+            d2 = np.where(ok, (a * r2 - b * r1) / det, 0.0)[:, None]
+            b0, b1, b2 = self.base.barycentrics
+            return b0 - d1 - d2, b1 + d1, b2 + d2
+        return self.cached("bary", make)
+
+
+def _edges(ctx):
+    """The hits' triangle edges v1 - v0, v2 - v0 (N, 3) float64 (the accelerator's vertices of the scene triangle)."""
+    def make():
+        accel = ctx.scene.accel
+        embree = np.clip(np.searchsorted(accel.tri_idx, ctx.prim), 0, max(len(accel.tri_idx) - 1, 0))
+        v = take(accel.vertices, embree).astype(np.float64)
+        return v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
+    return ctx.cached("edges", make)
+
+
+def _plane_basis(ng):
+    """An orthonormal (T, B) with T x B = ng for unit ng (N, 3) (Duff et al.'s branchless frame)."""
+    s = np.where(ng[:, 2] >= 0.0, 1.0, -1.0)
+    a = -1.0 / (s + ng[:, 2])
+    b = ng[:, 0] * ng[:, 1] * a
+    T = np.stack([1.0 + s * ng[:, 0] ** 2 * a, s * b, -s * ng[:, 0]], axis=1)
+    B = np.stack([b, s + ng[:, 1] ** 2 * a, -ng[:, 1]], axis=1)
+    return T, B
+
+
+@kernel("bump", reads_hit=True)
+def bump(ctx, strength, distance, normal, height, invert):
+    """Bump node: the normal of the surface displaced by Distance * height along ``normal`` (Cycles'
+    svm_node_set_bump with dPdx = EPS T, dPdy = EPS B in the triangle's plane): with Rx = dPdy x N, Ry = N x dPdx,
+    det = dPdx . Rx and the surface gradient g = (h_x - h) Rx + (h_y - h) Ry, N' = normalize(|det| N - d sign(det) g)
+    (d = -Distance when inverted), then normalize(s N' + (1 - s) N) for s = max(Strength, 0); a degenerate N' keeps
+    N. ``height`` is the compiled Program of the Height input, run at the hit and at the two shifted views.
+    (N, 3) unit, world space."""
+    n = ctx.n
+    N = _vectors(normal, n)
+    T, B = _plane_basis(ctx.true_normal)
+    eps = EPS * np.maximum(1.0, 1e-3 * np.max(np.abs(ctx.position), axis=1))[:, None]
+    dPdx, dPdy = eps * T, eps * B
+    h = [height.run(c)["h"] for c in (ctx, ShiftedContext(ctx, dPdx), ShiftedContext(ctx, dPdy))]
+    Rx, Ry = np.cross(dPdy, N), np.cross(N, dPdx)
+    det = _dot(dPdx, Rx)
+    grad = (h[1] - h[0])[:, None] * Rx + (h[2] - h[0])[:, None] * Ry
+    d = _floats(distance, n) * (-1.0 if invert else 1.0)
+    out = _safe_normalize(np.abs(det)[:, None] * N - (d * np.sign(det))[:, None] * grad)
+    s = np.maximum(_floats(strength, n), 0.0)[:, None]
+    blended = _safe_normalize(s * out + (1.0 - s) * N)
+    good = (_dot(out, out) > 0.0) & (_dot(blended, blended) > 0.0)
+    return np.where(good[:, None], blended, N)
