@@ -52,6 +52,7 @@ class Materials:
     sheen: np.ndarray = None           # (M, 3) sheen weight x sheen tint (x the lobe's weight)
     sheen_roughness: np.ndarray = None  # (M,) Blender's Sheen Roughness in [0, 1]
     sheen_layer: np.ndarray = None     # (M,) 1: a layer over the other lobes (Principled), 0: added (Sheen BSDF)
+    bump_correction: np.ndarray = None  # (M,) 1: Cycles' Bump Map Correction (the material setting, on by default)
     pass_index: np.ndarray = None      # (M,) Blender's material pass index (Material Index pass)
     programs: list = None              # (M,) nodes.Program or None: per-hit values replacing the row's fields
                                        #   (textures); a textured weight's row holds 1 (the lobe is present)
@@ -60,7 +61,7 @@ class Materials:
     _SCALAR = {"specular_alpha": 0.25, "specular_eta": 1.5, "metal_alpha": 0.25, "glass_alpha": 0.0,
                "glass_eta": 1.5, "specular_multiscatter": 0.0, "metal_multiscatter": 0.0,
                "glass_multiscatter": 0.0, "coat_alpha": 0.0009, "coat_eta": 1.5, "coat_multiscatter": 0.0,
-               "sheen_roughness": 0.5, "sheen_layer": 1.0}
+               "sheen_roughness": 0.5, "sheen_layer": 1.0, "bump_correction": 1.0}
 
     def __post_init__(self):
         self.albedo = np.clip(np.nan_to_num(np.asarray(self.albedo, np.float64).reshape(-1, 3)), 0.0, 1.0)

@@ -132,6 +132,7 @@ class MaterialTable:
         self.images = ImageCache(report)
         self.rows = {}        # material name (None for "no material") -> row
         self.closures, self.names, self.pass_index, self.row_needs, self.row_nodes = [], [], [], [], []
+        self.bump_correction = []
 
     def row(self, b_mat):
         key = None if b_mat is None else b_mat.name_full
@@ -143,6 +144,8 @@ class MaterialTable:
             self.row_nodes.append(set() if compiler is None else compiler.used)
             self.names.append(key or "<none>")
             self.pass_index.append(0.0 if b_mat is None else float(b_mat.pass_index))
+            cycles = getattr(b_mat, "cycles", None)
+            self.bump_correction.append(float(getattr(cycles, "use_bump_map_correction", True)))
         return self.rows[key]
 
     def needs(self, rows=None):
@@ -169,6 +172,7 @@ class MaterialTable:
         kw = {k: np.array([row_rgb(c, k) for c in self.closures]) for k in _RGB}
         kw.update({k: np.array([row_par(c, k) for c in self.closures]) for k in _PARAM_OF})
         return Materials(names=list(self.names), pass_index=np.array(self.pass_index),
+                         bump_correction=np.array(self.bump_correction),
                          programs=programs if any(p is not None for p in programs) else None, **kw)
 
 

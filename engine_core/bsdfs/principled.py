@@ -71,6 +71,9 @@ class BSDFRecord:
     sheen_b: np.ndarray = None  # (N,)
     p: np.ndarray = None     # (N, 7) lobe selection probabilities (rows of zeros: the surface absorbs all)
     active: tuple = ()       # lobe indices present anywhere in the scene (others are skipped: pruning)
+    smooth: np.ndarray = None  # (N, 3) local interpolated (unmapped) normal on rows whose normal a normal or bump
+                               #   map moved, exactly (0, 0, 0) elsewhere; None: no row is mapped
+    bump_correction: np.ndarray = None  # (N,) bool, the material's Bump Map Correction (with ``smooth``)
     nd: np.ndarray = None    # (N, 3) local normal of the diffuse lobe where it differs from n (Cycles keeps the
                              #   diffuse closure on the unbent shading normal); exactly (0, 0, 1) elsewhere;
                              #   None: the diffuse lobe is on n at every row
@@ -156,12 +159,14 @@ def valid_reflection_normal(ns, ng, wo):
     return out
 
 
-def prepare(materials, row, ns, wo, front, active, ng=None, values=None, nd=None):
+def prepare(materials, row, ns, wo, front, active, ng=None, values=None, nd=None, smooth=None):
     """The BSDFRecord of material rows ``row`` at vertices with shading normal ns (on wo's side), wo (world) and
     ``front`` (wo on the side the triangle's winding faces). With the geometric normal ng (on wo's side) the
     shading normal is first made valid for reflection (valid_reflection_normal). ``nd`` (world, unit) is the
     diffuse lobe's own normal where it must stay unbent (as Cycles' diffuse closure does); with ng it defaults
-    to ns as given, so the diffuse lobe keeps the interpolated normal wherever the glossy ones are bent."""
+    to ns as given, so the diffuse lobe keeps the interpolated normal wherever the glossy ones are bent.
+    ``smooth`` (world, unit): the interpolated normal before a normal or bump map, where one moved ns: the diffuse
+    lobe then gets Cycles' bump shadowing term (bump_shadowing)."""
     if ng is not None:
         nd = ns if nd is None else nd
         ns = valid_reflection_normal(ns, ng, wo)
@@ -194,6 +199,13 @@ def prepare(materials, row, ns, wo, front, active, ng=None, values=None, nd=None
                      transparent=transparent, coat=coat, coat_alpha=coat_alpha, coat_eta=coat_eta,
                      coat_scale=None, p=None, active=tuple(active))
     rec.wo = _local(rec, wo)
+    if smooth is not None and DIFFUSE in rec.active:
+        diffuse_n = ns if nd is None else nd
+        mapped = np.any(smooth != diffuse_n, axis=1)
+        if mapped.any():
+            rec.smooth = np.zeros((len(ns), 3))
+            rec.smooth[mapped] = _local(_Frame(s[mapped], t[mapped], ns[mapped]), smooth[mapped])
+            rec.bump_correction = take(m.bump_correction, row) > 0.0
     if nd is not None and DIFFUSE in rec.active:
         split = np.any(nd != ns, axis=1)
         if split.any():
@@ -275,7 +287,7 @@ def _diffuse_local(rec, wo, wi, same_side):
     f = rec.diffuse * (INV_PI * same_side)[:, None]
     pdf = np.where(same_side, wi[:, 2] * INV_PI, 0.0)
     if rec.nd is None:
-        return f, pdf
+        return _bumped(rec, wi, f, pdf)
     split = rec.nd[:, 2] != 1.0
     cos_d = dot(wi, rec.nd)
     cos_i = np.abs(wi[:, 2])
@@ -283,7 +295,37 @@ def _diffuse_local(rec, wo, wi, same_side):
     ratio = np.where(lit, cos_d / np.where(lit, cos_i, 1.0), 0.0)
     f = np.where(split[:, None], rec.diffuse * (INV_PI * ratio)[:, None], f)
     pdf = np.where(split, np.where(cos_d > 0.0, cos_d * INV_PI, 0.0), pdf)
-    return f, pdf
+    return _bumped(rec, wi, f, pdf)
+
+
+def _bumped(rec, wi, f, pdf):
+    """The diffuse f and pdf with Cycles' bump shadowing term on the rows a normal map moved (rec.smooth)."""
+    if rec.smooth is None:
+        return f, pdf
+    n = np.zeros((len(wi), 3))
+    n[:, 2] = 1.0
+    if rec.nd is not None:
+        n = np.where((rec.nd[:, 2] != 1.0)[:, None], rec.nd, n)
+    mapped = np.any(rec.smooth != 0.0, axis=1)
+    g = np.where(mapped, bump_shadowing(wi, n, np.where(mapped[:, None], rec.smooth, n), rec.bump_correction), 1.0)
+    return f * g[:, None], np.where(g > 0.0, pdf, 0.0)
+
+
+def bump_shadowing(wi, n, ns, correction):
+    """Cycles' bump shadowing term (N,) for a diffuse lobe on a mapped normal n below the interpolated ns (all unit,
+    one frame): 0 where wi and n lie on different sides of the smooth surface (light through the back of the
+    geometry), else with ``correction`` (Bump Map Correction) Smith's GGX G1(cos_i) of a roughness that grows with
+    the map's tilt, alpha^2 = min(tan^2(n, ns) / 8, 1), cos_i = |ns . wi| (Conty Estevez, Lecocq, Stein 2019)."""
+    cos_si, cos_sn, cos_ni = dot(ns, wi), dot(ns, n), dot(n, wi)
+    reject = cos_si * cos_sn * cos_ni < 0.0
+    cos_i, cos_d = np.abs(cos_si), np.abs(cos_sn)
+    safe_d = np.where(cos_d > 0.0, cos_d, 1.0)
+    alpha2 = np.clip(0.125 * (1.0 / (safe_d * safe_d) - 1.0), 0.0, 1.0)
+    safe_i = np.where(cos_i > 0.0, cos_i, 1.0)
+    g1 = 2.0 / (1.0 + np.sqrt(1.0 + alpha2 * (1.0 - safe_i * safe_i) / (safe_i * safe_i)))
+    g = np.where((cos_d >= 1.0) | (cos_i >= 1.0), 1.0, np.where(cos_i < 1e-6, 0.0, g1))
+    g = np.where(correction, g, 1.0)
+    return np.where(reject, 0.0, g)
 
 
 class _Frame:
@@ -327,7 +369,7 @@ def _eval_local(rec, wo, wi):
 
 def evaluate(rec, wi):
     """f (N, 3) of the rough lobes and the pdf (N,) with which ``sample`` draws world direction wi."""
-    if rec.active == (DIFFUSE,):                  # Lambert alone needs only cos(theta_i): one dot, not a frame
+    if rec.active == (DIFFUSE,) and rec.smooth is None:   # Lambert alone: one dot, not a frame
         cos_i = dot(wi, rec.n)
         same_side = (rec.wo[:, 2] > 0.0) & (cos_i > 0.0)
         return (rec.diffuse * (INV_PI * same_side)[:, None],
@@ -369,10 +411,10 @@ def sample(rec, u_lobe, u):
     diffuse lobe is the only one); u (N, 2).
     Rows that choose nothing (all lobe weights 0) get weight 0.
     """
-    if rec.active == (DIFFUSE,):
+    if rec.active == (DIFFUSE,) and rec.smooth is None:
         return _sample_diffuse(rec, u)
-    n = len(u_lobe)
-    u_lobe = np.asarray(u_lobe, np.float64)
+    n = len(u)
+    u_lobe = np.zeros(n) if u_lobe is None else np.asarray(u_lobe, np.float64)
     cdf = np.cumsum(rec.p, axis=1)
     last = SHEEN if SHEEN in rec.active else COAT        # without sheen: the six-lobe choice, bit for bit
     lobe = np.minimum(np.sum(u_lobe[:, None] >= cdf[:, :last + 1], axis=1), last)
@@ -427,6 +469,8 @@ def sample(rec, u_lobe, u):
     only_diffuse = (rec.p[:, DIFFUSE] == 1.0) & ~absorbed
     if rec.nd is not None:                  # split rows go through _eval_local (their cosines differ)
         only_diffuse &= rec.nd[:, 2] == 1.0
+    if rec.smooth is not None:              # and so do mapped rows (the bump shadowing term)
+        only_diffuse &= ~np.any(rec.smooth != 0.0, axis=1)
     d_rows = np.flatnonzero(only_diffuse)
     if len(d_rows):
         up = (wo[d_rows, 2] > 0.0) & (wi[d_rows, 2] > 0.0)
@@ -465,7 +509,7 @@ class _Rows:
         for name in ("diffuse", "spec", "spec_alpha", "spec_eta", "spec_scale", "metal_f0", "metal_f90",
                      "metal_alpha", "metal_scale", "glass", "glass_scale", "coat", "coat_alpha", "coat_eta",
                      "coat_scale", "sheen", "sheen_a", "sheen_b",
-                     "glass_alpha", "glass_eta", "p", "flip", "nd"):
+                     "glass_alpha", "glass_eta", "p", "flip", "nd", "smooth", "bump_correction"):
             value = getattr(rec, name)
             setattr(self, name, None if value is None else take(value, rows))
         self.active = rec.active

@@ -76,14 +76,15 @@ def prepare_bsdf(scene, si):
     program's ``normal`` (normal and bump maps) replaces the interpolated ns and is treated the same way.
     """
     m, active, values = scene.materials, scene.active_lobes, si.values
-    ns = si.ns
+    ns, smooth = si.ns, None
     if values is not None and "normal" in values:
-        ns = values["normal"]
+        ns, smooth = values["normal"], si.ns
     elif scene.corner_normals is None:
         return principled.prepare(m, si.material, si.ns, si.wo, si.front, active, values=values)
     lambert = scene.lambertian[si.material]
     if not lambert.any():                   # every row bends: principled.prepare does it (the record as before)
-        return principled.prepare(m, si.material, ns, si.wo, si.front, active, ng=si.ng, values=values)
+        return principled.prepare(m, si.material, ns, si.wo, si.front, active, ng=si.ng, values=values,
+                                  smooth=smooth)
     wo, unbent = si.wo, ns
     bend = np.flatnonzero(~lambert)
     if len(bend):                           # bent here, so that prepare (ng=None) keeps every row's normal
@@ -92,4 +93,4 @@ def prepare_bsdf(scene, si):
     beyond = lambert & ~(dot(wo, ns) > 0.0)
     if beyond.any():
         wo = np.where(beyond[:, None], ns, wo)
-    return principled.prepare(m, si.material, ns, wo, si.front, active, values=values, nd=unbent)
+    return principled.prepare(m, si.material, ns, wo, si.front, active, values=values, nd=unbent, smooth=smooth)

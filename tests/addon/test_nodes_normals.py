@@ -185,14 +185,14 @@ def _diffuse(obj, name="diffuse"):
     return tree, diffuse
 
 
-def _normal_map_scene(mirrored):
+def _normal_map_scene(mirrored, correction=False, sun=(90, 0, 0)):
     """The sun behind the camera, so that its terminator is the silhouette: elsewhere Cycles' bump shadowing in
     its BSDF evaluation (bsdf.h bump_shadowing_term: light below the unmapped normal rejected, and a GGX G1
     softening of diffuse lobes under the material's Bump Map Correction, on by default) decides the terminator,
     which Kajiya's BSDF evaluation does not model yet (integrators/shading.py). The softening is switched off for
     Cycles here (it dims every pixel lit at a grazing angle: mean +4.5 %, relMSE 500x the floor with it on); the
     comparison is of the node, not of that term."""
-    sc = _lit_scene((90, 0, 0))
+    sc = _lit_scene(sun)
     _ortho_camera(sc, (0.0, -5.0, 0.0), (math.radians(90), 0.0, 0.0), 2.2)
     bpy.ops.mesh.primitive_uv_sphere_add(segments=48, ring_count=24, radius=1.0)
     sphere = bpy.context.active_object
@@ -205,7 +205,7 @@ def _normal_map_scene(mirrored):
         values[0::2] = 1.0 - values[0::2]
         uv.foreach_set("vector", values)
     tree, diffuse = _diffuse(sphere)
-    sphere.data.materials[0].cycles.use_bump_map_correction = False
+    sphere.data.materials[0].cycles.use_bump_map_correction = correction
     tex = tree.nodes.new("ShaderNodeTexImage")
     tex.image = R.image("normals", _normal_map_pixels(), colorspace="Non-Color")
     normal_map = tree.nodes.new("ShaderNodeNormalMap")
@@ -228,6 +228,26 @@ def normal_map_renders(kajiya, tmp_path_factory):
 def test_tangent_space_normal_map_matches_cycles(normal_map_renders, mirrored):
     kajiya, cycles, reference = normal_map_renders[mirrored]
     assert _passes(kajiya, cycles, reference), _agreement(kajiya, cycles, reference)
+
+
+def test_bump_map_correction_matches_cycles(kajiya, tmp_path):
+    """Bump Map Correction on (Blender's default) with the sun from the side, so that much of the sphere is lit at
+    grazing angles: Kajiya's diffuse lobe carries Cycles' bump shadowing term (principled.bump_shadowing: light
+    through the back of the smooth surface rejected, a GGX G1 softening by the map's tilt) and agrees at Cycles'
+    image mean; without the term (negative control) it is far off.
+
+    Measured (5.3.1): mean 0.998 (without the term 1.073); relMSE 4.6e-4 at 256 spp against Cycles' own 1.8e-4 at
+    64: a residual bias of a few % on the terminator pixels (Kajiya darker), not explained yet (not the geometric-
+    normal side test: removing it changes nothing here). So this test holds the mean (0.5 %), not the noise floor;
+    the gap is in issue 12's closing note."""
+    sc, _, _ = _normal_map_scene(False, correction=True, sun=(60, 0, 70))
+    kajiya = _kajiya(sc, tmp_path / "kajiya.exr")
+    cycles, reference = _cycles_pair(sc, tmp_path)
+    ratio, rk, rc = _agreement(kajiya, cycles, reference)
+    assert abs(ratio - 1.0) < 0.005, (ratio, rk, rc)
+    sc.objects["Sphere"].data.materials[0].cycles.use_bump_map_correction = False
+    plain = _kajiya(sc, tmp_path / "plain.exr")
+    assert abs(plain.mean() / reference.mean() - 1.0) > 0.03, _agreement(plain, cycles, reference)
 
 
 @pytest.mark.parametrize("mirrored", [False, True])
