@@ -74,6 +74,7 @@ class BSDFRecord:
     smooth: np.ndarray = None  # (N, 3) local interpolated (unmapped) normal on rows whose normal a normal or bump
                                #   map moved, exactly (0, 0, 0) elsewhere; None: no row is mapped
     bump_correction: np.ndarray = None  # (N,) bool, the material's Bump Map Correction (with ``smooth``)
+    sampled_lobe: np.ndarray = None  # (N,) int, the lobe ``sample`` chose at each row (-1: none), set by sample
     nd: np.ndarray = None    # (N, 3) local normal of the diffuse lobe where it differs from n (Cycles keeps the
                              #   diffuse closure on the unbent shading normal); exactly (0, 0, 1) elsewhere;
                              #   None: the diffuse lobe is on n at every row
@@ -484,6 +485,7 @@ def sample(rec, u_lobe, u):
         cos_i = np.abs(wi[rough_rows, 2])
         weight[rough_rows] = np.where(ok[:, None], f * (cos_i / np.where(ok, pdf, 1.0))[:, None], 0.0)
         pdf_out[rough_rows] = pdf
+    rec.sampled_lobe = np.where(cdf[:, -1] <= 0.0, -1, lobe)
     return _world(rec, wi), weight, pdf_out, is_delta
 
 
@@ -499,6 +501,7 @@ def _sample_diffuse(rec, u):
     up = (rec.wo[:, 2] > 0.0) & (wi[:, 2] > 0.0) & (rec.p[:, DIFFUSE] > 0.0)
     weight = rec.diffuse * up[:, None]
     pdf = np.where(up, wi[:, 2] * INV_PI, 0.0)
+    rec.sampled_lobe = np.where(rec.p[:, DIFFUSE] > 0.0, DIFFUSE, -1)
     return _world(rec, wi), weight, pdf, np.zeros(len(wi), bool)
 
 

@@ -36,7 +36,7 @@ from ..lights import analytic, selection
 from ..lights import world as world_light
 from ..sampling.sampler import Sampler
 from ..vec import dot, finite_rows, max_rgb, take
-from . import shading
+from . import shading, shadows
 from .passes import Accumulator, PassRequest
 
 ESTIMATORS = ("PATH", "DIRECT", "WHITTED")
@@ -119,7 +119,7 @@ def russian_roulette(beta, u, eta_scale=None):
 
 class _Path:
     """The live paths of a wave, as arrays compacted together (SoA)."""
-    __slots__ = ("row", "beta", "keys", "pdf_prev", "delta_prev", "final", "eta_scale")
+    __slots__ = ("row", "beta", "keys", "pdf_prev", "delta_prev", "final", "eta_scale", "mis_t")
 
     def __init__(self, n, keys):
         self.row = np.arange(n)                 # row of L each live path adds to
@@ -128,12 +128,15 @@ class _Path:
         self.pdf_prev = np.zeros(n)             # solid-angle pdf of the BSDF sample that made the current ray
         self.delta_prev = np.ones(n, bool)      # that sample was a delta lobe (camera rays count as delta)
         self.final = np.zeros(n, bool)          # WHITTED: the ray left a rough vertex; gather emission, stop
+        self.mis_t = np.zeros(n)                # distance from the last vertex that was not a transparent crossing
+                                                #   to this ray's origin (MIS measures from that vertex)
         self.eta_scale = np.ones(n)             # product of etap^2 over refractions (for Russian roulette)
 
     def take(self, idx):
         self.row, self.beta, self.keys = take(self.row, idx), take(self.beta, idx), self.keys.take(idx)
         self.pdf_prev, self.delta_prev = take(self.pdf_prev, idx), take(self.delta_prev, idx)
         self.final, self.eta_scale = take(self.final, idx), take(self.eta_scale, idx)
+        self.mis_t = take(self.mis_t, idx)
 
     def __len__(self):
         return len(self.row)
@@ -209,7 +212,7 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
         if whitted and path.final.any():
             keep = ~path.final
             path.take(keep)
-            si = si.take(keep)
+            si, hits = si.take(keep), hits.take(keep)
             if len(path) == 0:
                 break
         dim = DIM_BOUNCE + DIMS_PER_BOUNCE * depth
@@ -228,6 +231,14 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
             acc.L[path.row[poisoned]] = np.nan
             path.beta[poisoned] = 0.0
         path.eta_scale = path.eta_scale * principled.eta_scale(bsdf, wi)
+        # A transparent crossing is not a scattering for MIS: the light strategy's shadow rays see through it
+        # (shadows.py), so the path keeps the pdf of its last real vertex and the distance travelled since.
+        crossed = bsdf.sampled_lobe == principled.TRANSPARENT
+        if crossed.any():
+            path.mis_t = np.where(crossed, path.mis_t + hits.t, 0.0)
+            pdf, is_delta = np.where(crossed, path.pdf_prev, pdf), np.where(crossed, path.delta_prev, is_delta)
+        elif path.mis_t.any():
+            path.mis_t = np.zeros(len(path))
         path.pdf_prev, path.delta_prev, path.final = pdf, is_delta, path.final | ~is_delta
         # A direction on different sides of the shading and the geometric surface would leak light: it ends.
         alive = (max_rgb(path.beta) > 0.0) & consistent_side(wi, si.ng, bsdf.side_normal)
@@ -253,7 +264,8 @@ def _gather_emission(scene, acc, path, si, hits, rows, depth, mis):
     Le = _emission(scene, si, rows)
     table = scene.lights
     if mis and not table.emitters.empty:
-        pdf_light = selection.pdf_emitter_hit(table, hits.prim[rows], hits.t[rows].astype(np.float64) ** 2,
+        dist = hits.t[rows].astype(np.float64) + path.mis_t[rows]
+        pdf_light = selection.pdf_emitter_hit(table, hits.prim[rows], dist * dist,
                                               take(si.ng, rows), take(si.wo, rows))
         Le = Le * mis.bsdf_weight(_Subset(path, rows), pdf_light)[:, None]
     acc.add(path.row[rows], take(path.beta, rows) * Le, depth)
@@ -334,7 +346,8 @@ def _gather_light_hits(table, acc, path, o, d, t_surface, depth, mis):
     Le = Le[rows]
     if mis and depth > 0:
         sub = _Subset(path, rows)
-        pdf_light = selection.pdf_light_hit(table, idx[rows], o64[rows], d64[rows])
+        origin = o64[rows] - path.mis_t[rows, None] * d64[rows]       # the last vertex that scattered
+        pdf_light = selection.pdf_light_hit(table, idx[rows], origin, d64[rows])
         Le = Le * mis.bsdf_weight(sub, pdf_light)[:, None]
     acc.add(path.row[rows], path.beta[rows] * Le, depth)
     if depth == 0 and "Emission" in acc.aov:
@@ -413,19 +426,17 @@ def _one_light_sample(scene, si, bsdf, u_select, u_point, mis, mask=None):
     casts = np.ones(len(idx), bool)
     if shadowed.any():
         casts[shadowed] = scene.lights.lights.cast_shadow[source_ok[shadowed]]
-    if casts.all():
-        blocked = scene.accel.occluded(o, d, t_max)
-    else:
-        blocked = np.zeros(len(idx), bool)
-        test = np.flatnonzero(casts)
-        if len(test):
-            blocked[test] = scene.accel.occluded(take(o, test), take(d, test), t_max[test])
-    idx = idx[~blocked]
+    visible = np.ones((len(idx), 3))           # V(x, y): 0 blocked, a transparent layer's tint (shadows.py)
+    test = slice(None) if casts.all() else np.flatnonzero(casts)
+    if casts.any():
+        visible[test] = shadows.transmittance(scene, take(o, test), take(d, test), t_max[test])
+    lit = max_rgb(visible) > 0.0
+    idx, visible = idx[lit], visible[lit]
     if len(idx) >= 0.75 * len(wi):      # most rows lit: evaluate every row rather than gather the BSDF record
         f, pdf_bsdf = principled.evaluate(bsdf, wi)
         f, pdf_bsdf = take(f, idx), pdf_bsdf[idx]
     else:
         f, pdf_bsdf = principled.evaluate(bsdf.take(idx), take(wi, idx))
     w = mis.light_weight(ls.pdf[idx], pdf_bsdf, ls.is_delta[idx])
-    contrib[idx] = f * (cos_x[idx] * w / ls.pdf[idx])[:, None] * take(ls.Li, idx)
+    contrib[idx] = f * (cos_x[idx] * w / ls.pdf[idx])[:, None] * take(ls.Li, idx) * visible
     return contrib

@@ -188,3 +188,72 @@ def test_alpha_texture_cuts_out_like_cycles(tmp_path):
     assert abs(k.mean() / c.mean() - 1.0) < 0.01
     assert np.abs(k - c).mean() < 0.01
     assert c[..., 0].max() > 0.9 and c[..., 1].max() > 0.55      # both the backdrop and the leaf are seen
+
+
+def _leaf_shadow_scene(sun_angle):
+    """A floor under a striped cut-out plane (alpha from a texture), lit by a sun through it and a dim world;
+    the camera looks down at the floor past the plane's edge, so it sees the dappled shadow."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    sc = bpy.context.scene
+    sc.render.resolution_x = sc.render.resolution_y = 40
+    sc.render.resolution_percentage = 100
+    sc.view_settings.view_transform = 'Standard'
+    sc.world = bpy.data.worlds.new("world")
+    bg = node_tree(sc.world).nodes["Background"]
+    bg.inputs["Color"].default_value, bg.inputs["Strength"].default_value = (1, 1, 1, 1), 0.05
+    bpy.ops.mesh.primitive_plane_add(size=4.0, location=(0.0, 0.0, 0.0))
+    floor = bpy.context.active_object
+    _, diffuse = _diffuse_material(floor, "floor", (0.8, 0.8, 0.8))
+    bpy.ops.mesh.primitive_plane_add(size=1.6, location=(0.0, 0.0, 0.6))
+    leaf = bpy.context.active_object
+    px = np.ones((1, 6, 4))
+    px[0, ::2, :3] = 0.0                                    # alpha 0, 1, 0, ... across u
+    mat = bpy.data.materials.new("leaf")
+    tree = node_tree(mat)
+    bsdf = tree.nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (0.2, 0.5, 0.1, 1.0)
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image, tex.interpolation = R.image("stripes", px, colorspace="Non-Color"), 'Closest'
+    tree.links.new(tex.outputs["Color"], bsdf.inputs["Alpha"])
+    leaf.data.materials.append(mat)
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", 'SUN'))
+    sun.data.energy, sun.data.angle = 3.0, sun_angle
+    sun.rotation_euler = (math.radians(15), 0.0, 0.0)
+    sc.collection.objects.link(sun)
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    cam.data.type, cam.data.ortho_scale = 'ORTHO', 3.0
+    cam.location, cam.rotation_euler = (0.0, -0.6, 3.0), (math.radians(-12), 0.0, 0.0)
+    sc.collection.objects.link(cam)
+    sc.camera = cam
+    sc.kajiya.samples, sc.kajiya.seed = 64, 4
+    sc.kajiya.max_bounces = sc.cycles.max_bounces = 4
+    sc.cycles.transparent_max_bounces = 8
+    return sc
+
+
+def _diffuse_material(obj, name, color):
+    mat = bpy.data.materials.new(name)
+    tree = node_tree(mat)
+    for node in [n for n in tree.nodes if n.type != 'OUTPUT_MATERIAL']:
+        tree.nodes.remove(node)
+    diffuse = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    diffuse.inputs["Color"].default_value = (*color, 1.0)
+    tree.links.new(diffuse.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    obj.data.materials.append(mat)
+    return tree, diffuse
+
+
+@pytest.mark.parametrize("sun_angle", [0.0, math.radians(5.0)])
+def test_sun_shadow_through_alpha_cutout_matches_cycles(tmp_path, sun_angle):
+    """Shadow rays cross transparent surfaces (integrators/shadows.py), multiplying by the transparent weight, and
+    a BSDF path crossing one keeps its last real vertex's MIS state: the striped shadow of a cut-out plane under a
+    delta sun (angle 0) and a 5-degree one matches Cycles at its noise floor and in mean. Before, shadow rays
+    stopped at any surface: the delta sun cast a solid shadow, the wide one a noisy BSDF-only stripe pattern."""
+    sc = _leaf_shadow_scene(sun_angle)
+    ref = render_cycles(sc, tmp_path / "ref.exr", 1024, seed=7)[..., :3]
+    cyc = render_cycles(sc, tmp_path / "cyc.exr", 64, seed=8)[..., :3]
+    sc.render.engine = 'KAJIYA'
+    kaj = render_to_exr(sc, tmp_path / "kaj.exr")[..., :3]
+    floor = _rel_mse(cyc, ref)
+    assert abs(kaj.mean() / ref.mean() - 1.0) < 0.02, (kaj.mean() / ref.mean(), _rel_mse(kaj, ref), floor)
+    assert _rel_mse(kaj, ref) <= 2.0 * floor + 1e-4, (_rel_mse(kaj, ref), floor)
