@@ -6,11 +6,21 @@ hit offers). Kernels, one module per node family, implement Cycles' semantics on
 
     inputs.py      Geometry, Texture Coordinate, UV Map, Attribute / Color Attribute, Object Info
     textures.py    Image Texture
-    converters.py  Math, Vector Math, Mix, Map Range, Clamp, Color Ramp, curves, colour conversions
+    hashes.py      Cycles' lookup3 and PCG hashes (shared by the procedural textures)
+    noise.py       Perlin noise and its fractals (Noise Texture), White Noise
+    voronoi.py     Voronoi Texture
+    patterns.py    Checker, Gradient, Wave, Magic, Brick
+    maths.py       Math, Vector Math, Mapping, Map Range, Clamp
+    colour.py      Mix, HSV / HSL, Invert, RGB to BW, Hue/Saturation/Value, Gamma, Bright/Contrast, Color Ramp,
+                   curves
+    spectral.py    Blackbody, Wavelength (the CIE 1931 table)
+    vectors.py     Fresnel, Layer Weight, Normal Map, Bump
+    closures.py    the Principled BSDF's textured specular layer
 
-Adding a node: its kernel here, its handler in addon/export/nodes/, a test against a Cycles render of its output.
+Importing a kernel module registers its kernels (expr.kernel). Adding a node: its kernel here, its handler in
+addon/export/nodes/, a test against a Cycles render of its output.
 """
-from . import closures, converters, inputs, procedural, textures, vectors  # noqa: F401  (register the kernels)
+from . import closures, colour, hashes, inputs, maths, noise, patterns, spectral, textures, vectors, voronoi  # noqa
 from .context import HitContext
 from .expr import KERNELS, Expr, apply, const, is_const
 from .program import Program, compile_program

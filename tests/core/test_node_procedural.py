@@ -1,12 +1,13 @@
-"""Procedural texture kernels (engine_core/nodes/procedural.py) against closed forms and an independent scalar
-lookup3: the vectorised uint32 hash equals a plain-integer transcription of Jenkins' lookup3 word by word; Perlin
-noise vanishes on the lattice and stays in range; Voronoi with Randomness 0 puts the feature points on the
-integer lattice, so F1 is the distance to the nearest lattice point in each metric; Checker and Gradient follow
-their formulas. (Agreement with Cycles' own values: tests/addon/test_nodes_procedural.py.)"""
+"""Procedural texture kernels (engine_core/nodes/hashes.py, noise.py, voronoi.py, patterns.py) against closed
+forms and an independent scalar lookup3: the vectorised uint32 hash equals a plain-integer transcription of
+Jenkins' lookup3 word by word; Perlin noise vanishes on the lattice and stays in range; Voronoi with Randomness 0
+puts the feature points on the integer lattice, so F1 is the distance to the nearest lattice point in each
+metric; Checker and Gradient follow their formulas. (Agreement with Cycles' own values:
+tests/addon/test_nodes_procedural.py.)"""
 import numpy as np
 import pytest
 
-from engine_core.nodes import procedural as P
+from engine_core.nodes import hashes, noise, patterns, voronoi
 
 M = 0xFFFFFFFF
 
@@ -45,41 +46,41 @@ def test_hash_matches_scalar_lookup3():
     rng = np.random.default_rng(7)
     keys = rng.integers(0, 2 ** 32, size=(64, 4), dtype=np.uint64).astype(np.uint32)
     for n in (1, 2, 3, 4):
-        got = P.hash_uint(*[keys[:, i] for i in range(n)])
+        got = hashes.hash_uint(*[keys[:, i] for i in range(n)])
         want = [lookup3(*[int(k) for k in row[:n]]) for row in keys]
         assert got.tolist() == want, n
-    bad = P.hash_uint(keys[:, 0] + np.uint32(1))                    # negative control: a different key
-    assert (bad != P.hash_uint(keys[:, 0])).all()
+    bad = hashes.hash_uint(keys[:, 0] + np.uint32(1))                    # negative control: a different key
+    assert (bad != hashes.hash_uint(keys[:, 0])).all()
 
 
 def test_hash_float_range_and_bits():
     x = np.linspace(-10, 10, 1001)
-    h = P.hash_float(x)
+    h = hashes.hash_float(x)
     assert h.min() >= 0.0 and h.max() <= 1.0 and 0.4 < h.mean() < 0.6
     # the float32 bit pattern is hashed: 0.1 (float64) and float32(0.1) hash alike, nextafter does not
-    assert P.hash_float(0.1)[0] == P.hash_float(np.float32(0.1))[0]
-    assert P.hash_float(np.nextafter(np.float32(0.1), np.float32(1)))[0] != P.hash_float(0.1)[0]
+    assert hashes.hash_float(0.1)[0] == hashes.hash_float(np.float32(0.1))[0]
+    assert hashes.hash_float(np.nextafter(np.float32(0.1), np.float32(1)))[0] != hashes.hash_float(0.1)[0]
 
 
 @pytest.mark.parametrize("dim", [1, 2, 3, 4])
 def test_perlin_zero_on_lattice_and_bounded(dim):
     rng = np.random.default_rng(dim)
     lattice = [rng.integers(-50, 50, 200).astype(np.float64) for _ in range(dim)]
-    assert np.abs(P.snoise(lattice)).max() == 0.0
+    assert np.abs(noise.snoise(lattice)).max() == 0.0
     p = [rng.uniform(-20, 20, 20000) for _ in range(dim)]
-    v = P.snoise(p)
+    v = noise.snoise(p)
     assert np.abs(v).max() <= 1.05 and v.std() > 0.1
     eps = 1e-6                                                        # continuous (C2 fade)
-    assert np.abs(P.snoise([c + eps for c in p]) - v).max() < 1e-4
+    assert np.abs(noise.snoise([c + eps for c in p]) - v).max() < 1e-4
 
 
 def test_fbm_closed_forms():
     p = [np.linspace(0.1, 7.3, 50), np.linspace(-3, 2, 50), np.full(50, 0.37)]
-    s = P.snoise(p)
-    assert np.allclose(P.fbm(p, 0.0, 0.5, 2.0, True), 0.5 * s + 0.5, atol=1e-15)
-    two = P.fbm(p, 1.0, 0.5, 2.0, False)
-    assert np.allclose(two, s + 0.5 * P.snoise([2.0 * c for c in p]), atol=1e-15)
-    half = P.fbm(p, 0.5, 0.5, 2.0, False)                            # fractional detail blends linearly
+    s = noise.snoise(p)
+    assert np.allclose(noise.fbm(p, 0.0, 0.5, 2.0, True), 0.5 * s + 0.5, atol=1e-15)
+    two = noise.fbm(p, 1.0, 0.5, 2.0, False)
+    assert np.allclose(two, s + 0.5 * noise.snoise([2.0 * c for c in p]), atol=1e-15)
+    half = noise.fbm(p, 0.5, 0.5, 2.0, False)                            # fractional detail blends linearly
     assert np.allclose(half, 0.5 * s + 0.5 * two, atol=1e-15)
 
 
@@ -93,26 +94,26 @@ def test_voronoi_randomness_zero_is_the_lattice(metric):
     want = {'EUCLIDEAN': np.linalg.norm(d, axis=1), 'MANHATTAN': np.abs(d).sum(1), 'CHEBYCHEV': np.abs(d).max(1),
             'MINKOWSKI': (np.abs(d) ** exponent).sum(1) ** (1 / exponent)}[metric]
     args = (v, np.float64(scale), 0.5, 2.0, exponent, 0.0, '3D', 'F1', metric, 0.0, False)
-    assert np.allclose(P.voronoi_texture(None, *args, 'distance'), want, atol=1e-12)
+    assert np.allclose(voronoi.voronoi_texture(None, *args, 'distance'), want, atol=1e-12)
     if metric == 'EUCLIDEAN':
-        pos = P.voronoi_texture(None, *args, 'position')
+        pos = voronoi.voronoi_texture(None, *args, 'position')
         assert np.allclose(pos, np.round(q) / scale, atol=1e-12)
-        wrong = P.voronoi_texture(None, v, np.float64(scale), 0.5, 2.0, exponent, 0.3, '3D', 'F1', metric, 0.0,
+        wrong = voronoi.voronoi_texture(None, v, np.float64(scale), 0.5, 2.0, exponent, 0.3, '3D', 'F1', metric, 0.0,
                                   False, 'distance')                  # negative control: randomness 0.3
         assert not np.allclose(wrong, want, atol=1e-3)
 
 
 def test_checker_and_gradient_formulas():
     v = np.array([[0.1, 0.1, 0.1], [0.3, 0.1, 0.1], [0.3, 0.3, 0.1], [0.1, 0.1, 0.3]])
-    fac = P.checker(None, v, np.ones(3), np.zeros(3), np.float64(5.0), 'fac')
+    fac = patterns.checker(None, v, np.ones(3), np.zeros(3), np.float64(5.0), 'fac')
     assert fac.tolist() == [0.0, 1.0, 0.0, 1.0]          # cells (0,0,0) (1,0,0) (1,1,0) (0,0,1)
     x = np.linspace(-0.5, 1.5, 9)
     g = np.stack([x, 0.25 * np.ones(9), np.zeros(9)], -1)
-    assert np.allclose(P.gradient(None, g, 'LINEAR'), np.clip(x, 0, 1))
-    assert np.allclose(P.gradient(None, g, 'QUADRATIC'), np.clip(np.maximum(x, 0) ** 2, 0, 1))
+    assert np.allclose(patterns.gradient(None, g, 'LINEAR'), np.clip(x, 0, 1))
+    assert np.allclose(patterns.gradient(None, g, 'QUADRATIC'), np.clip(np.maximum(x, 0) ** 2, 0, 1))
     r = np.clip(x, 0, 1)
-    assert np.allclose(P.gradient(None, g, 'EASING'), 3 * r * r - 2 * r ** 3)
-    assert np.allclose(P.gradient(None, g, 'DIAGONAL'), np.clip((x + 0.25) / 2, 0, 1))
-    assert np.allclose(P.gradient(None, g, 'RADIAL'), np.arctan2(0.25, x) / (2 * np.pi) + 0.5)
+    assert np.allclose(patterns.gradient(None, g, 'EASING'), 3 * r * r - 2 * r ** 3)
+    assert np.allclose(patterns.gradient(None, g, 'DIAGONAL'), np.clip((x + 0.25) / 2, 0, 1))
+    assert np.allclose(patterns.gradient(None, g, 'RADIAL'), np.arctan2(0.25, x) / (2 * np.pi) + 0.5)
     n = np.linalg.norm(g, axis=1)
-    assert np.allclose(P.gradient(None, g, 'SPHERICAL'), np.maximum(0.999999 - n, 0))
+    assert np.allclose(patterns.gradient(None, g, 'SPHERICAL'), np.maximum(0.999999 - n, 0))

@@ -1,6 +1,6 @@
 """Converter and colour nodes: Math, Vector Math, Mix, MixRGB, Map Range, Clamp, Color Ramp, RGB/Vector/Float Curves,
 Separate/Combine Color (RGB, HSV, HSL) and XYZ, Invert, RGB to BW, Hue/Saturation/Value, Gamma, Bright/Contrast,
-Mapping.
+Mapping, Blackbody, Wavelength (kernels: engine_core/nodes/maths.py, colour.py, spectral.py).
 
 Color Ramp and the curves are baked here into the tables Cycles bakes (RAMP_TABLE_SIZE + 1 = 257 entries, Blender's
 own evaluation of the ramp or curve at i / 256 of its x range), so the per-hit lookup (linear between entries) is

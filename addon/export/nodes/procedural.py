@@ -1,6 +1,7 @@
-"""Procedural texture nodes: Checker, Gradient, White Noise, Noise, Voronoi (kernels: engine_core/nodes/
-procedural.py). An unlinked Vector input reads Generated coordinates, as in Blender. Inputs that set a loop
-count (Detail) must be constant: a linked one is replaced by its socket value with one warning."""
+"""Procedural texture nodes: Checker, Gradient, White Noise, Noise, Voronoi, Wave, Magic, Brick (kernels:
+engine_core/nodes/noise.py, voronoi.py, patterns.py). An unlinked Vector input reads Generated coordinates, as in
+Blender. Inputs that set a loop count (Detail) must be constant: a linked one is replaced by its socket value with
+one warning."""
 import bpy
 
 from ....engine_core.nodes import expr as E
