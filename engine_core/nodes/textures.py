@@ -5,7 +5,8 @@ Image texture (Cycles' svm_image_texture): texel centres at ((i + 1/2) / W, (j +
 point; Linear: bilinear; Cubic: the uniform cubic B-spline over 4 x 4 texels, as Cycles' cubic is), then the
 colour is un-premultiplied where the Alpha output is used, then an 8-bit sRGB image (kept in sRGB, as Cycles keeps
 it) is decoded to linear. Extension: Repeat wraps, Extend clamps to the edge texel, Clip reads transparent black
-texels outside the image (so a filtered lookup fades out over half a texel past the edge, as Cycles'), Mirror reflects. A missing image reads magenta (1, 0, 1, 1), as in Cycles.
+texels outside the image (so a filtered lookup fades out over half a texel past the edge, as Cycles'), Mirror reflects.
+A missing image reads magenta (1, 0, 1, 1), as in Cycles.
 """
 from dataclasses import dataclass
 
