@@ -48,13 +48,17 @@ def surface_interaction(accel, hits, d, material_idx, corner_normals=None):
                               prim=tri, offset=spawn_offset(p, p_error, ng), b1=hits.u, b2=hits.v)
 
 
-def shading_normals(accel, corner_normals):
+def shading_normals(accel, corner_normals, chunk=1 << 18):
     """The accelerator's (T', 3, 3) corner normals, or None when every corner normal is its face's geometric normal
-    (flat shading everywhere): the estimator then skips the interpolation (model only what the scene needs)."""
+    (flat shading everywhere): the estimator then skips the interpolation (model only what the scene needs).
+    Judged in chunks of ``chunk`` triangles, stopping at the first smooth one (a smooth mesh: after one chunk)."""
     if corner_normals is None or len(corner_normals) == 0:
         return None
-    cosine = np.abs(np.einsum("tkj,tj->tk", corner_normals, accel.normals))
-    return None if np.all(cosine >= 1.0 - 1e-6) else corner_normals
+    for a in range(0, len(corner_normals), chunk):
+        cosine = np.abs(np.einsum("tkj,tj->tk", corner_normals[a:a + chunk], accel.normals[a:a + chunk]))
+        if not np.all(cosine >= 1.0 - 1e-6):
+            return corner_normals
+    return None
 
 
 def spawn_offset(p, p_error, ng):

@@ -93,11 +93,15 @@ def prepare(scene, camera, prune=True):
     """Build the accelerator (camera-relative) and the arrays the estimator reads."""
     accel = Accel(scene.positions, scene.triangles, origin=camera.position)
     emitters = mesh_emitters.build(accel, scene.material_idx, scene.materials.emission)
-    normals = None if scene.normals is None else geometry.shading_normals(accel, scene.normals[accel.tri_idx])
+    normals = None
+    if scene.normals is not None:    # per accelerator primitive (no copy when none was dropped)
+        normals = geometry.shading_normals(accel, scene.normals if accel.n_dropped == 0 else
+                                           scene.normals[accel.tri_idx])
     world = scene.world if scene.world is not None else world_light.build_world(scene.world_radiance)
     lights = scene.lights if scene.lights is not None else LightSet.empty()
     table = selection.build(emitters, lights, world, scene_radius=_scene_radius(accel))
-    used = np.unique(scene.material_idx) if len(scene.material_idx) else np.zeros(0, np.int64)
+    used = np.flatnonzero(np.bincount(scene.material_idx)) if len(scene.material_idx) else np.zeros(0, np.int64)
+    accel.finish()                   # the BVH, built meanwhile: before any worker traces (or forks)
     return SceneData(accel=accel, lights=table, material_idx=scene.material_idx, materials=scene.materials,
                      active_lobes=principled.active_lobes(scene.materials, used, prune),
                      corner_normals=normals, object_index=scene.object_index, uvs=scene.uvs,
@@ -108,11 +112,17 @@ def _scene_radius(accel):
     """Radius of a sphere about the bounding box's centre holding every valid triangle but the outliers (at least
     1e-6 m; accel.OUTLIER_RATIO); float32 arithmetic on the accelerator's float32 vertices (one pass; the light
     selection needs no more precision). Only the light selection uses it: any radius keeps the estimate unbiased."""
-    v = accel.vertices if accel.in_bounds.all() else accel.vertices[accel.in_bounds]
+    if accel.in_bounds.all():        # the vertices the primitives use, once each (the same min, max and radius)
+        used = np.zeros(len(accel.positions), bool)
+        used[accel.prim_corners.reshape(-1)] = True
+        v = accel.positions if used.all() else accel.positions[used]
+    else:
+        v = accel.vertices[accel.in_bounds].reshape(-1, 3)
     if len(v) == 0:
         return 1.0
-    v = v.reshape(-1, 3)
-    center = (0.5 * (v.min(axis=0).astype(np.float64) + v.max(axis=0))).astype(np.float32)
+    lo = np.array([v[:, k].min() for k in range(3)])    # per column: the values of min(axis=0), faster
+    hi = np.array([v[:, k].max() for k in range(3)])
+    center = (0.5 * (lo.astype(np.float64) + hi)).astype(np.float32)
     offset = v - center
     return max(float(np.sqrt(np.max(np.einsum("ij,ij->i", offset, offset)))), 1e-6)
 

@@ -32,6 +32,10 @@ def build(accel, material_idx, emission):
     n_prim = len(accel.tri_idx)
     if n_prim == 0:
         return EmitterTable(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros((0, 3)))
+    if not np.any(np.asarray(emission) > 0.0):
+        # no material emits (emission >= 0): every lum below is 0 and the table empty, so skip the per-primitive
+        # arrays (an empty table's pdf_area and radiance are never read; zeros cost no memory until touched)
+        return EmitterTable(np.zeros(0, np.int64), np.zeros(0), np.zeros(n_prim), np.zeros((n_prim, 3)))
     Le = np.take(emission, np.take(material_idx, accel.tri_idx), axis=0)     # (T', 3)
     lum = Le @ LUMINANCE
     candidates = np.flatnonzero(lum > 0.0)            # only emissive primitives need an area (big scenes: few)
