@@ -70,3 +70,125 @@ def open_with_kajiya(name, samples=2):
     scene.render.engine = 'KAJIYA'
     scene.kajiya.samples = samples
     return scene
+
+
+def rel_mse(x, ref):
+    """TESTING.md F: mean((x - r)^2 / (r^2 + 0.01))."""
+    return float(np.mean((x - ref) ** 2 / (ref ** 2 + 0.01)))
+
+
+def empty_scene(width, height=None, view_transform='Standard'):
+    """An empty scene (the home file's empty state) at ``width`` x ``height`` (square by default) px, 100 %."""
+    import bpy
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = width, width if height is None else height
+    scene.render.resolution_percentage = 100
+    if view_transform is not None:
+        scene.view_settings.view_transform = view_transform
+    return scene
+
+
+def background_world(scene, strength, color=None, name="world"):
+    """A new world on ``scene``: its Background at ``strength`` (and ``color``, RGBA, when given); returns the node."""
+    import bpy
+    scene.world = bpy.data.worlds.new(name)
+    background = node_tree(scene.world).nodes["Background"]
+    if color is not None:
+        background.inputs["Color"].default_value = color
+    background.inputs["Strength"].default_value = strength
+    return background
+
+
+def ortho_camera(scene, location, rotation=(0.0, 0.0, 0.0), scale=1.0):
+    """An orthographic camera "cam" of ``ortho_scale`` ``scale`` at ``location``, ``rotation`` (Euler, radians),
+    made the scene's camera; returns the object."""
+    import bpy
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    cam.data.type, cam.data.ortho_scale = 'ORTHO', scale
+    cam.location, cam.rotation_euler = location, rotation
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    return cam
+
+
+def shader_material(name, shader, obj=None, color=None, strength=None):
+    """A new material whose surface is one shader node (``shader``, a bl_idname; the default nodes removed), with
+    its Color (RGB) and Strength inputs when given; appended to ``obj``'s slots when given. Returns (material, node)."""
+    import bpy
+    mat = bpy.data.materials.new(name)
+    tree = node_tree(mat)
+    for node in [n for n in tree.nodes if n.type != 'OUTPUT_MATERIAL']:
+        tree.nodes.remove(node)
+    out = next(n for n in tree.nodes if n.type == 'OUTPUT_MATERIAL')
+    node = tree.nodes.new(shader)
+    if color is not None:
+        node.inputs["Color"].default_value = (*color, 1.0)
+    if strength is not None:
+        node.inputs["Strength"].default_value = strength
+    tree.links.new(node.outputs[0], out.inputs["Surface"])
+    if obj is not None:
+        obj.data.materials.append(mat)
+    return mat, node
+
+
+def area_light(scene, energy, location, rotation, size=1.0):
+    """An area light "area" of ``energy`` W and ``size`` m at ``location``, ``rotation`` (Euler, radians)."""
+    import bpy
+    light = bpy.data.lights.new("area", 'AREA')
+    light.energy, light.size = energy, size
+    obj = bpy.data.objects.new("area", light)
+    obj.location, obj.rotation_euler = location, rotation
+    scene.collection.objects.link(obj)
+    return obj
+
+
+def lit_sphere_scene(material, world_strength, light_energy=None, light_location=(1.5, -2.5, 2.0),
+                     light_rotation=(50.0, 0.0, 30.0), res=40, segments=64, ring_count=32, film_transparent=False,
+                     seed=3, max_bounces=16):
+    """The lit-sphere scene of the Principled, sheen and textured tests: a smooth UV sphere of radius 1 at the origin
+    with a new material ``material`` (Blender's default Principled BSDF), seen by an orthographic camera (scale 2.2)
+    from -y, in a white world of ``world_strength``, under an area light of ``light_energy`` W (none when None) at
+    ``light_location`` turned by ``light_rotation`` (degrees); Kajiya at 64 spp, ``seed``, and ``max_bounces`` for
+    both engines. Returns (scene, material)."""
+    import math
+
+    import bpy
+    scene = empty_scene(res)
+    scene.render.film_transparent = film_transparent
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=ring_count, radius=1.0)
+    sphere = bpy.context.active_object
+    sphere.data.shade_smooth()
+    mat = bpy.data.materials.new(material)
+    node_tree(mat)
+    sphere.data.materials.append(mat)
+    ortho_camera(scene, (0.0, -5.0, 0.0), (math.radians(90), 0.0, 0.0), 2.2)
+    background_world(scene, world_strength, color=(1, 1, 1, 1))
+    if light_energy is not None:
+        area_light(scene, light_energy, light_location, tuple(math.radians(a) for a in light_rotation))
+    scene.kajiya.samples, scene.kajiya.seed = 64, seed
+    scene.kajiya.max_bounces = scene.cycles.max_bounces = max_bounces
+    return scene, mat
+
+
+def noise_floor_renders(scene, tmp_path, ref_seed, seed, ref_samples=1024, samples=64):
+    """(Cycles reference at ``ref_samples``, Cycles at ``samples``, Kajiya at its own settings), full channels:
+    the three images of TESTING.md F's noise-floor comparison. Leaves the scene on Kajiya."""
+    ref = render_cycles(scene, tmp_path / "ref.exr", ref_samples, seed=ref_seed)
+    cyc = render_cycles(scene, tmp_path / "cyc.exr", samples, seed=seed)
+    scene.render.engine = 'KAJIYA'
+    kaj = render_to_exr(scene, tmp_path / "kaj.exr")
+    return ref, cyc, kaj
+
+
+def environment_world(scene, image, name="env"):
+    """A new world on ``scene`` whose Background colour is an Environment Texture of ``image``; returns
+    (Background node, Environment Texture node)."""
+    import bpy
+    scene.world = bpy.data.worlds.new(name)
+    tree = node_tree(scene.world)
+    background = tree.nodes.get("Background") or tree.nodes.new("ShaderNodeBackground")
+    tex = tree.nodes.new("ShaderNodeTexEnvironment")
+    tex.image = image
+    tree.links.new(tex.outputs["Color"], background.inputs["Color"])
+    return background, tex

@@ -5,45 +5,29 @@ footprint). Rendered by Kajiya and by the Cycles of the same bpy (an independent
 import bpy
 import numpy as np
 
-from kajiya_testing import node_tree, render_cycles, render_to_exr
+from kajiya_testing import (background_world, empty_scene, ortho_camera, render_cycles, render_to_exr,
+                            shader_material)
 
 RES = 32
 
 
 def scene(res=RES):
     """An empty scene with the camera and a plane; returns (scene, plane object)."""
-    bpy.ops.wm.read_homefile(use_empty=True)
-    sc = bpy.context.scene
-    sc.render.resolution_x = sc.render.resolution_y = res
-    sc.render.resolution_percentage = 100
-    sc.view_settings.view_transform = 'Standard'
-    sc.world = bpy.data.worlds.new("world")
-    node_tree(sc.world).nodes["Background"].inputs["Strength"].default_value = 0.0
+    sc = empty_scene(res)
+    background_world(sc, 0.0)
     bpy.ops.mesh.primitive_plane_add(size=1.0, location=(0.5, 0.5, 0.0))
     plane = bpy.context.active_object
-    cam_data = bpy.data.cameras.new("cam")
-    cam_data.type, cam_data.ortho_scale = 'ORTHO', 1.0
-    cam = bpy.data.objects.new("cam", cam_data)
-    cam.location = (0.5, 0.5, 2.0)
-    sc.collection.objects.link(cam)
-    sc.camera = cam
+    ortho_camera(sc, (0.5, 0.5, 2.0))
     sc.kajiya.samples, sc.kajiya.seed = 16, 1
     return sc, plane
 
 
 def emission_material(plane, name="nodes"):
     """A material whose surface is an Emission shader (strength 1) on ``plane``; returns (tree, emission node)."""
-    mat = bpy.data.materials.new(name)
-    tree = node_tree(mat)
-    for node in [n for n in tree.nodes if n.type != 'OUTPUT_MATERIAL']:
-        tree.nodes.remove(node)
-    out = next(n for n in tree.nodes if n.type == 'OUTPUT_MATERIAL')
-    emission = tree.nodes.new("ShaderNodeEmission")
-    emission.inputs["Strength"].default_value = 1.0
-    tree.links.new(emission.outputs[0], out.inputs["Surface"])
+    mat, emission = shader_material(name, "ShaderNodeEmission", strength=1.0)
     plane.data.materials.clear()
     plane.data.materials.append(mat)
-    return tree, emission
+    return mat.node_tree, emission
 
 
 def render_both(sc, tmp_path, samples=16):

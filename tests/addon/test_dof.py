@@ -10,11 +10,10 @@ import dataclasses
 import math
 
 import bpy
-import numpy as np
 import pytest
 from mathutils import Vector
 
-from kajiya_testing import node_tree, render_cycles, render_to_exr
+from kajiya_testing import background_world, empty_scene, rel_mse, render_cycles, render_to_exr, shader_material
 
 W, H = 96, 64
 N, N_REF = 32, 512            # spp of the compared renders and of the Cycles reference
@@ -28,18 +27,9 @@ CASES = {
 
 
 def _material(name, kind, value):
-    mat = bpy.data.materials.new(name)
-    tree = node_tree(mat)
-    out = next(n for n in tree.nodes if n.type == 'OUTPUT_MATERIAL')
-    for node in [n for n in tree.nodes if n.type != 'OUTPUT_MATERIAL']:
-        tree.nodes.remove(node)
-    node = tree.nodes.new("ShaderNodeBsdfDiffuse" if kind == "diffuse" else "ShaderNodeEmission")
     if kind == "diffuse":
-        node.inputs["Color"].default_value = (*value, 1.0)
-    else:
-        node.inputs["Strength"].default_value = value
-    tree.links.new(node.outputs[0], out.inputs["Surface"])
-    return mat
+        return shader_material(name, "ShaderNodeBsdfDiffuse", color=value)[0]
+    return shader_material(name, "ShaderNodeEmission", strength=value)[0]
 
 
 def _add(op, material, **kw):
@@ -48,13 +38,8 @@ def _add(op, material, **kw):
 
 
 def _scene(case):
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = W, H, 100
-    scene.view_settings.view_transform = 'Standard'
-    scene.world = bpy.data.worlds.new("world")
-    background = node_tree(scene.world).nodes["Background"]
-    background.inputs["Color"].default_value, background.inputs["Strength"].default_value = (1, 1, 1, 1), 0.15
+    scene = empty_scene(W, H)
+    background_world(scene, 0.15, color=(1, 1, 1, 1))
     cam_data = bpy.data.cameras.new("cam")
     cam = bpy.data.objects.new("cam", cam_data)
     scene.collection.objects.link(cam)
@@ -96,10 +81,6 @@ def _downsample(img, k=4):
     return img.reshape(img.shape[0] // k, k, img.shape[1] // k, k, -1).mean(axis=(1, 3))
 
 
-def _relmse(x, ref):
-    return float(np.mean((x - ref) ** 2 / (ref ** 2 + 0.01)))
-
-
 @pytest.fixture(scope="module", params=list(CASES))
 def renders(kajiya, request, tmp_path_factory):
     """(name, Cycles reference, Cycles at N spp, Kajiya at N spp, a core renderer of the exported scene)."""
@@ -123,7 +104,7 @@ def renders(kajiya, request, tmp_path_factory):
 def _noise_floor_report(name, ref, cycles, kaj):
     rows = []
     for label, f in (("image", lambda a: a), ("4x4 blur", _downsample)):
-        floor, err = _relmse(f(cycles), f(ref)), _relmse(f(kaj), f(ref))
+        floor, err = rel_mse(f(cycles), f(ref)), rel_mse(f(kaj), f(ref))
         rows.append((label, err, floor))
     text = f"{name}: mean Kajiya/Cycles {kaj.mean() / ref.mean():.4f}; " + "; ".join(
         f"{label} relMSE {err:.4g} vs Cycles_N {floor:.4g} ({err / floor:.2f}x)" for label, err, floor in rows)
@@ -157,9 +138,9 @@ def test_negative_controls_wrong_lenses_are_caught(renders):
     """The blur measure has the power to see the lens's size and shape: each broken lens fails it."""
     name, ref, cycles, _, core = renders
     _, camera = core()
-    floor = _relmse(_downsample(cycles), _downsample(ref))
+    floor = rel_mse(_downsample(cycles), _downsample(ref))
     for label, changes in _broken(name, camera).items():
-        err = _relmse(_downsample(core(**changes)[0]), _downsample(ref))
+        err = rel_mse(_downsample(core(**changes)[0]), _downsample(ref))
         print(f"{name}, {label}: 4x4 blur relMSE {err / floor:.2f}x Cycles_N's")
         assert err > 2.0 * floor + EPS, (name, label, err, floor)
 

@@ -22,7 +22,8 @@ import numpy as np
 import pytest
 
 import nodes_rig as R
-from kajiya_testing import node_tree, render_cycles, render_to_exr
+from kajiya_testing import (background_world, empty_scene, ortho_camera, rel_mse, render_cycles, render_to_exr,
+                            shader_material)
 
 pytestmark = pytest.mark.usefixtures("kajiya")
 
@@ -31,13 +32,9 @@ SPP, REF_SPP = 32, 512
 FLOOR_EPS = 1e-4
 
 
-def _rel_mse(x, ref):
-    return float(np.mean((x - ref) ** 2 / (ref ** 2 + 0.01)))
-
-
 def _agreement(kajiya, cycles, reference):
     """(Kajiya mean / reference mean, relMSE(Kajiya, ref), relMSE(Cycles at equal spp, ref))."""
-    return kajiya.mean() / reference.mean(), _rel_mse(kajiya, reference), _rel_mse(cycles, reference)
+    return kajiya.mean() / reference.mean(), rel_mse(kajiya, reference), rel_mse(cycles, reference)
 
 
 def _passes(kajiya, cycles, reference):
@@ -150,13 +147,8 @@ def _normal_map_pixels(size=64):
 
 def _lit_scene(sun_rotation):
     """Black world, a sun (angle 0) of this rotation, max_bounces 1 (a convex object: direct light)."""
-    bpy.ops.wm.read_homefile(use_empty=True)
-    sc = bpy.context.scene
-    sc.render.resolution_x = sc.render.resolution_y = RES
-    sc.render.resolution_percentage = 100
-    sc.view_settings.view_transform = 'Standard'
-    sc.world = bpy.data.worlds.new("black")
-    node_tree(sc.world).nodes["Background"].inputs["Strength"].default_value = 0.0
+    sc = empty_scene(RES)
+    background_world(sc, 0.0, name="black")
     sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", 'SUN'))
     sun.data.energy, sun.data.angle = 3.0, 0.0
     sun.rotation_euler = tuple(math.radians(a) for a in sun_rotation)
@@ -165,24 +157,9 @@ def _lit_scene(sun_rotation):
     return sc
 
 
-def _ortho_camera(sc, location, rotation, scale):
-    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
-    cam.data.type, cam.data.ortho_scale = 'ORTHO', scale
-    cam.location, cam.rotation_euler = location, rotation
-    sc.collection.objects.link(cam)
-    sc.camera = cam
-
-
 def _diffuse(obj, name="diffuse"):
-    mat = bpy.data.materials.new(name)
-    tree = node_tree(mat)
-    for node in [n for n in tree.nodes if n.type != 'OUTPUT_MATERIAL']:
-        tree.nodes.remove(node)
-    diffuse = tree.nodes.new("ShaderNodeBsdfDiffuse")
-    diffuse.inputs["Color"].default_value = (0.8, 0.8, 0.8, 1.0)
-    tree.links.new(diffuse.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
-    obj.data.materials.append(mat)
-    return tree, diffuse
+    mat, diffuse = shader_material(name, "ShaderNodeBsdfDiffuse", obj, color=(0.8, 0.8, 0.8))
+    return mat.node_tree, diffuse
 
 
 def _normal_map_scene(mirrored, correction=False, sun=(90, 0, 0)):
@@ -193,7 +170,7 @@ def _normal_map_scene(mirrored, correction=False, sun=(90, 0, 0)):
     Cycles here (it dims every pixel lit at a grazing angle: mean +4.5 %, relMSE 500x the floor with it on); the
     comparison is of the node, not of that term."""
     sc = _lit_scene(sun)
-    _ortho_camera(sc, (0.0, -5.0, 0.0), (math.radians(90), 0.0, 0.0), 2.2)
+    ortho_camera(sc, (0.0, -5.0, 0.0), (math.radians(90), 0.0, 0.0), 2.2)
     bpy.ops.mesh.primitive_uv_sphere_add(segments=48, ring_count=24, radius=1.0)
     sphere = bpy.context.active_object
     sphere.data.shade_smooth()
@@ -275,7 +252,7 @@ def _bump_scene(source, invert=False):
     """A unit plane seen from above, height = 0.04 sin(14 x) + 0.03 sin(9 y + 1) of UV ("uv") or world Position
     ("position", the plane at z = 0 spans [0, 1]^2 so the two agree), Distance 1, Strength 0.9."""
     sc = _lit_scene((30, 0, 40))
-    _ortho_camera(sc, (0.5, 0.5, 2.0), (0.0, 0.0, 0.0), 1.0)
+    ortho_camera(sc, (0.5, 0.5, 2.0), (0.0, 0.0, 0.0), 1.0)
     bpy.ops.mesh.primitive_plane_add(size=1.0, location=(0.5, 0.5, 0.0))
     plane = bpy.context.active_object
     tree, diffuse = _diffuse(plane)
@@ -359,7 +336,7 @@ def _space_scene(space):
     """The bump scene's plane turned 90 degrees about z, a constant normal map (0.8, 0.5, 0.9): tilted along
     object x (world y) in object space, along world x in world space; the sun is not symmetric in x and y."""
     sc = _lit_scene((30, 0, 40))
-    _ortho_camera(sc, (0.5, 0.5, 2.0), (0.0, 0.0, 0.0), 1.0)
+    ortho_camera(sc, (0.5, 0.5, 2.0), (0.0, 0.0, 0.0), 1.0)
     bpy.ops.mesh.primitive_plane_add(size=1.0, location=(0.5, 0.5, 0.0), rotation=(0.0, 0.0, math.radians(90)))
     plane = bpy.context.active_object
     tree, diffuse = _diffuse(plane)

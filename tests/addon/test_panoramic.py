@@ -16,7 +16,7 @@ import bpy
 import numpy as np
 import pytest
 
-from kajiya_testing import node_tree, render_cycles, render_to_exr
+from kajiya_testing import background_world, empty_scene, rel_mse, render_cycles, render_to_exr, shader_material
 
 N, N_REF = 32, 512            # spp of the compared renders and of the Cycles reference
 EPS = 1e-4
@@ -36,17 +36,8 @@ PANORAMA_TYPES = [i.identifier for i in bpy.types.Camera.bl_rna.properties["pano
 
 
 def _material(name, kind, value):
-    mat = bpy.data.materials.new(name)
-    tree = node_tree(mat)
-    out = next(n for n in tree.nodes if n.type == 'OUTPUT_MATERIAL')
-    for node in [n for n in tree.nodes if n.type != 'OUTPUT_MATERIAL']:
-        tree.nodes.remove(node)
-    node = tree.nodes.new("ShaderNodeBsdfDiffuse" if kind == "diffuse" else "ShaderNodeEmission")
-    node.inputs["Color"].default_value = (*value, 1.0)
-    if kind == "emission":
-        node.inputs["Strength"].default_value = 2.0
-    tree.links.new(node.outputs[0], out.inputs["Surface"])
-    return mat
+    shader = "ShaderNodeBsdfDiffuse" if kind == "diffuse" else "ShaderNodeEmission"
+    return shader_material(name, shader, color=value, strength=2.0 if kind == "emission" else None)[0]
 
 
 def _add(op, material, **kw):
@@ -55,14 +46,8 @@ def _add(op, material, **kw):
 
 
 def _scene(case):
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    w, h = case["size"]
-    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = w, h, 100
-    scene.view_settings.view_transform = 'Standard'
-    scene.world = bpy.data.worlds.new("world")
-    background = node_tree(scene.world).nodes["Background"]
-    background.inputs["Color"].default_value, background.inputs["Strength"].default_value = (0.6, 0.7, 1, 1), 0.3
+    scene = empty_scene(*case["size"])
+    background_world(scene, 0.3, color=(0.6, 0.7, 1, 1))
     cam_data = bpy.data.cameras.new("cam")
     cam = bpy.data.objects.new("cam", cam_data)
     scene.collection.objects.link(cam)
@@ -99,10 +84,6 @@ def _scene(case):
     return scene
 
 
-def _relmse(x, ref):
-    return float(np.mean((x - ref) ** 2 / (ref ** 2 + 0.01)))
-
-
 def _available(name):
     return CASES[name]["type"] in PANORAMA_TYPES
 
@@ -130,7 +111,7 @@ def renders(kajiya, request, tmp_path_factory):
 
 def test_panorama_matches_cycles(renders):
     name, ref, cycles, kaj, _, _ = renders
-    floor, err = _relmse(cycles, ref), _relmse(kaj, ref)
+    floor, err = rel_mse(cycles, ref), rel_mse(kaj, ref)
     text = (f"{name}: mean Kajiya/Cycles {kaj.mean() / ref.mean():.4f}; relMSE {err:.4g} vs Cycles_N {floor:.4g} "
             f"({err / floor:.2f}x)")
     print(text)
@@ -158,11 +139,11 @@ def _broken(name, camera):
 
 def test_negative_controls_wrong_projections_are_caught(renders):
     name, ref, cycles, _, core, camera = renders
-    floor = _relmse(cycles, ref)
+    floor = rel_mse(cycles, ref)
     for label, changes in _broken(name, camera).items():
         if name == "fisheye_equidistant" and "lens" in label or name == "fisheye_equisolid" and "fov" in label:
             continue                     # the equidistant fisheye has no lens; the equisolid's fov only crops
-        err = _relmse(core(**changes), ref)
+        err = rel_mse(core(**changes), ref)
         print(f"{name}, {label}: relMSE {err / floor:.1f}x Cycles_N's")
         assert err > 2.0 * floor + EPS, (name, label, err, floor)
 

@@ -9,45 +9,15 @@ import bpy
 import numpy as np
 import pytest
 
-from kajiya_testing import node_tree, render_cycles, render_to_exr
+from kajiya_testing import lit_sphere_scene, render_cycles, render_to_exr
 
 ROUGHNESS = (0.0, 0.25, 0.5, 0.75, 1.0)
 RES = 40
 
 
 def _scene(furnace):
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.resolution_x = scene.render.resolution_y = RES
-    scene.render.resolution_percentage = 100
-    scene.render.film_transparent = True
-    scene.view_settings.view_transform = 'Standard'
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=32, radius=1.0)
-    sphere = bpy.context.active_object
-    sphere.data.shade_smooth()
-    mat = bpy.data.materials.new("principled")
-    node_tree(mat)
-    sphere.data.materials.append(mat)
-    cam_data = bpy.data.cameras.new("cam")
-    cam_data.type = 'ORTHO'
-    cam_data.ortho_scale = 2.2
-    cam = bpy.data.objects.new("cam", cam_data)
-    cam.location, cam.rotation_euler = (0.0, -5.0, 0.0), (math.radians(90), 0.0, 0.0)
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    world = bpy.data.worlds.new("world")
-    scene.world = world
-    node_tree(world).nodes["Background"].inputs["Strength"].default_value = 1.0 if furnace else 0.0
-    node_tree(world).nodes["Background"].inputs["Color"].default_value = (1, 1, 1, 1)
-    if not furnace:
-        light = bpy.data.lights.new("area", 'AREA')
-        light.energy, light.size = 200.0, 1.0
-        obj = bpy.data.objects.new("area", light)
-        obj.location, obj.rotation_euler = (1.5, -2.5, 2.0), (math.radians(50), 0.0, math.radians(30))
-        scene.collection.objects.link(obj)
-    scene.kajiya.samples, scene.kajiya.seed = 64, 3
-    scene.kajiya.max_bounces = scene.cycles.max_bounces = 16
-    return scene, mat
+    return lit_sphere_scene("principled", 1.0 if furnace else 0.0, light_energy=None if furnace else 200.0,
+                            res=RES, film_transparent=True)
 
 
 def _set(mat, roughness, metallic, level, coat=0.0, coat_roughness=0.03, coat_tint=(1.0, 1.0, 1.0)):

@@ -7,51 +7,20 @@ sheen over the specular layer and the base, the area light and the indirect boun
 passes when the sphere's mean is within 2 % of Cycles' and, per pixel, relMSE(Kajiya 64 spp, Cycles 1024 spp) is
 within 2x Cycles' own 64-spp relMSE (TESTING.md F), relMSE = mean((x - r)² / (r² + 0.01)).
 """
-import math
 
-import bpy
-import numpy as np
 import pytest
 
-from kajiya_testing import node_tree, render_cycles, render_to_exr
+from kajiya_testing import lit_sphere_scene, noise_floor_renders, rel_mse
 
 RES = 40
 BASE = (0.1, 0.2, 0.5)
 
 
 def _scene(furnace):
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.resolution_x = scene.render.resolution_y = RES
-    scene.render.resolution_percentage = 100
-    scene.render.film_transparent = True
-    scene.view_settings.view_transform = 'Standard'
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=32, radius=1.0)
-    sphere = bpy.context.active_object
-    sphere.data.shade_smooth()
-    mat = bpy.data.materials.new("sheen")
-    node_tree(mat)
-    sphere.data.materials.append(mat)
-    cam_data = bpy.data.cameras.new("cam")
-    cam_data.type, cam_data.ortho_scale = 'ORTHO', 2.2
-    cam = bpy.data.objects.new("cam", cam_data)
-    cam.location, cam.rotation_euler = (0.0, -5.0, 0.0), (math.radians(90), 0.0, 0.0)
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    world = bpy.data.worlds.new("world")
-    scene.world = world
-    background = node_tree(world).nodes["Background"]
-    background.inputs["Strength"].default_value = 1.0 if furnace else 0.0
-    background.inputs["Color"].default_value = (1, 1, 1, 1)
-    if not furnace:                     # behind and above the sphere, to its side: the sheen's grazing rim lights up
-        light = bpy.data.lights.new("area", 'AREA')
-        light.energy, light.size = 300.0, 1.0
-        obj = bpy.data.objects.new("area", light)
-        obj.location, obj.rotation_euler = (1.8, 1.5, 1.5), (math.radians(-50), math.radians(45), 0.0)
-        scene.collection.objects.link(obj)
-    scene.kajiya.samples, scene.kajiya.seed = 64, 3
-    scene.kajiya.max_bounces = scene.cycles.max_bounces = 16
-    return scene, mat
+    # the light behind and above the sphere, to its side: the sheen's grazing rim lights up
+    return lit_sphere_scene("sheen", 1.0 if furnace else 0.0, light_energy=None if furnace else 300.0,
+                            light_location=(1.8, 1.5, 1.5), light_rotation=(-50.0, 45.0, 0.0), res=RES,
+                            film_transparent=True)
 
 
 def _set(mat, roughness, weight=1.0):
@@ -63,20 +32,13 @@ def _set(mat, roughness, weight=1.0):
     bsdf.inputs["Sheen Tint"].default_value = (1.0, 1.0, 1.0, 1.0)
 
 
-def _rel_mse(x, ref, seen):
-    return float(np.mean((x[seen][:, :3] - ref[seen][:, :3]) ** 2 / (ref[seen][:, :3] ** 2 + 0.01)))
-
-
 def _compare(scene, tmp_path):
     """(mean ratio Kajiya / Cycles reference, relMSE Kajiya, relMSE Cycles 64 spp) on the sphere's pixels."""
-    ref = render_cycles(scene, tmp_path / "ref.exr", samples=1024, seed=1)
-    cyc = render_cycles(scene, tmp_path / "c64.exr", samples=64, seed=2)
-    scene.render.engine = 'KAJIYA'
-    kaj = render_to_exr(scene, tmp_path / "k.exr")
+    ref, cyc, kaj = noise_floor_renders(scene, tmp_path, ref_seed=1, seed=2)
     seen = ref[..., 3] > 0.999
     assert seen.sum() > 0.6 * RES * RES
-    ratio = kaj[seen][:, :3].mean() / ref[seen][:, :3].mean()
-    return ratio, _rel_mse(kaj, ref, seen), _rel_mse(cyc, ref, seen)
+    ref, cyc, kaj = (img[seen][:, :3] for img in (ref, cyc, kaj))
+    return kaj.mean() / ref.mean(), rel_mse(kaj, ref), rel_mse(cyc, ref)
 
 
 CASES = [(furnace, r) for furnace in (True, False) for r in (0.3, 0.8)]

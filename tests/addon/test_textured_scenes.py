@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 import nodes_rig as R
-from kajiya_testing import node_tree, render_cycles, render_to_exr
+from kajiya_testing import (background_world, empty_scene, lit_sphere_scene, node_tree, noise_floor_renders,
+                            ortho_camera, rel_mse, render_to_exr, shader_material)
 
 pytestmark = pytest.mark.usefixtures("kajiya")
 
@@ -100,21 +101,11 @@ def test_missing_image_is_magenta_with_one_warning(tmp_path):
 
 
 def _lit_sphere_scene():
-    bpy.ops.wm.read_homefile(use_empty=True)
+    sc, mat = lit_sphere_scene("textured", 0.1, light_energy=150.0, segments=32, ring_count=16, seed=2,
+                               max_bounces=8)
     base_image, _ = _random_image("base", h=8, w=16, seed=3)
     rough_image, _ = _random_image("rough", h=4, w=4, seed=4, colorspace="Non-Color")
-    sc = bpy.context.scene
-    sc.render.resolution_x = sc.render.resolution_y = 40
-    sc.render.resolution_percentage = 100
-    sc.view_settings.view_transform = 'Standard'
-    sc.world = bpy.data.worlds.new("world")
-    bg = node_tree(sc.world).nodes["Background"]
-    bg.inputs["Color"].default_value, bg.inputs["Strength"].default_value = (1, 1, 1, 1), 0.1
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16, radius=1.0)
-    sphere = bpy.context.active_object
-    sphere.data.shade_smooth()
-    mat = bpy.data.materials.new("textured")
-    tree = node_tree(mat)
+    tree = mat.node_tree
     bsdf = tree.nodes["Principled BSDF"]
     tex = tree.nodes.new("ShaderNodeTexImage")
     tex.image, tex.interpolation = base_image, 'Closest'
@@ -122,25 +113,7 @@ def _lit_sphere_scene():
     rough = tree.nodes.new("ShaderNodeTexImage")
     rough.image = rough_image
     tree.links.new(rough.outputs["Color"], bsdf.inputs["Roughness"])
-    sphere.data.materials.append(mat)
-    cam_data = bpy.data.cameras.new("cam")
-    cam_data.type, cam_data.ortho_scale = 'ORTHO', 2.2
-    cam = bpy.data.objects.new("cam", cam_data)
-    cam.location, cam.rotation_euler = (0.0, -5.0, 0.0), (math.radians(90), 0.0, 0.0)
-    sc.collection.objects.link(cam)
-    sc.camera = cam
-    light = bpy.data.lights.new("area", 'AREA')
-    light.energy, light.size = 150.0, 1.0
-    obj = bpy.data.objects.new("area", light)
-    obj.location, obj.rotation_euler = (1.5, -2.5, 2.0), (math.radians(50), 0.0, math.radians(30))
-    sc.collection.objects.link(obj)
-    sc.kajiya.samples, sc.kajiya.seed = 64, 2
-    sc.kajiya.max_bounces = sc.cycles.max_bounces = 8
     return sc, tex
-
-
-def _rel_mse(x, ref):
-    return float(np.mean((x - ref) ** 2 / (ref ** 2 + 0.01)))
 
 
 def test_textured_principled_sphere_at_cycles_noise_floor(tmp_path):
@@ -148,18 +121,15 @@ def test_textured_principled_sphere_at_cycles_noise_floor(tmp_path):
     1024-spp Cycles reference is within 2 x Cycles' own 64-spp error, mean within 2 %; ignoring the base texture
     (negative control) is far outside."""
     sc, tex = _lit_sphere_scene()
-    ref = render_cycles(sc, tmp_path / "ref.exr", 1024, seed=7)[..., :3]
-    cyc = render_cycles(sc, tmp_path / "cyc.exr", 64, seed=8)[..., :3]
-    sc.render.engine = 'KAJIYA'
-    kaj = render_to_exr(sc, tmp_path / "kaj.exr")[..., :3]
-    floor = _rel_mse(cyc, ref)
-    assert _rel_mse(kaj, ref) <= 2.0 * floor + 1e-4, (_rel_mse(kaj, ref), floor)
+    ref, cyc, kaj = (img[..., :3] for img in noise_floor_renders(sc, tmp_path, ref_seed=7, seed=8))
+    floor = rel_mse(cyc, ref)
+    assert rel_mse(kaj, ref) <= 2.0 * floor + 1e-4, (rel_mse(kaj, ref), floor)
     assert abs(kaj.mean() / ref.mean() - 1.0) < 0.02
     # negative control: the base colour texture unlinked (its socket value 0.8 grey)
     mat = bpy.data.materials["textured"]
     mat.node_tree.links.remove(tex.outputs["Color"].links[0])
     plain = render_to_exr(sc, tmp_path / "plain.exr")[..., :3]
-    assert _rel_mse(plain, ref) > 10.0 * floor
+    assert rel_mse(plain, ref) > 10.0 * floor
 
 
 def test_alpha_texture_cuts_out_like_cycles(tmp_path):
@@ -193,17 +163,11 @@ def test_alpha_texture_cuts_out_like_cycles(tmp_path):
 def _leaf_shadow_scene(sun_angle):
     """A floor under a striped cut-out plane (alpha from a texture), lit by a sun through it and a dim world;
     the camera looks down at the floor past the plane's edge, so it sees the dappled shadow."""
-    bpy.ops.wm.read_homefile(use_empty=True)
-    sc = bpy.context.scene
-    sc.render.resolution_x = sc.render.resolution_y = 40
-    sc.render.resolution_percentage = 100
-    sc.view_settings.view_transform = 'Standard'
-    sc.world = bpy.data.worlds.new("world")
-    bg = node_tree(sc.world).nodes["Background"]
-    bg.inputs["Color"].default_value, bg.inputs["Strength"].default_value = (1, 1, 1, 1), 0.05
+    sc = empty_scene(40)
+    background_world(sc, 0.05, color=(1, 1, 1, 1))
     bpy.ops.mesh.primitive_plane_add(size=4.0, location=(0.0, 0.0, 0.0))
     floor = bpy.context.active_object
-    _, diffuse = _diffuse_material(floor, "floor", (0.8, 0.8, 0.8))
+    shader_material("floor", "ShaderNodeBsdfDiffuse", floor, color=(0.8, 0.8, 0.8))
     bpy.ops.mesh.primitive_plane_add(size=1.6, location=(0.0, 0.0, 0.6))
     leaf = bpy.context.active_object
     px = np.ones((1, 6, 4))
@@ -220,27 +184,11 @@ def _leaf_shadow_scene(sun_angle):
     sun.data.energy, sun.data.angle = 3.0, sun_angle
     sun.rotation_euler = (math.radians(15), 0.0, 0.0)
     sc.collection.objects.link(sun)
-    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
-    cam.data.type, cam.data.ortho_scale = 'ORTHO', 3.0
-    cam.location, cam.rotation_euler = (0.0, -0.6, 3.0), (math.radians(-12), 0.0, 0.0)
-    sc.collection.objects.link(cam)
-    sc.camera = cam
+    ortho_camera(sc, (0.0, -0.6, 3.0), (math.radians(-12), 0.0, 0.0), 3.0)
     sc.kajiya.samples, sc.kajiya.seed = 64, 4
     sc.kajiya.max_bounces = sc.cycles.max_bounces = 4
     sc.cycles.transparent_max_bounces = 8
     return sc
-
-
-def _diffuse_material(obj, name, color):
-    mat = bpy.data.materials.new(name)
-    tree = node_tree(mat)
-    for node in [n for n in tree.nodes if n.type != 'OUTPUT_MATERIAL']:
-        tree.nodes.remove(node)
-    diffuse = tree.nodes.new("ShaderNodeBsdfDiffuse")
-    diffuse.inputs["Color"].default_value = (*color, 1.0)
-    tree.links.new(diffuse.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
-    obj.data.materials.append(mat)
-    return tree, diffuse
 
 
 @pytest.mark.parametrize("sun_angle", [0.0, math.radians(5.0)])
@@ -250,10 +198,7 @@ def test_sun_shadow_through_alpha_cutout_matches_cycles(tmp_path, sun_angle):
     delta sun (angle 0) and a 5-degree one matches Cycles at its noise floor and in mean. Before, shadow rays
     stopped at any surface: the delta sun cast a solid shadow, the wide one a noisy BSDF-only stripe pattern."""
     sc = _leaf_shadow_scene(sun_angle)
-    ref = render_cycles(sc, tmp_path / "ref.exr", 1024, seed=7)[..., :3]
-    cyc = render_cycles(sc, tmp_path / "cyc.exr", 64, seed=8)[..., :3]
-    sc.render.engine = 'KAJIYA'
-    kaj = render_to_exr(sc, tmp_path / "kaj.exr")[..., :3]
-    floor = _rel_mse(cyc, ref)
-    assert abs(kaj.mean() / ref.mean() - 1.0) < 0.02, (kaj.mean() / ref.mean(), _rel_mse(kaj, ref), floor)
-    assert _rel_mse(kaj, ref) <= 2.0 * floor + 1e-4, (_rel_mse(kaj, ref), floor)
+    ref, cyc, kaj = (img[..., :3] for img in noise_floor_renders(sc, tmp_path, ref_seed=7, seed=8))
+    floor = rel_mse(cyc, ref)
+    assert abs(kaj.mean() / ref.mean() - 1.0) < 0.02, (kaj.mean() / ref.mean(), rel_mse(kaj, ref), floor)
+    assert rel_mse(kaj, ref) <= 2.0 * floor + 1e-4, (rel_mse(kaj, ref), floor)

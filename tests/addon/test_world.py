@@ -2,27 +2,18 @@
 import bpy
 import numpy as np
 
-from kajiya_testing import render_cycles, render_to_exr, node_tree
+from kajiya_testing import empty_scene, environment_world, render_cycles, render_to_exr, shader_material
 
 
 def _env_scene(with_sphere):
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.resolution_x, scene.render.resolution_y = 48, 24
-    scene.render.resolution_percentage = 100
+    scene = empty_scene(48, 24, view_transform=None)
     img = bpy.data.images.new("env", 32, 16, float_buffer=True)
     v, u = np.meshgrid(np.linspace(0, 1, 16), np.linspace(0, 1, 32), indexing="ij")
     rgba = np.stack([0.2 + u, 0.3 + 0.5 * v, 0.5 + 0.0 * u, np.ones_like(u)], -1)
     rgba[10:12, 20:23, :3] = 30.0                                   # a bright patch: importance sampling matters
     img.pixels.foreach_set(rgba.astype(np.float32).ravel())          # rows bottom up, as Blender stores them
-    world = bpy.data.worlds.new("env")
-    scene.world = world
-    tree = node_tree(world)
-    bg = tree.nodes.get("Background") or tree.nodes.new("ShaderNodeBackground")
-    tex = tree.nodes.new("ShaderNodeTexEnvironment")
-    tex.image = img
-    tree.links.new(tex.outputs["Color"], bg.inputs["Color"])
-    bg.inputs["Strength"].default_value = 1.5
+    background, _ = environment_world(scene, img)
+    background.inputs["Strength"].default_value = 1.5
     cam_data = bpy.data.cameras.new("cam")
     cam_data.type = 'PERSP'
     cam_data.angle = np.radians(120)
@@ -33,11 +24,7 @@ def _env_scene(with_sphere):
     scene.camera = cam
     if with_sphere:
         bpy.ops.mesh.primitive_uv_sphere_add(radius=0.5, location=(0.6, 1.8, 0.0))
-        mat = bpy.data.materials.new("grey")
-        node = node_tree(mat).nodes.new("ShaderNodeBsdfDiffuse")
-        node.inputs["Color"].default_value = (0.7, 0.7, 0.7, 1)
-        mat.node_tree.links.new(node.outputs[0], mat.node_tree.get_output_node('ALL').inputs["Surface"])
-        bpy.context.active_object.data.materials.append(mat)
+        shader_material("grey", "ShaderNodeBsdfDiffuse", bpy.context.active_object, color=(0.7, 0.7, 0.7))
     return scene
 
 

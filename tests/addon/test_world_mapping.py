@@ -9,19 +9,11 @@ pdf integrates to 1 and equals the sampled pdf (a non-uniform scale exercises th
 import bpy
 import numpy as np
 
-from kajiya_testing import node_tree, render_cycles, render_to_exr
-
-
-def _relmse(x, ref):
-    return float(np.mean((x - ref) ** 2 / (ref ** 2 + 0.01)))
+from kajiya_testing import empty_scene, environment_world, rel_mse, render_cycles, render_to_exr, shader_material
 
 
 def _scene(rotated=True):
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.resolution_x, scene.render.resolution_y = 40, 30
-    scene.render.resolution_percentage = 100
-    scene.view_settings.view_transform = 'Standard'
+    scene = empty_scene(40, 30)
     img = bpy.data.images.new("env", 64, 32, float_buffer=True)
     v, u = np.meshgrid((np.arange(32) + 0.5) / 32, (np.arange(64) + 0.5) / 64, indexing="ij")
     rgba = np.stack([0.1 + 0.3 * u, 0.1 + 0.2 * v, 0.15 + 0.0 * u, np.ones_like(u)], -1)
@@ -30,19 +22,14 @@ def _scene(rotated=True):
     rgba[..., :3] += bump[..., None] * np.array([40.0, 30.0, 20.0])
     img.pixels.foreach_set(rgba.astype(np.float32).ravel())
     img.pack()
-    world = bpy.data.worlds.new("env")
-    scene.world = world
-    tree = node_tree(world)
-    bg = tree.nodes.get("Background") or tree.nodes.new("ShaderNodeBackground")
-    tex = tree.nodes.new("ShaderNodeTexEnvironment")
-    tex.image = img
+    _, tex = environment_world(scene, img)
+    tree = scene.world.node_tree
     coord = tree.nodes.new("ShaderNodeTexCoord")
     mapping = tree.nodes.new("ShaderNodeMapping")
     mapping.inputs["Rotation"].default_value = (np.radians(30.0), 0.0, np.radians(90.0))
     mapping.mute = not rotated
     tree.links.new(coord.outputs["Generated"], mapping.inputs["Vector"])
     tree.links.new(mapping.outputs["Vector"], tex.inputs["Vector"])
-    tree.links.new(tex.outputs["Color"], bg.inputs["Color"])
     cam_data = bpy.data.cameras.new("cam")
     cam_data.angle = np.radians(100)
     cam = bpy.data.objects.new("cam", cam_data)
@@ -52,13 +39,17 @@ def _scene(rotated=True):
     scene.camera = cam
     bpy.ops.mesh.primitive_uv_sphere_add(radius=1.0, location=(0.0, 0.0, 0.0), segments=48, ring_count=24)
     bpy.ops.object.shade_smooth()
-    mat = bpy.data.materials.new("grey")
-    mtree = node_tree(mat)
-    node = mtree.nodes.new("ShaderNodeBsdfDiffuse")
-    node.inputs["Color"].default_value = (0.8, 0.8, 0.8, 1)
-    mtree.links.new(node.outputs[0], mtree.get_output_node('ALL').inputs["Surface"])
-    bpy.context.active_object.data.materials.append(mat)
+    shader_material("grey", "ShaderNodeBsdfDiffuse", bpy.context.active_object, color=(0.8, 0.8, 0.8))
     return scene
+
+
+def _kajiya(scene, path, spp):
+    """Kajiya's RGB at ``spp``, max_bounces 4, adaptive sampling off."""
+    scene.render.engine = 'KAJIYA'
+    scene.kajiya.samples, scene.kajiya.max_bounces = spp, 4
+    if hasattr(scene.kajiya, 'use_adaptive_sampling'):
+        scene.kajiya.use_adaptive_sampling = False
+    return render_to_exr(scene, path)[..., :3]
 
 
 def test_rotated_environment_matches_cycles(kajiya, tmp_path):
@@ -66,25 +57,17 @@ def test_rotated_environment_matches_cycles(kajiya, tmp_path):
     scene = _scene(rotated=True)
     ref = render_cycles(scene, tmp_path / "ref.exr", samples=1024, max_bounces=4)[..., :3]
     cyc = render_cycles(scene, tmp_path / "cyc.exr", samples=spp, seed=7, max_bounces=4)[..., :3]
-    scene.render.engine = 'KAJIYA'
-    scene.kajiya.samples, scene.kajiya.max_bounces = spp, 4
-    if hasattr(scene.kajiya, 'use_adaptive_sampling'):
-        scene.kajiya.use_adaptive_sampling = False
-    kaj = render_to_exr(scene, tmp_path / "kaj.exr")[..., :3]
-    floor = _relmse(cyc, ref)
+    kaj = _kajiya(scene, tmp_path / "kaj.exr", spp)
+    floor = rel_mse(cyc, ref)
     mean_ratio = kaj.mean() / ref.mean()
-    err = _relmse(kaj, ref)
+    err = rel_mse(kaj, ref)
     print(f"rotated: mean ratio {mean_ratio:.4f}, relMSE {err:.3e}, Cycles floor {floor:.3e}")
     assert abs(mean_ratio - 1.0) < 0.02, mean_ratio
     assert err < 2.0 * floor, (err, floor)
     # negative control: the same world un-rotated (Mapping muted) must not pass
     scene = _scene(rotated=False)
-    scene.render.engine = 'KAJIYA'
-    scene.kajiya.samples, scene.kajiya.max_bounces = spp, 4
-    if hasattr(scene.kajiya, 'use_adaptive_sampling'):
-        scene.kajiya.use_adaptive_sampling = False
-    plain = render_to_exr(scene, tmp_path / "plain.exr")[..., :3]
-    err_plain = _relmse(plain, ref)
+    plain = _kajiya(scene, tmp_path / "plain.exr", spp)
+    err_plain = rel_mse(plain, ref)
     print(f"un-rotated control: mean ratio {plain.mean() / ref.mean():.4f}, relMSE {err_plain:.3e}")
     assert err_plain > 2.0 * floor, (err_plain, floor)
 

@@ -18,86 +18,15 @@ Results go into the sidecar's "cycles_measured" block. Arrays are (height, width
 ``--preview DIR`` also saves clipped sRGB PNGs of the renders for viewing.
 """
 
-import glob
-import json
 import os
 import sys
-import tempfile
-import time
 
 import bpy
 import numpy as np
-import OpenEXR
 
-REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-SCENES_DIR = os.path.join(REPO, "blend_scenes")
-NOT_CYCLES_KEYS = {"seeds", "max_bounces_series"}  # sidecar keys that drive this script, not scene.cycles
-
-
-def load_sidecar(name):
-    with open(os.path.join(SCENES_DIR, name + ".json")) as f:
-        return json.load(f)
-
-
-def store_measured(name, measured):
-    """Write the "cycles_measured" block into blend_scenes/<name>.json, keeping everything else."""
-    sidecar = load_sidecar(name)
-    sidecar["cycles_measured"] = measured
-    with open(os.path.join(SCENES_DIR, name + ".json"), "w") as f:
-        json.dump(sidecar, f, indent=2)
-        f.write("\n")
-
-
-def open_scene(name, sidecar):
-    """Open blend_scenes/<name>.blend and apply the sidecar's Cycles settings and a float32 EXR output."""
-    bpy.ops.wm.open_mainfile(filepath=os.path.join(SCENES_DIR, name + ".blend"))
-    scene = bpy.context.scene
-    scene.render.engine = 'CYCLES'
-    for key, value in sidecar["cycles"].items():
-        if key not in NOT_CYCLES_KEYS:
-            setattr(scene.cycles, key, value)
-    settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):      # 5.x keeps multilayer apart from the format; 4.x has no media_type
-        settings.media_type = 'IMAGE'
-    settings.file_format = 'OPEN_EXR'
-    settings.color_mode = 'RGB'
-    settings.color_depth = '32'
-    settings.exr_codec = 'ZIP'
-    scene.render.use_file_extension = True
-    return scene
-
-
-def render_rgb(scene, tmpdir, tag):
-    """Render the scene with Cycles; return (RGB float64 array (h, w, 3), top row first; wall seconds)."""
-    scene.render.filepath = os.path.join(tmpdir, tag + "_")
-    start = time.perf_counter()
-    bpy.ops.render.render(write_still=True)
-    seconds = time.perf_counter() - start
-    paths = glob.glob(os.path.join(tmpdir, tag + "_*.exr"))
-    if len(paths) != 1:
-        raise RuntimeError(f"expected one EXR for {tag}, found {paths}")
-    exr = OpenEXR.File(paths[0], separate_channels=True)
-    channels = exr.channels()
-    rgb = np.stack([channels[c].pixels for c in "RGB"], axis=-1).astype(np.float64)
-    os.remove(paths[0])
-    if not np.all(np.isfinite(rgb)):
-        raise RuntimeError(f"{tag}: non-finite pixels")
-    return rgb, seconds
-
-
-def save_preview(rgb, path):
-    """Clip to [0, 1], sRGB-encode and save a PNG through a byte bpy image (whose pixels are bottom row first)."""
-    h, w, _ = rgb.shape
-    x = np.clip(rgb, 0.0, 1.0)
-    encoded = np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055)
-    rgba = np.concatenate([encoded, np.ones((h, w, 1))], axis=-1)[::-1]
-    image = bpy.data.images.new("preview", w, h, alpha=False)
-    image.pixels.foreach_set(np.ascontiguousarray(rgba, np.float32).ravel())
-    image.filepath_raw = path
-    image.file_format = 'PNG'
-    image.save()
-    bpy.data.images.remove(image)
-    print(f"  preview {path}")
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from refs_common import (load_sidecar, open_scene, render_rgb, render_seeds, run, save_preview,  # noqa: E402
+                         store_measured, write_reference)
 
 
 def make_cornell_box(tmpdir, preview_dir):
@@ -113,30 +42,14 @@ def make_seed_mean(name, tmpdir, preview_dir):
     sidecar = load_sidecar(name)
     scene = open_scene(name, sidecar)
     seeds, spp = sidecar["cycles"]["seeds"], scene.cycles.samples
-    renders, seconds = [], []
-    for seed in seeds:
-        scene.cycles.seed = seed
-        rgb, dt = render_rgb(scene, tmpdir, f"{name}_seed{seed}")
-        renders.append(rgb)
-        seconds.append(round(dt, 2))
-        print(f"  {name} seed {seed}: {spp} spp in {dt:.1f} s, image mean {rgb.mean(axis=(0, 1)).round(4)}")
-    stack = np.stack(renders)  # (K, h, w, 3)
-    mean = stack.mean(axis=0)
-    stderr = stack.std(axis=0, ddof=1) / np.sqrt(len(seeds))  # standard error of the per-pixel mean
+    renders, seconds, mean, stderr = render_seeds(scene, name, seeds, tmpdir)
 
     out_rel = sidecar["reference"]
-    header = {
-        "compression": OpenEXR.ZIP_COMPRESSION,
-        "type": OpenEXR.scanlineimage,
-        "comment": f"Cycles reference for blend_scenes/{name}.blend: mean of {len(seeds)} seeds {seeds} x {spp} spp "
-                   f"(CPU, box filter 1 px, max_bounces {scene.cycles.max_bounces}, no denoising/adaptive/clamp); "
-                   "stderr.* = standard error of the mean over the seeds",
-        "software": f"Blender {bpy.app.version_string} (bpy module), tests/refs/make_cycles_refs.py",
-    }
-    channels = {c: np.ascontiguousarray(mean[..., i], np.float32) for i, c in enumerate("RGB")}
-    channels.update({f"stderr.{c}": np.ascontiguousarray(stderr[..., i], np.float16) for i, c in enumerate("RGB")})
-    OpenEXR.File(header, channels).write(os.path.join(REPO, out_rel))
-    print(f"  wrote {out_rel} ({os.path.getsize(os.path.join(REPO, out_rel)) // 1024} KiB)")
+    comment = (f"Cycles reference for blend_scenes/{name}.blend: mean of {len(seeds)} seeds {seeds} x {spp} spp "
+               f"(CPU, box filter 1 px, max_bounces {scene.cycles.max_bounces}, no denoising/adaptive/clamp); "
+               "stderr.* = standard error of the mean over the seeds")
+    out = write_reference(out_rel, comment, "tests/refs/make_cycles_refs.py", mean, stderr)
+    print(f"  wrote {out_rel} ({os.path.getsize(out) // 1024} KiB)")
     if preview_dir:
         save_preview(mean, os.path.join(preview_dir, name + "_cycles.png"))
 
@@ -205,19 +118,7 @@ MAKERS = {"cornell_box": make_cornell_box, "furnace": make_furnace, "closed_box"
 
 
 def main(argv):
-    preview_dir = None
-    if "--preview" in argv:
-        i = argv.index("--preview")
-        preview_dir = os.path.abspath(argv[i + 1])
-        os.makedirs(preview_dir, exist_ok=True)
-        argv = argv[:i] + argv[i + 2:]
-    names = argv or list(MAKERS)
-    start = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="kajiya_cycles_") as tmpdir:
-        for name in names:
-            render_seconds = MAKERS[name](tmpdir, preview_dir)
-            print(f"{name}: {render_seconds:.1f} s of rendering")
-    print(f"total {time.perf_counter() - start:.1f} s")
+    run(argv, list(MAKERS), lambda name, tmpdir, preview_dir: MAKERS[name](tmpdir, preview_dir), "kajiya_cycles_")
 
 
 if __name__ == "__main__":

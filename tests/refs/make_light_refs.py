@@ -10,23 +10,20 @@ with channels R, G, B (float32 per-pixel mean over the seeds), stderr.R/G/B (hal
 and analytic.Y (float32, the closed-form pixel value from tests/light_closed_forms.py).
 The sidecar's "cycles_measured" block gets the image mean, the centre 2 x 2 pixel value and the comparison with
 the closed form: ratios of the means and per-pixel z = (Cycles - analytic) / stderr. Arrays are (h, w), top row
-first. Helpers are shared with make_cycles_refs.py.
+first. Helpers are shared with make_cycles_refs.py (tests/refs/refs_common.py).
 """
 import math
 import os
 import sys
-import tempfile
-import time
 
 import bpy
 import numpy as np
-import OpenEXR
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 sys.path.insert(0, os.path.dirname(HERE))
 import light_closed_forms as cf  # noqa: E402
-import make_cycles_refs as refs  # noqa: E402
+import refs_common as refs  # noqa: E402
 
 NAMES = ["light_point", "light_point_soft", "light_spot", "light_sun", "light_area_rect", "light_area_disk",
          "light_area_spread"]
@@ -60,16 +57,7 @@ def make(name, tmpdir, preview_dir):
     sidecar = refs.load_sidecar(name)
     scene = refs.open_scene(name, sidecar)
     seeds, spp = sidecar["cycles"]["seeds"], scene.cycles.samples
-    renders, seconds = [], []
-    for seed in seeds:
-        scene.cycles.seed = seed
-        rgb, dt = refs.render_rgb(scene, tmpdir, f"{name}_seed{seed}")
-        renders.append(rgb)
-        seconds.append(round(dt, 2))
-        print(f"  {name} seed {seed}: {spp} spp in {dt:.1f} s, image mean {rgb.mean():.5f}")
-    stack = np.stack(renders)
-    mean = stack.mean(axis=0)
-    stderr = stack.std(axis=0, ddof=1) / np.sqrt(len(seeds))
+    renders, seconds, mean, stderr = refs.render_seeds(scene, name, seeds, tmpdir, grey=True)
     spread = sidecar["light"].get("spread", math.pi) < math.pi
     # footprint samples: 32 x 32 where the spot mask curves sharply, 4 x 4 for the slow spread quadrature
     analytic = cf.floor_radiance_image(sidecar, subsamples=4 if spread else 32 if name == "light_spot" else 8)
@@ -79,19 +67,11 @@ def make(name, tmpdir, preview_dir):
           f"{100 * check['pixels_within_4_sigma']:.2f} % of lit pixels within 4 sigma (max |z| "
           f"{check['max_abs_z']:.2f})")
 
-    header = {
-        "compression": OpenEXR.ZIP_COMPRESSION,
-        "type": OpenEXR.scanlineimage,
-        "comment": f"Cycles reference for blend_scenes/{name}.blend: mean of {len(seeds)} seeds {seeds} x {spp} spp "
-                   "(CPU, box filter 1 px, no denoising/adaptive/clamp); stderr.* = standard error of the mean; "
-                   "analytic.Y = closed-form pixel value (tests/light_closed_forms.py)",
-        "software": f"Blender {bpy.app.version_string} (bpy module), tests/refs/make_light_refs.py",
-    }
-    channels = {c: np.ascontiguousarray(mean[..., i], np.float32) for i, c in enumerate("RGB")}
-    channels.update({f"stderr.{c}": np.ascontiguousarray(stderr[..., i], np.float16) for i, c in enumerate("RGB")})
-    channels["analytic.Y"] = np.ascontiguousarray(analytic, np.float32)
-    out = os.path.join(refs.REPO, sidecar["reference"])
-    OpenEXR.File(header, channels).write(out)
+    comment = (f"Cycles reference for blend_scenes/{name}.blend: mean of {len(seeds)} seeds {seeds} x {spp} spp "
+               "(CPU, box filter 1 px, no denoising/adaptive/clamp); stderr.* = standard error of the mean; "
+               "analytic.Y = closed-form pixel value (tests/light_closed_forms.py)")
+    out = refs.write_reference(sidecar["reference"], comment, "tests/refs/make_light_refs.py", mean, stderr,
+                               {"analytic.Y": np.ascontiguousarray(analytic, np.float32)})
     print(f"  wrote {sidecar['reference']} ({os.path.getsize(out) // 1024} KiB)")
     if preview_dir:
         refs.save_preview(mean / max(mean.max(), 1e-9), os.path.join(preview_dir, name + "_cycles.png"))
@@ -106,17 +86,7 @@ def make(name, tmpdir, preview_dir):
 
 
 def main(argv):
-    preview_dir = None
-    if "--preview" in argv:
-        i = argv.index("--preview")
-        preview_dir = os.path.abspath(argv[i + 1])
-        os.makedirs(preview_dir, exist_ok=True)
-        argv = argv[:i] + argv[i + 2:]
-    start = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="kajiya_light_refs_") as tmpdir:
-        for name in argv or NAMES:
-            print(f"{name}: {make(name, tmpdir, preview_dir):.1f} s of rendering")
-    print(f"total {time.perf_counter() - start:.1f} s")
+    refs.run(argv, NAMES, make, "kajiya_light_refs_")
 
 
 if __name__ == "__main__":

@@ -16,41 +16,26 @@ The sidecar's "cycles_measured" block gets the timings, image means and the nois
 """
 import os
 import sys
-import tempfile
-import time
 
 import bpy
 import numpy as np
-import OpenEXR
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-import make_cycles_refs as refs  # noqa: E402
+sys.path.insert(0, os.path.dirname(HERE))
+import refs_common as refs  # noqa: E402
+from kajiya_testing import rel_mse  # noqa: E402
 
 NAMES = ["textured_room", "normal_mapped", "alpha_leaves"]
 NOT_CYCLES_KEYS = {"seeds", "noise_floor_seed", "noise_floor_samples"}
 
 
-def rel_mse(x, ref):
-    """TESTING.md F: mean((x - r)^2 / (r^2 + 0.01))."""
-    return float(np.mean((x - ref) ** 2 / (ref ** 2 + 0.01)))
-
-
 def make(name, tmpdir, preview_dir):
     sidecar = refs.load_sidecar(name)
     cycles = sidecar["cycles"]
-    scene = refs.open_scene(name, {"cycles": {k: v for k, v in cycles.items() if k not in NOT_CYCLES_KEYS}})
+    scene = refs.open_scene(name, sidecar, NOT_CYCLES_KEYS)
     seeds, spp = cycles["seeds"], cycles["samples"]
-    renders, seconds = [], []
-    for seed in seeds:
-        scene.cycles.seed = seed
-        rgb, dt = refs.render_rgb(scene, tmpdir, f"{name}_seed{seed}")
-        renders.append(rgb)
-        seconds.append(round(dt, 2))
-        print(f"  {name} seed {seed}: {spp} spp in {dt:.1f} s, image mean {rgb.mean(axis=(0, 1)).round(4)}")
-    stack = np.stack(renders)
-    mean = stack.mean(axis=0)
-    stderr = stack.std(axis=0, ddof=1) / np.sqrt(len(seeds))
+    renders, seconds, mean, stderr = refs.render_seeds(scene, name, seeds, tmpdir)
 
     scene.cycles.seed, scene.cycles.samples = cycles["noise_floor_seed"], cycles["noise_floor_samples"]
     low, low_dt = refs.render_rgb(scene, tmpdir, f"{name}_floor")
@@ -59,20 +44,12 @@ def make(name, tmpdir, preview_dir):
     print(f"  {name}: Cycles {cycles['noise_floor_samples']} spp (seed {cycles['noise_floor_seed']}) in "
           f"{low_dt:.1f} s: relMSE against the reference {floor:.3e}, mean ratio {low.mean() / mean.mean():.4f}")
 
-    header = {
-        "compression": OpenEXR.ZIP_COMPRESSION,
-        "type": OpenEXR.scanlineimage,
-        "comment": f"Cycles reference for blend_scenes/{name}.blend: mean of {len(seeds)} seeds {seeds} x {spp} spp "
-                   f"(CPU, box filter 1 px, max_bounces {scene.cycles.max_bounces}, no denoising/adaptive/clamp); "
-                   "stderr.* = standard error of the mean over the seeds; cycles64.* = one Cycles render at "
-                   f"{cycles['noise_floor_samples']} spp, seed {cycles['noise_floor_seed']} (the noise floor)",
-        "software": f"Blender {bpy.app.version_string} (bpy module), tests/refs/make_textured_refs.py",
-    }
-    channels = {c: np.ascontiguousarray(mean[..., i], np.float32) for i, c in enumerate("RGB")}
-    channels.update({f"stderr.{c}": np.ascontiguousarray(stderr[..., i], np.float16) for i, c in enumerate("RGB")})
-    channels.update({f"cycles64.{c}": np.ascontiguousarray(low16[..., i]) for i, c in enumerate("RGB")})
-    out = os.path.join(refs.REPO, sidecar["reference"])
-    OpenEXR.File(header, channels).write(out)
+    comment = (f"Cycles reference for blend_scenes/{name}.blend: mean of {len(seeds)} seeds {seeds} x {spp} spp "
+               f"(CPU, box filter 1 px, max_bounces {scene.cycles.max_bounces}, no denoising/adaptive/clamp); "
+               "stderr.* = standard error of the mean over the seeds; cycles64.* = one Cycles render at "
+               f"{cycles['noise_floor_samples']} spp, seed {cycles['noise_floor_seed']} (the noise floor)")
+    out = refs.write_reference(sidecar["reference"], comment, "tests/refs/make_textured_refs.py", mean, stderr,
+                               {f"cycles64.{c}": np.ascontiguousarray(low16[..., i]) for i, c in enumerate("RGB")})
     print(f"  wrote {sidecar['reference']} ({os.path.getsize(out) / 1024:.1f} KiB)")
     if preview_dir:
         refs.save_preview(mean, os.path.join(preview_dir, name + "_cycles.png"))
@@ -93,17 +70,7 @@ def make(name, tmpdir, preview_dir):
 
 
 def main(argv):
-    preview_dir = None
-    if "--preview" in argv:
-        i = argv.index("--preview")
-        preview_dir = os.path.abspath(argv[i + 1])
-        os.makedirs(preview_dir, exist_ok=True)
-        argv = argv[:i] + argv[i + 2:]
-    start = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="kajiya_textured_refs_") as tmpdir:
-        for name in argv or NAMES:
-            print(f"{name}: {make(name, tmpdir, preview_dir):.1f} s of rendering")
-    print(f"total {time.perf_counter() - start:.1f} s")
+    refs.run(argv, NAMES, make, "kajiya_textured_refs_")
 
 
 if __name__ == "__main__":
