@@ -52,7 +52,8 @@ class Materials:
     sheen: np.ndarray = None           # (M, 3) sheen weight x sheen tint (x the lobe's weight)
     sheen_roughness: np.ndarray = None  # (M,) Blender's Sheen Roughness in [0, 1]
     sheen_layer: np.ndarray = None     # (M,) 1: a layer over the other lobes (Principled), 0: added (Sheen BSDF)
-    bump_correction: np.ndarray = None  # (M,) 1: Cycles' Bump Map Correction (the material setting, on by default)
+    bump_correction: np.ndarray = None  # (M,) Bump Map Correction (on by default): 0 off, 1 Cycles 4.5+'s term,
+                                        #   2 Cycles 4.2's (bsdfs/principled.py bump_shadowing)
     pass_index: np.ndarray = None      # (M,) Blender's material pass index (Material Index pass)
     programs: list = None              # (M,) nodes.Program or None: per-hit values replacing the row's fields
                                        #   (textures); a textured weight's row holds 1 (the lobe is present)

@@ -144,8 +144,7 @@ class MaterialTable:
             self.row_nodes.append(set() if compiler is None else compiler.used)
             self.names.append(key or "<none>")
             self.pass_index.append(0.0 if b_mat is None else float(b_mat.pass_index))
-            cycles = getattr(b_mat, "cycles", None)
-            self.bump_correction.append(float(getattr(cycles, "use_bump_map_correction", True)))
+            self.bump_correction.append(_bump_correction(b_mat))
         return self.rows[key]
 
     def needs(self, rows=None):
@@ -174,6 +173,14 @@ class MaterialTable:
         return Materials(names=list(self.names), pass_index=np.array(self.pass_index),
                          bump_correction=np.array(self.bump_correction),
                          programs=programs if any(p is not None for p in programs) else None, **kw)
+
+
+def _bump_correction(b_mat):
+    """The material's Bump Map Correction as the core's code: 0 off, 1 Cycles 4.5+'s microfacet term, 2 the term
+    of Cycles 4.2 (Chiang et al.; measured against each: tests/addon/test_nodes_normals.py)."""
+    import bpy
+    on = bool(getattr(getattr(b_mat, "cycles", None), "use_bump_map_correction", True))
+    return 0.0 if not on else (2.0 if bpy.app.version < (4, 5, 0) else 1.0)
 
 
 def _finite_rgb(value, fallback=(0.0, 0.0, 0.0)):

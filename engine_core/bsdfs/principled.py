@@ -73,7 +73,8 @@ class BSDFRecord:
     active: tuple = ()       # lobe indices present anywhere in the scene (others are skipped: pruning)
     smooth: np.ndarray = None  # (N, 3) local interpolated (unmapped) normal on rows whose normal a normal or bump
                                #   map moved, exactly (0, 0, 0) elsewhere; None: no row is mapped
-    bump_correction: np.ndarray = None  # (N,) bool, the material's Bump Map Correction (with ``smooth``)
+    bump_correction: np.ndarray = None  # (N,) the material's Bump Map Correction: 0 off, 1 Cycles 4.5+'s term,
+                                        #   2 Cycles 4.2's (bump_shadowing)
     sampled_lobe: np.ndarray = None  # (N,) int, the lobe ``sample`` chose at each row (-1: none), set by sample
     nd: np.ndarray = None    # (N, 3) local normal of the diffuse lobe where it differs from n (Cycles keeps the
                              #   diffuse closure on the unbent shading normal); exactly (0, 0, 1) elsewhere;
@@ -206,7 +207,7 @@ def prepare(materials, row, ns, wo, front, active, ng=None, values=None, nd=None
         if mapped.any():
             rec.smooth = np.zeros((len(ns), 3))
             rec.smooth[mapped] = _local(_Frame(s[mapped], t[mapped], ns[mapped]), smooth[mapped])
-            rec.bump_correction = take(m.bump_correction, row) > 0.0
+            rec.bump_correction = take(m.bump_correction, row)
     if nd is not None and DIFFUSE in rec.active:
         split = np.any(nd != ns, axis=1)
         if split.any():
@@ -314,9 +315,12 @@ def _bumped(rec, wi, f, pdf):
 
 def bump_shadowing(wi, n, ns, correction):
     """Cycles' bump shadowing term (N,) for a diffuse lobe on a mapped normal n below the interpolated ns (all unit,
-    one frame): 0 where wi and n lie on different sides of the smooth surface (light through the back of the
-    geometry), else with ``correction`` (Bump Map Correction) Smith's GGX G1(cos_i) of a roughness that grows with
-    the map's tilt, alpha^2 = min(tan^2(n, ns) / 8, 1), cos_i = |ns . wi| (Conty Estevez, Lecocq, Stein 2019)."""
+    one frame). ``correction`` 1 (Cycles 4.5 and later): 0 where wi and n lie on different sides of the smooth
+    surface (light through the back of the geometry), else Smith's GGX G1(cos_i) of a roughness that grows with
+    the map's tilt, alpha^2 = min(tan^2(n, ns) / 8, 1), cos_i = |ns . wi| (Conty Estevez, Lecocq, Stein 2019).
+    2 (Cycles 4.2): g = (ns . wi) / ((n . wi)(ns . n)), 1 for g >= 1, 0 for g < 0, else g + g^2 - g^3 (Chiang, Li,
+    Burley 2019). 0: only the rejection of the 4.5 term."""
+    chiang = _chiang(wi, n, ns)
     cos_si, cos_sn, cos_ni = dot(ns, wi), dot(ns, n), dot(n, wi)
     reject = cos_si * cos_sn * cos_ni < 0.0
     cos_i, cos_d = np.abs(cos_si), np.abs(cos_sn)
@@ -325,8 +329,17 @@ def bump_shadowing(wi, n, ns, correction):
     safe_i = np.where(cos_i > 0.0, cos_i, 1.0)
     g1 = 2.0 / (1.0 + np.sqrt(1.0 + alpha2 * (1.0 - safe_i * safe_i) / (safe_i * safe_i)))
     g = np.where((cos_d >= 1.0) | (cos_i >= 1.0), 1.0, np.where(cos_i < 1e-6, 0.0, g1))
-    g = np.where(correction, g, 1.0)
-    return np.where(reject, 0.0, g)
+    g = np.where(correction > 0.0, g, 1.0)
+    return np.where(correction == 2.0, chiang, np.where(reject, 0.0, g))
+
+
+def _chiang(wi, n, ns):
+    cos_ni = dot(n, wi)
+    ns = np.where((cos_ni < 0.0)[:, None], -ns, ns)
+    den = cos_ni * dot(ns, n)
+    g = np.where(den != 0.0, dot(ns, wi) / np.where(den != 0.0, den, 1.0), 0.0)
+    g2 = g * g
+    return np.where(g >= 1.0, 1.0, np.where(g < 0.0, 0.0, -g2 * g + g2 + g))
 
 
 class _Frame:
