@@ -102,7 +102,16 @@ class Materials:
     @property
     def textured(self):
         """(M,) bool: rows with a shader program."""
-        return np.array([p is not None for p in self.programs or [None] * len(self.albedo)], bool)
+        return self._programs_with()
+
+    @property
+    def textured_emission(self):
+        """(M,) bool: rows whose shader program sets the emission per hit (their row holds 0)."""
+        return self._programs_with("emission")
+
+    def _programs_with(self, output=None):
+        return np.array([p is not None and (output is None or output in p.outputs)
+                         for p in self.programs or [None] * len(self.albedo)], bool)
 
     def lobe_counts(self, used=None):
         """How many of the (used) materials carry each lobe kind: for the stats line and stage pruning."""

@@ -183,7 +183,7 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
     mis = _MIS(n_light, settings.strategy)
     use_nee = settings.use_nee and not (settings.prune and table.empty)
     light_hits = len(table.lights) > 0 and analytic.hittable(table.lights).any()
-    emissive = (max_rgb(scene.emission) > 0.0) | scene.textured   # (M,) materials that may emit
+    emissive = (max_rgb(scene.emission) > 0.0) | scene.materials.textured_emission   # (M,) materials that emit
     path = _Path(len(o), keys)
     for depth in range(max_bounces + 2):
         ok = finite_rows(o, d)

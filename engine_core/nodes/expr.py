@@ -63,14 +63,6 @@ def apply(op, *args, width=1, **attrs):
     return Expr(op, args, attrs, width)
 
 
-def channels(value):
-    """A colour/vector value as three float values (constants folded, expressions split by a kernel each)."""
-    if is_const(value):
-        v = const(value, 3)
-        return tuple(np.float64(c) for c in v)
-    return tuple(apply("channel", value, index=i) for i in range(3))
-
-
 @kernel("channel")
 def _channel(ctx, value, index):
     return np.asarray(value)[..., index]

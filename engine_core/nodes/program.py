@@ -42,11 +42,6 @@ class Program:
             out[name] = value if np.shape(value) == shape else np.broadcast_to(value, shape)
         return out
 
-    @property
-    def node_names(self):
-        """The kernels the program runs, for the stats line (inputs and conversions included)."""
-        return sorted(self.ops)
-
 
 def compile_program(outputs):
     """A Program computing ``outputs`` ({name: constant or Expr}), or None when every output is constant."""
