@@ -72,6 +72,53 @@ def generate_rays(camera, pixel, u_film, origin):
     return o.astype(np.float32), d.astype(np.float32), t_max.astype(np.float32)
 
 
+def ray_cones(camera, pixel, u_film):
+    """Cycles' compact ray differentials of camera rays: (width, spread), each (N,) float64, so that a ray's
+    footprint (m) at distance t from its origin is width + spread t (kernel/camera/camera.h, util/differential.h).
+
+    spread = (|D(x + 1) - D| + |D(y + 1) - D|) / 2, the change of the unit direction D over one pixel in x and in y
+    (radians per meter travelled); width is the footprint where the ray starts: spread times the distance from the
+    pinhole to the near clip (perspective), or the pixel's size in meters (orthographic, whose spread is 0).
+    Depth of field takes the pinhole's values (Cycles derives its lens rays' differentials from them as well, to
+    first order). Footprints feed the Bump node's finite differences (nodes/vectors.py).
+
+    Both are scaled by DIFFERENTIAL_SCALE = sqrt(2), measured: Cycles' bump normals (a Bump node's Normal shown
+    through an Emission shader, diagonal Wave bands near the pixel scale) agree with Kajiya's to relMSE 1e-9..1e-6,
+    below Cycles' own seed-to-seed noise, with the factor, and are 58-860x that noise without it, on perspective
+    cameras (two lenses and resolutions, tilted and straight down) and orthographic ones, on Blender 4.2, 4.5 and
+    5.3 alike (tests/addon/test_nodes_normals.py). Where Cycles' code takes it from was not found."""
+    width, spread = _pixel_differentials(camera, pixel, u_film)
+    return DIFFERENTIAL_SCALE * width, DIFFERENTIAL_SCALE * spread
+
+
+DIFFERENTIAL_SCALE = np.sqrt(2.0)
+
+
+def _pixel_differentials(camera, pixel, u_film):
+    """ray_cones' (width, spread) before the scale: Cycles' differential_make_compact of its camera differentials."""
+    x0, x1, y0, y1 = camera.frame
+    n = len(pixel)
+    if camera.panorama:
+        u_film = np.asarray(u_film)[:, :2]
+        d = panorama_directions(camera, *_film_position(camera, pixel, u_film))[0]
+        dx = panorama_directions(camera, *_film_position(camera, pixel, u_film + np.array([1.0, 0.0])))[0]
+        dy = panorama_directions(camera, *_film_position(camera, pixel, u_film + np.array([0.0, 1.0])))[0]
+        return np.zeros(n), 0.5 * (_length(dx - d) + _length(dy - d))
+    step_x, step_y = abs(x1 - x0) / camera.width, abs(y1 - y0) / camera.height
+    if camera.orthographic:
+        return np.full(n, 0.5 * (step_x + step_y)), np.zeros(n)
+    x, y = _film_position(camera, pixel, np.asarray(u_film)[:, :2])
+    local = np.stack([x, y, -np.ones(n)], axis=-1)
+    d = normalize(local)
+    spread = 0.5 * (_length(normalize(local + np.array([step_x, 0.0, 0.0])) - d)
+                    + _length(normalize(local + np.array([0.0, step_y, 0.0])) - d))
+    return spread * camera.clip_start * np.sqrt(dot(local, local)), spread
+
+
+def _length(v):
+    return np.sqrt(dot(v, v))
+
+
 def _thin_lens_rays(camera, x, y, p_lens, m, origin):
     """Rays from lens points p_lens (N, 2) m, camera x, y, through the film positions' points in focus.
 

@@ -43,6 +43,7 @@ class SurfaceInteraction:
     b1: np.ndarray = None      # (N,) float32, barycentric weight of the triangle's corner 1 (Embree's u)
     b2: np.ndarray = None      # (N,) float32, barycentric weight of corner 2 (Embree's v)
     values: dict = None        # per-hit shader-program values {Materials field or "normal": (N,) / (N, 3)}, or None
+    footprint: np.ndarray = None  # (N,) float64 m, the ray cone's width at the hit (Cycles' compact dP), or None
 
     def take(self, idx):
         def part(value):

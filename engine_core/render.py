@@ -18,7 +18,7 @@ import numpy as np
 from . import adaptive, geometry, workers
 from .accel import Accel
 from .adaptive import BARRIER, Wave
-from .camera import camera_rays, camera_sample
+from .camera import camera_rays, camera_sample, ray_cones
 from .film import Film
 from .bsdfs import principled
 from .integrators.passes import PassRequest, bounce_pass_names
@@ -163,13 +163,15 @@ def trace_wave(data, camera, settings, wave):
     sampler = Sampler(stratified=settings.stratified, stratified_dims=STRATIFIED_DIMS,
                       batches=settings.error_batches)
     keys = sampler.keys(settings.seed, pixel, sample)
-    o, d, t_max, inside = camera_rays(camera, pixel, camera_sample(sampler, keys, camera), data.accel.origin)
+    u_camera = camera_sample(sampler, keys, camera)
+    o, d, t_max, inside = camera_rays(camera, pixel, u_camera, data.accel.origin)
+    cones = ray_cones(camera, pixel, u_camera) if data.uses_footprint else None
     path_settings = PathSettings(max_bounces=settings.max_bounces, rr_depth=settings.rr_depth,
                                  use_nee=settings.use_nee, estimator=settings.estimator, sampler=sampler,
                                  light_samples=max(1, settings.light_samples), prune=settings.prune,
                                  strategy=settings.strategy)
     request = _pass_request(settings, camera, data.accel.origin)
-    acc = radiance(data, o, d, t_max, keys, path_settings, request)
+    acc = radiance(data, o, d, t_max, keys, path_settings, request, cones)
     if inside is not None and not inside.all():      # outside a fisheye's image circle: black and opaque (Cycles)
         _drop_rows(acc, ~inside)
         acc.alpha[~inside] = 1.0

@@ -91,6 +91,13 @@ class SceneData:
         return self.lights.world
 
     @cached_property
+    def uses_footprint(self):
+        """Whether a shader program reads the rays' footprints (a Bump node): only then are ray cones traced."""
+        programs = self.materials.programs or {}
+        values = programs.values() if isinstance(programs, dict) else programs
+        return any(p is not None and "bump" in p.ops for p in values)
+
+    @cached_property
     def textured(self):
         """(M,) bool: materials with a shader program (per-hit values), computed once."""
         return self.materials.textured
@@ -119,9 +126,9 @@ def russian_roulette(beta, u, eta_scale=None):
 
 class _Path:
     """The live paths of a wave, as arrays compacted together (SoA)."""
-    __slots__ = ("row", "beta", "keys", "pdf_prev", "delta_prev", "final", "eta_scale", "mis_t")
+    __slots__ = ("row", "beta", "keys", "pdf_prev", "delta_prev", "final", "eta_scale", "mis_t", "width", "spread")
 
-    def __init__(self, n, keys):
+    def __init__(self, n, keys, cones=None):
         self.row = np.arange(n)                 # row of L each live path adds to
         self.beta = np.ones((n, 3))             # throughput prod f |cos| / pdf
         self.keys = keys                        # SampleKeys
@@ -131,12 +138,17 @@ class _Path:
         self.mis_t = np.zeros(n)                # distance from the last vertex that was not a transparent crossing
                                                 #   to this ray's origin (MIS measures from that vertex)
         self.eta_scale = np.ones(n)             # product of etap^2 over refractions (for Russian roulette)
+        # The ray cone (Cycles' compact differentials): footprint width + spread t at distance t, in meters. Each
+        # vertex starts the next ray at its own footprint; the spread stays the camera's (Cycles keeps ray.dD).
+        self.width, self.spread = (None, None) if cones is None else cones
 
     def take(self, idx):
         self.row, self.beta, self.keys = take(self.row, idx), take(self.beta, idx), self.keys.take(idx)
         self.pdf_prev, self.delta_prev = take(self.pdf_prev, idx), take(self.delta_prev, idx)
         self.final, self.eta_scale = take(self.final, idx), take(self.eta_scale, idx)
         self.mis_t = take(self.mis_t, idx)
+        if self.width is not None:
+            self.width, self.spread = take(self.width, idx), take(self.spread, idx)
 
     def __len__(self):
         return len(self.row)
@@ -166,10 +178,11 @@ class _MIS:
         return np.where(is_delta, 1.0, power_heuristic(self.n_light * pdf_light, pdf_bsdf))
 
 
-def radiance(scene, o, d, t_max, keys, settings, request=None):
+def radiance(scene, o, d, t_max, keys, settings, request=None, cones=None):
     """Estimate the radiance arriving along each camera ray: L (N, 3) float64, W sr⁻¹ m⁻².
 
-    o, d: (N, 3) float32 rays in the accelerator frame; t_max: (N,) float32 far clip; keys: SampleKeys per ray.
+    o, d: (N, 3) float32 rays in the accelerator frame; t_max: (N,) float32 far clip; keys: SampleKeys per ray;
+    cones: the rays' (width, spread) (camera.ray_cones) where a shader program reads footprints, or None.
     With a PassRequest, returns the passes.Accumulator instead (L, series terms and first-hit data).
     """
     acc = Accumulator(len(o), request or PassRequest())
@@ -184,7 +197,7 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
     use_nee = settings.use_nee and not (settings.prune and table.empty)
     light_hits = len(table.lights) > 0 and analytic.hittable(table.lights).any()
     emissive = (max_rgb(scene.emission) > 0.0) | scene.materials.textured_emission   # (M,) materials that emit
-    path = _Path(len(o), keys)
+    path = _Path(len(o), keys, cones)
     for depth in range(max_bounces + 2):
         ok = finite_rows(o, d)
         if ok is not None:      # a non-finite ray poisons its sample (the NaN firewall drops it) and stops here
@@ -204,6 +217,8 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
         if len(path) == 0:
             break
         si = geometry.surface_interaction(scene.accel, hits, d, scene.material_idx, scene.corner_normals)
+        if path.width is not None:
+            si.footprint = path.width + path.spread * hits.t.astype(np.float64)
         si.values = shading.shader_values(scene, si)  # textured materials: their programs, once per vertex
         # Emission found by the BSDF strategy: a = Le at vertex `depth`, MIS-weighted against light sampling.
         _gather_emission(scene, acc, path, si, hits, np.flatnonzero(emissive[si.material]), depth, mis)
@@ -245,6 +260,8 @@ def radiance(scene, o, d, t_max, keys, settings, request=None):
         if depth + 1 >= settings.rr_depth:
             survive, path.beta = russian_roulette(path.beta, sampler.get1d(path.keys, dim + DIM_RR), path.eta_scale)
             alive &= survive
+        if path.width is not None:
+            path.width = si.footprint
         path.take(alive)
         wi = take(wi, alive)
         o = geometry.spawn_origin(take(si.p, alive), take(si.offset, alive), take(si.ng, alive), wi)

@@ -49,6 +49,13 @@ class HitContext:
         return self.cached("back", lambda: np.where(self._field("front"), 0.0, 1.0))
 
     @property
+    def footprint(self):
+        """(N,) float64 m: the ray cone's width at the hits (Cycles' compact dP), or None where rays carry no cones."""
+        if getattr(self.si, "footprint", None) is None:
+            return None
+        return self.cached("dP", lambda: self._field("footprint"))
+
+    @property
     def prim(self):
         return self.cached("prim", lambda: self._field("prim"))
 

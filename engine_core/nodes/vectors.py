@@ -6,12 +6,14 @@ which the maps perturb and fall back to (a zero-length result, a mesh without ta
 program replaces the shading normal before the BSDF frame is built (integrators/shading.py), which also bends it
 for glossy lobes as Cycles' closures do (ensure_valid_specular_reflection), so no kernel here does.
 
-Bump without ray differentials: Cycles evaluates the height at P, P + dPdx and P + dPdy (a pixel's footprint)
-and takes finite differences. Here the height's own sub-program runs three times, on the hit and on two views of
-it shifted by EPS along an orthonormal basis of the triangle's plane (ShiftedContext: its position and barycentric
-weights move together, so positions, UV maps, attributes, Generated and Object coordinates all follow). The limit
-of Cycles' formula for a smooth height is the same surface gradient; a height that varies within a pixel (a
-Closest-filtered texture's texel edges, fine noise) is differentiated at the point instead of over the footprint.
+Bump as Cycles differences it: the height at P, P + w dP T and P + w dP B, where dP is the ray cone's width at the
+hit (Cycles' compact ray differential: the camera's per-pixel spread times the path's length, integrators/path.py),
+w the node's Filter Width (1 on Blender 4.2, which has none: the whole footprint) and (T, B) Duff et al.'s
+orthonormal basis of the triangle's plane (Cycles' make_orthonormals of Ng). The height's own sub-program runs three
+times, on the hit and on two views of it shifted within the triangle's plane (ShiftedContext: position and
+barycentric weights move together, so positions, UV maps, attributes, Generated and Object coordinates follow).
+A height that varies within the step (bands finer than a pixel) is differenced as Cycles does, not at the point;
+where rays carry no cones (core tests calling radiance without them) the step is EPS: the gradient at the point.
 """
 import numpy as np
 
@@ -19,7 +21,7 @@ from ..vec import take
 from .context import HitContext
 from .expr import kernel
 
-EPS = 1e-4          # m: the bump's finite-difference step, scaled up with |P| beyond 1 km (float64 positions)
+EPS = 1e-4          # m: the bump's step without ray cones, scaled up with |P| beyond 1 km (float64 positions)
 
 
 def _dot(a, b):
@@ -191,9 +193,10 @@ def _plane_basis(ng):
 
 
 @kernel("bump", reads_hit=True)
-def bump(ctx, strength, distance, normal, height, invert):
+def bump(ctx, strength, distance, normal, filter_width, height, invert):
     """Bump node: the normal of the surface displaced by Distance * height along ``normal`` (Cycles'
-    svm_node_set_bump with dPdx = EPS T, dPdy = EPS B in the triangle's plane): with Rx = dPdy x N, Ry = N x dPdx,
+    svm_node_set_bump with dPdx = s T, dPdy = s B in the triangle's plane, s = Filter Width * footprint, or EPS
+    without ray cones; a zero step leaves N, as Cycles' zero determinant does): with Rx = dPdy x N, Ry = N x dPdx,
     det = dPdx . Rx and the surface gradient g = (h_x - h) Rx + (h_y - h) Ry, N' = normalize(|det| N - d sign(det) g)
     (d = -Distance when inverted), then normalize(s N' + (1 - s) N) for s = max(Strength, 0); a degenerate N' keeps
     N. ``height`` is the compiled Program of the Height input, run at the hit and at the two shifted views.
@@ -201,8 +204,11 @@ def bump(ctx, strength, distance, normal, height, invert):
     n = ctx.n
     N = _vectors(normal, n)
     T, B = _plane_basis(ctx.true_normal)
-    eps = EPS * np.maximum(1.0, 1e-3 * np.max(np.abs(ctx.position), axis=1))[:, None]
-    dPdx, dPdy = eps * T, eps * B
+    if ctx.footprint is None:
+        step = EPS * np.maximum(1.0, 1e-3 * np.max(np.abs(ctx.position), axis=1))
+    else:
+        step = np.maximum(_floats(filter_width, n), 0.0) * ctx.footprint
+    dPdx, dPdy = step[:, None] * T, step[:, None] * B
     h = [height.run(c)["h"] for c in (ctx, ShiftedContext(ctx, dPdx), ShiftedContext(ctx, dPdy))]
     Rx, Ry = np.cross(dPdy, N), np.cross(N, dPdx)
     det = _dot(dPdx, Rx)

@@ -20,13 +20,12 @@ SPP, SEED = 64, 1
 RATIO, EPS, MEAN_TOL = 2.0, 1e-4, 0.02
 SCENES = ["textured_room", "normal_mapped", "alpha_leaves"]
 # Scenes where Kajiya is known not to match Cycles yet: name -> reason with the measured figures (xfail, not strict).
-KNOWN_MISMATCH = {
-    "normal_mapped": "Bump node differs from Cycles (structured error along the Wave bands and the tile grid of the "
-                     "plane): measured relMSE 5.3e-3 against a 64-spp Cycles floor of 8.5e-4 (limit 1.8e-3, 6.2x), "
-                     "mean within 0.2 %; on the plane alone the normal map without the Bump is at the floor (1.7e-3 "
-                     "vs 2.5e-3) and the Bump without the normal map is not (1.0e-2 vs 1.6e-3); the sphere's "
-                     "tangent-space normal map is at the floor",
-}
+KNOWN_MISMATCH = {}
+if bpy.app.version < (4, 5):
+    KNOWN_MISMATCH["normal_mapped"] = (
+        "the reference is Cycles 5.0's, whose bump shadowing term (microfacet, from 4.5) Kajiya follows on 4.5+; on "
+        "4.2 Kajiya follows 4.2's Cycles (Chiang et al.'s term): relMSE 5.9e-3 against the 5.0 reference (limit "
+        "1.8e-3), mean 1.015 / 1.006 / 0.997; 4.5 and 5.3 pass at 1.27e-3")
 
 
 def rel_mse(x, ref):

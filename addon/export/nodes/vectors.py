@@ -54,8 +54,7 @@ def bump(compiler, ref, out):
         return normal
     strength = compiler.input(ref, "Strength", 'VALUE')
     distance = compiler.input(ref, "Distance", 'VALUE')
-    width = ref.inputs.get("Filter Width")
-    if width is not None and width.is_linked:
-        compiler.warn("Bump node's Filter Width is not modelled: the height's gradient at the point is used")
-    return E.apply("bump", strength, distance, normal, height=compile_program({"h": height}),
+    # Blender 4.2's Bump has no Filter Width: its Cycles differences the height over the whole footprint.
+    filter_width = compiler.input(ref, "Filter Width", 'VALUE') if "Filter Width" in ref.inputs else 1.0
+    return E.apply("bump", strength, distance, normal, filter_width, height=compile_program({"h": height}),
                    invert=bool(node.invert), width=3)
