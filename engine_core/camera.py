@@ -80,22 +80,7 @@ def ray_cones(camera, pixel, u_film):
     (radians per meter travelled); width is the footprint where the ray starts: spread times the distance from the
     pinhole to the near clip (perspective), or the pixel's size in meters (orthographic, whose spread is 0).
     Depth of field takes the pinhole's values (Cycles derives its lens rays' differentials from them as well, to
-    first order). Footprints feed the Bump node's finite differences (nodes/vectors.py).
-
-    Both are scaled by DIFFERENTIAL_SCALE = sqrt(2), measured: Cycles' bump normals (a Bump node's Normal shown
-    through an Emission shader, diagonal Wave bands near the pixel scale) agree with Kajiya's to relMSE 1e-9..1e-6,
-    below Cycles' own seed-to-seed noise, with the factor, and are 58-860x that noise without it, on perspective
-    cameras (two lenses and resolutions, tilted and straight down) and orthographic ones, on Blender 4.2, 4.5 and
-    5.3 alike (tests/addon/test_nodes_normals.py). Where Cycles' code takes it from was not found."""
-    width, spread = _pixel_differentials(camera, pixel, u_film)
-    return DIFFERENTIAL_SCALE * width, DIFFERENTIAL_SCALE * spread
-
-
-DIFFERENTIAL_SCALE = np.sqrt(2.0)
-
-
-def _pixel_differentials(camera, pixel, u_film):
-    """ray_cones' (width, spread) before the scale: Cycles' differential_make_compact of its camera differentials."""
+    first order). Footprints feed the Bump node's finite differences (nodes/vectors.py)."""
     x0, x1, y0, y1 = camera.frame
     n = len(pixel)
     if camera.panorama:

@@ -44,6 +44,7 @@ class SurfaceInteraction:
     b2: np.ndarray = None      # (N,) float32, barycentric weight of corner 2 (Embree's v)
     values: dict = None        # per-hit shader-program values {Materials field or "normal": (N,) / (N, 3)}, or None
     footprint: np.ndarray = None  # (N,) float64 m, the ray cone's width at the hit (Cycles' compact dP), or None
+    ray_state: dict = None        # what the ray is, for the Light Path node (integrators/ray_state.py), or None
 
     def take(self, idx):
         def part(value):

@@ -92,7 +92,7 @@ class RenderStats:
 def prepare(scene, camera, prune=True):
     """Build the accelerator (camera-relative) and the arrays the estimator reads."""
     accel = Accel(scene.positions, scene.triangles, origin=camera.position)
-    emitters = mesh_emitters.build(accel, scene.material_idx, scene.materials.emission)
+    emitters = mesh_emitters.build(accel, scene.material_idx, scene.materials.emission, scene, camera)
     normals = None
     if scene.normals is not None:    # per accelerator primitive (no copy when none was dropped)
         normals = geometry.shading_normals(accel, scene.normals if accel.n_dropped == 0 else
@@ -105,7 +105,7 @@ def prepare(scene, camera, prune=True):
     return SceneData(accel=accel, lights=table, material_idx=scene.material_idx, materials=scene.materials,
                      active_lobes=principled.active_lobes(scene.materials, used, prune),
                      corner_normals=normals, object_index=scene.object_index, uvs=scene.uvs,
-                     attributes=scene.attributes, instances=scene.instances)
+                     attributes=scene.attributes, instances=scene.instances, camera=camera)
 
 
 def _scene_radius(accel):

@@ -20,6 +20,10 @@ link by link, _follow) and the shader graph from the Material Output's Surface i
                        on top, taking from everything below what it reflects, as Cycles layers it;
                        emission color x strength; alpha < 1 adds a transparent lobe x (1 - alpha)
     Add / Mix Shader   sum / (1-fac) a + fac b of the lobes
+    Displacement       (Material Output) Cycles' Bump Only method: the displacement projected on the normal bumps
+                       the shading normal of every closure whose Normal is unlinked (and what unlinked Normal inputs
+                       of Bump, Fresnel, Layer Weight read); Displacement Only and Displacement and Bump render so
+                       too (warned)
 Socket values come from the node evaluator (nodes/): a constant where nothing varies over the surface (the
 closure's row as it always was), else an expression of the hit (textures, attributes) that becomes the material's
 shader program, run per hit by the core; the lobe algebra below works on both. Everything else falls back, with
@@ -37,6 +41,7 @@ from ...engine_core.nodes import compile_program
 from ...engine_core.nodes import expr as E
 from .nodes import Compiler, follow
 from .nodes.textures import ImageCache
+from .nodes.vectors import displacement_bump, vector_displacement
 
 DEFAULT_ALBEDO = (0.8, 0.8, 0.8)
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
@@ -74,19 +79,21 @@ def _present(x):
 
 class Closure:
     """A weighted sum of lobes: RGB weights plus each lobe's parameters (averaged when two lobes merge), each a
-    constant or a per-hit expression; ``normal`` a per-hit world-space shading normal expression or None."""
+    constant or a per-hit expression; ``normal`` a per-hit world-space shading normal expression or None, and
+    ``coat_normal`` the coat lobe's (the Principled BSDF's Coat Normal) where it differs from ``normal``."""
 
     def __init__(self, **kw):
         self.rgb = {k: (kw[k] if k in kw and not E.is_const(kw[k]) else np.asarray(kw.get(k, (0.0, 0.0, 0.0)),
                                                                                     np.float64)) for k in _RGB}
         self.par = {k: (kw[k] if k in kw and not E.is_const(kw[k]) else float(kw.get(k, 0.0))) for k in _PARAM_OF}
         self.normal = kw.get("normal")
+        self.coat_normal = kw.get("coat_normal")
 
     def scaled(self, k):
         out = Closure()
         out.rgb = {name: _mul(v, k) for name, v in self.rgb.items()}
         out.par = dict(self.par)
-        out.normal = self.normal
+        out.normal, out.coat_normal = self.normal, self.coat_normal
         return out
 
     def plus(self, other, problems):
@@ -106,6 +113,7 @@ class Closure:
         if self.normal is not None and other.normal is not None and self.normal is not other.normal:
             problems.append("two shaders with different normal inputs mixed: the first one's normal is used")
         out.normal = self.normal if self.normal is not None else other.normal
+        out.coat_normal = self.coat_normal if self.coat_normal is not None else other.coat_normal
         return out
 
     @property
@@ -114,6 +122,8 @@ class Closure:
         fields = {k: v for k, v in {**self.rgb, **self.par}.items() if not E.is_const(v)}
         if self.normal is not None:
             fields["normal"] = self.normal
+        if self.coat_normal is not None:
+            fields["coat_normal"] = self.coat_normal
         return fields
 
 
@@ -144,7 +154,7 @@ class MaterialTable:
             self.row_nodes.append(set() if compiler is None else compiler.used)
             self.names.append(key or "<none>")
             self.pass_index.append(0.0 if b_mat is None else float(b_mat.pass_index))
-            self.bump_correction.append(_bump_correction(b_mat))
+            self.bump_correction.append(_bump_correction(b_mat, closure, compiler))
         return self.rows[key]
 
     def needs(self, rows=None):
@@ -175,10 +185,16 @@ class MaterialTable:
                          programs=programs if any(p is not None for p in programs) else None, **kw)
 
 
-def _bump_correction(b_mat):
+def _bump_correction(b_mat, closure=None, compiler=None):
     """The material's Bump Map Correction as the core's code: 0 off, 1 Cycles 4.5+'s microfacet term, 2 the term
-    of Cycles 4.2 (Chiang et al.; measured against each: tests/addon/test_nodes_normals.py)."""
+    of Cycles 4.2 (Chiang et al.; measured against each: tests/addon/test_nodes_normals.py). 0 where the closure's
+    normal is the bump from displacement: Cycles writes that one into sd->N, against which its term measures a
+    closure's normal, so the term is 1 there (measured: its displaced plane equals its Bump node plane with the
+    correction off to 1e-6, tests/addon/test_displacement_bump.py)."""
     import bpy
+    if closure is not None and closure.normal is not None and \
+            closure.normal is getattr(compiler, "surface_normal", None):
+        return 0.0
     on = bool(getattr(getattr(b_mat, "cycles", None), "use_bump_map_correction", True))
     return 0.0 if not on else (2.0 if bpy.app.version < (4, 5, 0) else 1.0)
 
@@ -220,11 +236,69 @@ def _convert(b_mat, report, images):
         return Closure(), None                      # Blender renders an unconnected surface black
     problems = []
     compiler = Compiler(problems, images if images is not None else ImageCache(report))
+    compiler.surface_normal = _displacement_normal(b_mat, output, compiler)
     source, _ = follow(surface, ())
     closure = Closure() if source is None else _closure(source, compiler, depth=0)
     for p in dict.fromkeys(problems):
         report.warn(f"Material '{name}': {p}")
     return closure, compiler
+
+
+_DISPLACEMENT_METHODS = {      # Blender's label, what Cycles does
+    'DISPLACEMENT': ("Displacement Only", "Cycles moves the surface itself (it needs subdivision to show detail)"),
+    'BOTH': ("Displacement and Bump", "Cycles moves the surface itself and bumps the detail finer than its "
+             "subdivision"),
+}
+
+
+def _displacement_method(b_mat):
+    """'BUMP', 'DISPLACEMENT' or 'BOTH': Material.displacement_method on Blender 4.2+ (Cycles' own property on
+    older versions)."""
+    method = getattr(b_mat, "displacement_method", None)
+    return method or getattr(getattr(b_mat, "cycles", None), "displacement_method", 'BUMP')
+
+
+def _displacement_normal(b_mat, output, c):
+    """The shading normal bent by the Material Output's Displacement as Cycles' Bump Only method does (a Bump of
+    Strength 1, Distance 1, Filter Width 0.1, whose height is the displacement vector in meters projected on the
+    normal, nodes/vectors.py displacement_bump), for every closure whose Normal input is unlinked; None without a
+    linked Displacement (the closure exactly as before) or where it is constant. True displacement is not
+    modelled: Displacement Only and Displacement and Bump render as Bump Only, with one warning."""
+    import bpy
+    sock = output.inputs.get("Displacement")
+    if sock is None or not sock.is_linked:
+        return None
+    method = _displacement_method(b_mat)
+    if method in _DISPLACEMENT_METHODS:
+        label, cycles = _DISPLACEMENT_METHODS[method]
+        c.warn(f"displacement method {label}: {cycles}; Kajiya does not move it and renders the displacement as "
+               "Bump Only (the shading normal bent)")
+    source, _ = follow(sock, ())
+    if source is not None and not source.node.mute and _flat_displacement(source, c):
+        return None
+    if source is not None and source.type == 'VECTOR_DISPLACEMENT' and not source.node.mute:
+        vector = vector_displacement(c, source)
+    else:
+        vector = c.socket(sock, (), 'VECTOR')
+    # Blender 4.2's Bump has no Filter Width: its Cycles differences the height over the whole footprint
+    normal = displacement_bump(c, vector, 0.1 if bpy.app.version >= (4, 3, 0) else 1.0)
+    if normal is not None and any(n.type == 'TEX_COORD' and n.outputs["Normal"].is_linked
+                                  for n in output.id_data.nodes):
+        c.warn("a Texture Coordinate Normal reads the normal before the displacement's bump (Cycles: after it)")
+    return normal
+
+
+def _flat_displacement(ref, c):
+    """True for a (Vector) Displacement node of constant amount along the hit's own normal or frame: its offset
+    varies over the surface but is the same at the bump's three taps (the normal and the instance are the hit's),
+    so the bump is flat and the closure stays as without it."""
+    if ref.type == 'DISPLACEMENT':
+        names = ("Height", "Midlevel", "Scale") if not ref.inputs["Normal"].is_linked else None
+    elif ref.type == 'VECTOR_DISPLACEMENT':
+        names = ("Vector", "Midlevel", "Scale")
+    else:
+        return False
+    return names is not None and all(E.is_const(c.input(ref, n)) for n in names)
 
 
 def _rgb(ref, name, c):
@@ -257,9 +331,10 @@ def _color01(ref, name, c):
 
 
 def _normal(ref, c, name="Normal"):
-    """The per-hit normal feeding a BSDF's Normal input, or None (unlinked, or nothing that varies)."""
+    """The per-hit normal feeding a BSDF's Normal input, or None (nothing that varies); unlinked: the bump from
+    the material's displacement (None without one)."""
     if name not in ref.inputs or not ref.inputs[name].is_linked:
-        return None
+        return getattr(c, "surface_normal", None)   # the bump from displacement, if any (Cycles' sd->N)
     value = c.input(ref, name, 'VECTOR')
     return None if E.is_const(value) else value
 
@@ -351,8 +426,12 @@ def _principled(ref, c):
     _warn_anisotropy(ref, c)
     coat = _unit(ref, "Coat Weight", c) if "Coat Weight" in ref.inputs else 0.0
     has_coat = _present(coat)
-    if has_coat and ref.inputs["Coat Normal"].is_linked:
-        c.warn("Principled BSDF coat normal not modelled yet: the surface's normal is used")
+    normal = _normal(ref, c)
+    coat_normal = None
+    if has_coat:     # Cycles builds the coat on Coat Normal, unlinked: the surface's (sd->N), not the Normal input
+        coat_normal = _normal(ref, c, "Coat Normal")
+        if coat_normal is None and normal is not None:
+            coat_normal = E.apply("input.normal", width=3)
     sheen = _unit(ref, "Sheen Weight", c) if "Sheen Weight" in ref.inputs else 0.0
     has_sheen = _present(sheen)
     return _principled_closure(
@@ -371,7 +450,7 @@ def _principled(ref, c):
         transmission=_unit(ref, "Transmission Weight", c),
         alpha=_unit_fallback(ref, "Alpha", c),
         emission=_mul(_rgb(ref, "Emission Color", c), _nonnegative(_value(ref, "Emission Strength", c))),
-        normal=_normal(ref, c))
+        normal=normal, coat_normal=coat_normal)
 
 
 def _nonnegative(v):
@@ -402,7 +481,7 @@ def _emission_under_alpha(emission, alpha):
 
 def _principled_closure(base, metallic, roughness, ior, level, tint, transmission, alpha, emission,
                         multiscatter=0.0, coat=0.0, coat_roughness=0.03, coat_ior=1.5, coat_tint=(1.0, 1.0, 1.0),
-                        normal=None, sheen=0.0, sheen_roughness=0.5, sheen_tint=(1.0, 1.0, 1.0)):
+                        normal=None, sheen=0.0, sheen_roughness=0.5, sheen_tint=(1.0, 1.0, 1.0), coat_normal=None):
     """Cycles' Principled v2 split into lobes. Specular IOR Level l scales the normal-incidence reflectance
     F0 = ((ior - 1) / (ior + 1))^2 by 2 l, and the layer's IOR is the one with that F0 (l = 0.5: the IOR itself).
     The base keeps its IOR under a coat (taking it relative to the coat made the coated sphere 1-3 % off Cycles;
@@ -437,4 +516,4 @@ def _principled_closure(base, metallic, roughness, ior, level, tint, transmissio
         emission=_emission_under_alpha(emission, alpha),
         coat=_grey(_mul(coat, alpha)), coat_tint=_mul(_mul(coat_tint, coat), alpha),
         coat_alpha=_mul(coat_roughness, coat_roughness), coat_eta=coat_ior, coat_multiscatter=multiscatter,
-        normal=normal)
+        normal=normal, coat_normal=coat_normal)

@@ -216,15 +216,27 @@ def _record_loop(b_depsgraph, protos, tick):
         rows.extend(m[0])
         rows.extend(m[1])
         rows.extend(m[2])
-        random.append(inst.random_id)
+        random.append(inst.random_id if shared else name_random_id(b_obj.name))
         color.extend(b_obj.color)
     return (np.frombuffer(ids, np.int32), np.frombuffer(rows, np.float32).reshape(-1, 3, 4),
             np.frombuffer(random, np.float64), np.frombuffer(color, np.float32).reshape(-1, 4))
 
 
+def name_random_id(name):
+    """Cycles' random_id of an object that is not an instance: hash_uint2(hash_string(name), 0), hash_string being
+    i = 37 i + c over the name's bytes read as C chars (signed: a UTF-8 byte above 127 wraps), uint32 arithmetic.
+    (bpy's DepsgraphObjectInstance.random_id is 0 for such objects.)"""
+    from ...engine_core.nodes.hashes import hash_uint
+    h = 0
+    for byte in name.encode("utf-8"):
+        h = (h * 37 + (byte if byte < 128 else byte + 0xFFFFFF00)) & 0xFFFFFFFF
+    return int(hash_uint(h, 0)[0])
+
+
 def _instances(meshes, proto, world, random_id, color):
     """core Instances of the placements (for Object Info and object-space texture coordinates): one row per
-    placement, in the triangles' order. Random is Blender's per-instance random_id scaled to [0, 1]."""
+    placement, in the triangles' order. Random is Blender's per-instance random_id read as the unsigned 32-bit
+    integer Cycles takes (bpy gives it signed) and scaled to [0, 1]."""
     from ...engine_core.scene import Instances
     n_tri = np.array([len(m.tri) for m in meshes], np.int64)[proto]
     m = np.zeros((len(proto), 4, 4))
@@ -239,7 +251,7 @@ def _instances(meshes, proto, world, random_id, color):
     return Instances(of_triangle=np.repeat(np.arange(len(proto)), n_tri), object_from_world=inverse,
                      texspace_location=loc, texspace_size=size, location=world[:, :, 3].astype(np.float64),
                      color=color[:, :3].astype(np.float64), alpha=color[:, 3].astype(np.float64),
-                     random=np.asarray(random_id, np.float64) / 4294967295.0,
+                     random=np.mod(np.asarray(random_id, np.float64), 4294967296.0) / 4294967295.0,
                      pass_index=np.array([m_.pass_index for m_ in meshes], np.float64)[proto])
 
 

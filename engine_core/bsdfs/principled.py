@@ -79,6 +79,8 @@ class BSDFRecord:
     nd: np.ndarray = None    # (N, 3) local normal of the diffuse lobe where it differs from n (Cycles keeps the
                              #   diffuse closure on the unbent shading normal); exactly (0, 0, 1) elsewhere;
                              #   None: the diffuse lobe is on n at every row
+    nc: np.ndarray = None    # (N, 3) local normal of the coat lobe where it differs from n (the Principled BSDF's
+                             #   Coat Normal); exactly (0, 0, 1) elsewhere; None: the coat is on n at every row
 
     def take(self, idx):
         """The record of the rows ``idx``."""
@@ -161,14 +163,18 @@ def valid_reflection_normal(ns, ng, wo):
     return out
 
 
-def prepare(materials, row, ns, wo, front, active, ng=None, values=None, nd=None, smooth=None):
+def prepare(materials, row, ns, wo, front, active, ng=None, values=None, nd=None, smooth=None, nc=None):
     """The BSDFRecord of material rows ``row`` at vertices with shading normal ns (on wo's side), wo (world) and
     ``front`` (wo on the side the triangle's winding faces). With the geometric normal ng (on wo's side) the
     shading normal is first made valid for reflection (valid_reflection_normal). ``nd`` (world, unit) is the
     diffuse lobe's own normal where it must stay unbent (as Cycles' diffuse closure does); with ng it defaults
     to ns as given, so the diffuse lobe keeps the interpolated normal wherever the glossy ones are bent.
     ``smooth`` (world, unit): the interpolated normal before a normal or bump map, where one moved ns: the diffuse
-    lobe then gets Cycles' bump shadowing term (bump_shadowing)."""
+    lobe then gets Cycles' bump shadowing term (bump_shadowing). ``nc`` (world, unit): the coat lobe's own normal
+    (Coat Normal), made valid for reflection like ns; the coat's albedo, and so what it leaves to the layers below,
+    is taken at wo's cosine about it, as Cycles builds the coat closure on its own normal."""
+    if ng is not None and nc is not None:
+        nc = valid_reflection_normal(nc, ng, wo)
     if ng is not None:
         nd = ns if nd is None else nd
         ns = valid_reflection_normal(ns, ng, wo)
@@ -215,6 +221,14 @@ def prepare(materials, row, ns, wo, front, active, ng=None, values=None, nd=None
             rec.nd[:, 2] = 1.0
             rec.nd[split] = _local(_Frame(s[split], t[split], ns[split]), nd[split])
     cos_o = np.clip(rec.wo[:, 2], 0.0, 1.0)
+    cos_coat = cos_o
+    if nc is not None and COAT in rec.active:
+        split = np.any(nc != ns, axis=1)
+        if split.any():
+            rec.nc = np.zeros((len(ns), 3))
+            rec.nc[:, 2] = 1.0
+            rec.nc[split] = _local(_Frame(s[split], t[split], ns[split]), nc[split])
+            cos_coat = np.clip(dot(rec.wo, rec.nc), 0.0, 1.0)
     weight = np.zeros((len(row), len(LOBES)))
     spec_albedo = coat_albedo = sheen_below = None
     if SHEEN in rec.active:             # the top layer: what it reflects, everything below it loses (Cycles)
@@ -232,10 +246,10 @@ def prepare(materials, row, ns, wo, front, active, ng=None, values=None, nd=None
         rec.glass_scale = layering.glass_scale(rec.wo[:, 2] * rec.flip, rec.glass_alpha, rec.glass_eta, glass_ms)
         rec.glass = rec.glass * rec.glass_scale[:, None]
     if COAT in rec.active:
-        coat_albedo, rec.coat_scale = layering.dielectric_layer(cos_o, rec.coat, rec.coat_alpha, rec.coat_eta,
+        coat_albedo, rec.coat_scale = layering.dielectric_layer(cos_coat, rec.coat, rec.coat_alpha, rec.coat_eta,
                                                                 coat_ms)
         tint = np.where(rec.coat > 0.0, coat_tint / np.where(rec.coat > 0.0, rec.coat, 1.0), 1.0)
-        below = layering.below_layer(coat_albedo) * layering.coat_transmittance(cos_o, rec.coat, tint,
+        below = layering.below_layer(coat_albedo) * layering.coat_transmittance(cos_coat, rec.coat, tint,
                                                                                  rec.coat_eta)
         rec.diffuse = rec.diffuse * below
         for name in ("spec", "metal_f0", "metal_f90", "glass"):
@@ -363,12 +377,13 @@ def _eval_local(rec, wo, wi):
         if j not in rec.active:
             continue
         alpha = _reflection_alpha(rec, j)
-        shape = conductor.eval_f(alpha, ones, wo, wi)                    # D G2 / (4 cos cos), F = 1
+        wo_j, wi_j = (wo, wi) if j != COAT or rec.nc is None else (_into(rec.nc, wo), _into(rec.nc, wi))
+        shape = conductor.eval_f(alpha, ones, wo_j, wi_j)                # D G2 / (4 cos cos), F = 1
         wm = wo + wi
         wm /= np.maximum(np.linalg.norm(wm, axis=1, keepdims=True), 1e-300)
         c = np.clip(dot(wo, wm), 0.0, 1.0)
         f += shape * _reflection_F(rec, j, c)
-        pdf += np.where(rec.p[:, j] > 0, rec.p[:, j] * conductor.pdf(alpha, wo, wi), 0.0)
+        pdf += np.where(rec.p[:, j] > 0, rec.p[:, j] * conductor.pdf(alpha, wo_j, wi_j), 0.0)
     if SHEEN in rec.active:
         f += sheen.eval_f(rec.sheen, rec.sheen_a, rec.sheen_b, wo, wi)
         pdf += np.where(rec.p[:, SHEEN] > 0, rec.p[:, SHEEN] * sheen.pdf(rec.sheen_a, rec.sheen_b, wo, wi), 0.0)
@@ -457,10 +472,12 @@ def sample(rec, u_lobe, u):
             wi[rows] = sheen.sample(rec.sheen[rows], rec.sheen_a[rows], rec.sheen_b[rows], wo[rows], u[rows])[0]
         elif j in REFLECTION:
             alpha = _reflection_alpha(rec, j)[rows]
-            w_j, wt, pdf_j, delta = conductor.sample(alpha, ones[rows], wo[rows], u_re[rows], u[rows])
-            wi[rows], is_delta[rows] = w_j, delta
+            coat_frame = j == COAT and rec.nc is not None
+            wo_j = _into(rec.nc[rows], wo[rows]) if coat_frame else wo[rows]
+            w_j, wt, pdf_j, delta = conductor.sample(alpha, ones[rows], wo_j, u_re[rows], u[rows])
+            wi[rows], is_delta[rows] = (_about(rec.nc[rows], w_j) if coat_frame else w_j), delta
             lost[rows] = ~delta & (pdf_j <= 0.0)
-            lobe_weight[rows] = wt * _reflection_F(rec, j, np.clip(wo[rows, 2], 0.0, 1.0), rows)
+            lobe_weight[rows] = wt * _reflection_F(rec, j, np.clip(wo_j[:, 2], 0.0, 1.0), rows)
         elif j == GLASS:
             flip = rec.flip[rows][:, None]
             wo_g = np.concatenate([wo[rows, :2], wo[rows, 2:3] * flip], axis=1)
@@ -508,6 +525,12 @@ def _about(n, w):
     return w[:, 0:1] * s + w[:, 1:2] * t + w[:, 2:3] * n
 
 
+def _into(n, w):
+    """The inverse of _about: directions w (N, 3) in the frame about the unit vectors n (N, 3), n as z."""
+    s, t = orthonormal_basis(n)
+    return np.stack([dot(w, s), dot(w, t), dot(w, n)], axis=1)
+
+
 def _sample_diffuse(rec, u):
     """``sample`` for scenes whose only lobe is the diffuse one: a cosine-weighted wi, weight = rho exactly."""
     wi = sample_cosine_hemisphere(u)
@@ -525,7 +548,7 @@ class _Rows:
         for name in ("diffuse", "spec", "spec_alpha", "spec_eta", "spec_scale", "metal_f0", "metal_f90",
                      "metal_alpha", "metal_scale", "glass", "glass_scale", "coat", "coat_alpha", "coat_eta",
                      "coat_scale", "sheen", "sheen_a", "sheen_b",
-                     "glass_alpha", "glass_eta", "p", "flip", "nd", "smooth", "bump_correction"):
+                     "glass_alpha", "glass_eta", "p", "flip", "nd", "nc", "smooth", "bump_correction"):
             value = getattr(rec, name)
             setattr(self, name, None if value is None else take(value, rows))
         self.active = rec.active

@@ -36,7 +36,7 @@ from ..lights import analytic, selection
 from ..lights import world as world_light
 from ..sampling.sampler import Sampler
 from ..vec import dot, finite_rows, max_rgb, take
-from . import shading, shadows
+from . import ray_state, shading, shadows
 from .passes import Accumulator, PassRequest
 
 ESTIMATORS = ("PATH", "DIRECT", "WHITTED")
@@ -76,6 +76,7 @@ class SceneData:
     uvs: np.ndarray = None             # (T, 3, 2) UV per scene triangle corner, or None
     attributes: dict = None            # name -> (T, 3, k) per-corner attributes the shader programs read
     instances: object = None           # scene.Instances the shader programs read (object space, Object Info)
+    camera: object = None              # scene.Camera, for Texture Coordinate > Camera and Window
 
     @property
     def emission(self):
@@ -93,9 +94,13 @@ class SceneData:
     @cached_property
     def uses_footprint(self):
         """Whether a shader program reads the rays' footprints (a Bump node): only then are ray cones traced."""
-        programs = self.materials.programs or {}
-        values = programs.values() if isinstance(programs, dict) else programs
-        return any(p is not None and "bump" in p.ops for p in values)
+        return any(p is not None and "bump" in p.ops for p in self.materials.programs or [])
+
+    @cached_property
+    def uses_light_path(self):
+        """Whether a shader program reads the rays' kind and depth (a Light Path node): only then are they kept."""
+        programs = self.materials.programs or []
+        return any(p is not None and "input.light_path" in p.all_ops for p in programs)
 
     @cached_property
     def textured(self):
@@ -126,9 +131,10 @@ def russian_roulette(beta, u, eta_scale=None):
 
 class _Path:
     """The live paths of a wave, as arrays compacted together (SoA)."""
-    __slots__ = ("row", "beta", "keys", "pdf_prev", "delta_prev", "final", "eta_scale", "mis_t", "width", "spread")
+    __slots__ = ("row", "beta", "keys", "pdf_prev", "delta_prev", "final", "eta_scale", "mis_t", "width", "spread",
+                 "ray")
 
-    def __init__(self, n, keys, cones=None):
+    def __init__(self, n, keys, cones=None, light_path=False):
         self.row = np.arange(n)                 # row of L each live path adds to
         self.beta = np.ones((n, 3))             # throughput prod f |cos| / pdf
         self.keys = keys                        # SampleKeys
@@ -141,6 +147,7 @@ class _Path:
         # The ray cone (Cycles' compact differentials): footprint width + spread t at distance t, in meters. Each
         # vertex starts the next ray at its own footprint; the spread stays the camera's (Cycles keeps ray.dD).
         self.width, self.spread = (None, None) if cones is None else cones
+        self.ray = ray_state.camera(n) if light_path else None   # the rays' kind and depths (Light Path node)
 
     def take(self, idx):
         self.row, self.beta, self.keys = take(self.row, idx), take(self.beta, idx), self.keys.take(idx)
@@ -149,6 +156,8 @@ class _Path:
         self.mis_t = take(self.mis_t, idx)
         if self.width is not None:
             self.width, self.spread = take(self.width, idx), take(self.spread, idx)
+        if self.ray is not None:
+            self.ray = {k: take(v, idx) for k, v in self.ray.items()}
 
     def __len__(self):
         return len(self.row)
@@ -197,7 +206,7 @@ def radiance(scene, o, d, t_max, keys, settings, request=None, cones=None):
     use_nee = settings.use_nee and not (settings.prune and table.empty)
     light_hits = len(table.lights) > 0 and analytic.hittable(table.lights).any()
     emissive = (max_rgb(scene.emission) > 0.0) | scene.materials.textured_emission   # (M,) materials that emit
-    path = _Path(len(o), keys, cones)
+    path = _Path(len(o), keys, cones, scene.uses_light_path)
     for depth in range(max_bounces + 2):
         ok = finite_rows(o, d)
         if ok is not None:      # a non-finite ray poisons its sample (the NaN firewall drops it) and stops here
@@ -219,6 +228,8 @@ def radiance(scene, o, d, t_max, keys, settings, request=None, cones=None):
         si = geometry.surface_interaction(scene.accel, hits, d, scene.material_idx, scene.corner_normals)
         if path.width is not None:
             si.footprint = path.width + path.spread * hits.t.astype(np.float64)
+        if path.ray is not None:
+            si.ray_state = ray_state.at_hits(path.ray, path.mis_t + hits.t)
         si.values = shading.shader_values(scene, si)  # textured materials: their programs, once per vertex
         # Emission found by the BSDF strategy: a = Le at vertex `depth`, MIS-weighted against light sampling.
         _gather_emission(scene, acc, path, si, hits, np.flatnonzero(emissive[si.material]), depth, mis)
@@ -262,6 +273,8 @@ def radiance(scene, o, d, t_max, keys, settings, request=None, cones=None):
             alive &= survive
         if path.width is not None:
             path.width = si.footprint
+        if path.ray is not None:
+            path.ray = ray_state.scattered(path.ray, bsdf.sampled_lobe, is_delta, wi, si.ng)
         path.take(alive)
         wi = take(wi, alive)
         o = geometry.spawn_origin(take(si.p, alive), take(si.offset, alive), take(si.ng, alive), wi)
@@ -283,7 +296,7 @@ def _gather_emission(scene, acc, path, si, hits, rows, depth, mis):
     if mis and not table.emitters.empty:
         dist = hits.t[rows].astype(np.float64) + path.mis_t[rows]
         pdf_light = selection.pdf_emitter_hit(table, hits.prim[rows], dist * dist,
-                                              take(si.ng, rows), take(si.wo, rows))
+                                              take(si.ng, rows), take(si.wo, rows), hits.u[rows], hits.v[rows])
         Le = Le * mis.bsdf_weight(_Subset(path, rows), pdf_light)[:, None]
     acc.add(path.row[rows], take(path.beta, rows) * Le, depth)
 
@@ -446,7 +459,9 @@ def _one_light_sample(scene, si, bsdf, u_select, u_point, mis, mask=None):
     visible = np.ones((len(idx), 3))           # V(x, y): 0 blocked, a transparent layer's tint (shadows.py)
     test = slice(None) if casts.all() else np.flatnonzero(casts)
     if casts.any():
-        visible[test] = shadows.transmittance(scene, take(o, test), take(d, test), t_max[test])
+        state = None if si.ray_state is None else ray_state.shadow({k: take(v, take(idx, test))
+                                                                    for k, v in si.ray_state.items()})
+        visible[test] = shadows.transmittance(scene, take(o, test), take(d, test), t_max[test], state)
     lit = max_rgb(visible) > 0.0
     idx, visible = idx[lit], visible[lit]
     if len(idx) >= 0.75 * len(wi):      # most rows lit: evaluate every row rather than gather the BSDF record

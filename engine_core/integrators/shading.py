@@ -55,13 +55,17 @@ def shader_values(scene, si):
         rows = np.flatnonzero(si.material == row)
         for name, value in programs[row].run(HitContext(scene, si, rows)).items():
             if name not in values:
-                values[name] = (si.ns.copy() if name == "normal"
+                values[name] = (si.ns.copy() if name in NORMALS
                                 else take(getattr(scene.materials, name), si.material))
-            values[name][rows] = normalize(value) if name == "normal" else Materials.clean(name, value)
-    if "normal" in values:                 # a zero-length normal (a degenerate map) keeps the mesh's own
-        bad = ~(dot(values["normal"], values["normal"]) > 0.0)
-        values["normal"][bad] = si.ns[bad]
+            values[name][rows] = normalize(value) if name in NORMALS else Materials.clean(name, value)
+    for name in NORMALS:                   # a zero-length normal (a degenerate map) keeps the mesh's own
+        if name in values:
+            bad = ~(dot(values[name], values[name]) > 0.0)
+            values[name][bad] = si.ns[bad]
     return values
+
+
+NORMALS = ("normal", "coat_normal")      # program outputs that are unit world-space normals, not Materials fields
 
 
 def prepare_bsdf(scene, si):
@@ -77,14 +81,15 @@ def prepare_bsdf(scene, si):
     """
     m, active, values = scene.materials, scene.active_lobes, si.values
     ns, smooth = si.ns, None
+    nc = None if values is None else values.get("coat_normal")
     if values is not None and "normal" in values:
         ns, smooth = values["normal"], si.ns
     elif scene.corner_normals is None:
-        return principled.prepare(m, si.material, si.ns, si.wo, si.front, active, values=values)
+        return principled.prepare(m, si.material, si.ns, si.wo, si.front, active, values=values, nc=nc)
     lambert = scene.lambertian[si.material]
     if not lambert.any():                   # every row bends: principled.prepare does it (the record as before)
         return principled.prepare(m, si.material, ns, si.wo, si.front, active, ng=si.ng, values=values,
-                                  smooth=smooth)
+                                  smooth=smooth, nc=nc)
     wo, unbent = si.wo, ns
     bend = np.flatnonzero(~lambert)
     if len(bend):                           # bent here, so that prepare (ng=None) keeps every row's normal
@@ -93,4 +98,5 @@ def prepare_bsdf(scene, si):
     beyond = lambert & ~(dot(wo, ns) > 0.0)
     if beyond.any():
         wo = np.where(beyond[:, None], ns, wo)
-    return principled.prepare(m, si.material, ns, wo, si.front, active, values=values, nd=unbent, smooth=smooth)
+    return principled.prepare(m, si.material, ns, wo, si.front, active, values=values, nd=unbent, smooth=smooth,
+                              nc=nc)

@@ -12,13 +12,14 @@ import numpy as np
 from .. import geometry
 from ..bsdfs import principled
 from ..vec import max_rgb, take
-from . import shading
+from . import ray_state, shading
 
 MAX_TRANSPARENT = 8          # Cycles' default Light Paths > Transparent bounces
 
 
-def transmittance(scene, o, d, t_max):
-    """T (N, 3) float64 along rays o + t d, t in (0, t_max) (o, d (N, 3) float32, rebased frame; t_max (N,))."""
+def transmittance(scene, o, d, t_max, state=None):
+    """T (N, 3) float64 along rays o + t d, t in (0, t_max) (o, d (N, 3) float32, rebased frame; t_max (N,));
+    ``state``: the shadow rays' ray_state (Light Path node) or None."""
     n = len(o)
     T = np.ones((n, 3))
     if principled.TRANSPARENT not in scene.active_lobes:
@@ -34,11 +35,14 @@ def transmittance(scene, o, d, t_max):
         if not hit.any():
             break
         rows, o, d, t_left, hits = rows[hit], o[hit], d[hit], t_left[hit], hits.take(hit)
+        t_start = np.asarray(t_max, np.float64)[rows] - t_left.astype(np.float64)   # length before this segment
         if layer == MAX_TRANSPARENT:
             T[rows] = 0.0
             break
         si = geometry.surface_interaction(scene.accel, hits, d.astype(np.float64), scene.material_idx,
                                           scene.corner_normals)
+        if state is not None:
+            si.ray_state = ray_state.at_hits({k: v[rows] for k, v in state.items()}, t_start + hits.t)
         si.values = shading.shader_values(scene, si)
         t_k = (si.values["transparent"] if si.values is not None and "transparent" in si.values
                else take(scene.materials.transparent, si.material))

@@ -80,7 +80,8 @@ def sample(table, accel, p, u_select, u_point):
 
     rows = _rows(source == GROUP_MESH)
     if rows is not None:
-        prim, y, n_y, pdf_area = mesh_emitters.sample(table.emitters, accel, u_rescaled[rows], u_point[rows])
+        prim, y, n_y, pdf_area, b1, b2 = mesh_emitters.sample(table.emitters, accel, u_rescaled[rows],
+                                                              u_point[rows], barycentrics=True)
         to_light = y - p[rows]
         dist2 = np.einsum("ij,ij->i", to_light, to_light)
         dist = np.sqrt(dist2)
@@ -89,7 +90,7 @@ def sample(table, accel, p, u_select, u_point):
         target[rows] = geometry.offset_origin(y, np.abs(y) * geometry.GAMMA7, n_y, -wi)
         out.wi[rows], out.dist[rows] = wi, dist
         out.pdf[rows] = table.p_mesh * mesh_emitters.solid_angle_pdf(pdf_area, dist2, n_y, wi)
-        out.Li[rows] = np.take(table.emitters.radiance, prim, axis=0)
+        out.Li[rows] = _emitter_radiance(table.emitters, prim, b1, b2, -wi)
     rows = _rows(source >= 0)
     if rows is not None:
         s = analytic.sample_li(table.lights, source[rows], p[rows], u_point[rows])
@@ -113,10 +114,25 @@ def _rows(mask):
     return rows if len(rows) else None
 
 
-def pdf_emitter_hit(table, prim, dist2, n_y, wi):
-    """Light-strategy pdf of a BSDF ray that hit emissive triangle ``prim`` (accelerator ids) at squared distance
-    dist2, for MIS; (N,)."""
-    return table.p_mesh * mesh_emitters.solid_angle_pdf(table.emitters.pdf_area[prim], dist2, n_y, wi)
+def _emitter_radiance(emitters, prim, b1, b2, wo):
+    """Li (N, 3) at drawn emitter points: the row's constant Le, or a textured emitter's program evaluated at the
+    point (barycentrics b1, b2 float32, seen from wo = -wi)."""
+    Li = np.take(emitters.radiance, prim, axis=0)
+    cells = emitters.textured
+    if cells is not None:
+        tex = np.flatnonzero(cells.row_of_prim[prim] >= 0)
+        if len(tex):
+            Li[tex] = mesh_emitters.emission_at(cells.shading, prim[tex], b1[tex], b2[tex], wo[tex])
+    return Li
+
+
+def pdf_emitter_hit(table, prim, dist2, n_y, wi, b1=None, b2=None):
+    """Light-strategy pdf (N,) per solid angle of a BSDF ray that hit emissive triangle ``prim`` (accelerator ids)
+    at squared distance dist2, for MIS: p_mesh pdf_area r^2 / |cos theta_y|. b1, b2: the hits' barycentrics
+    (Hits.u, Hits.v), which find a textured emitter's cell (mesh_emitters.pdf_area_at); None: constant emitters'
+    pdf alone (a textured emitter's cell factor is then left out)."""
+    pdf_area = mesh_emitters.pdf_area_at(table.emitters, prim, b1, b2)
+    return table.p_mesh * mesh_emitters.solid_angle_pdf(pdf_area, dist2, n_y, wi)
 
 
 def pdf_escape(table, d):

@@ -8,6 +8,10 @@ import numpy as np
 
 from ..vec import take
 
+# What a ray is (Cycles' PATH_RAY_* flags, for the Light Path node; integrators/ray_state.py sets them)
+RAY_CAMERA, RAY_REFLECT, RAY_TRANSMIT, RAY_DIFFUSE, RAY_GLOSSY, RAY_SINGULAR, RAY_TRANSPARENT, RAY_SHADOW = (
+    1 << k for k in range(8))
+
 
 class HitContext:
     """The N hits of one material: lazily expanded inputs, each computed once per program run."""
@@ -54,6 +58,17 @@ class HitContext:
         if getattr(self.si, "footprint", None) is None:
             return None
         return self.cached("dP", lambda: self._field("footprint"))
+
+    def ray(self, name):
+        """A field of the hits' ray state (integrators/ray_state.py: flags, bounce, ..., length) as an (N,) array;
+        zeros where the hits carry none (e.g. an emitter evaluated for light sampling)."""
+        state = getattr(self.si, "ray_state", None)
+        if state is None or name not in state:
+            return np.zeros(self.n, np.float64 if name == "length" else np.int32)
+        return self.cached(("ray", name), lambda: self._field_of(state[name]))
+
+    def _field_of(self, value):
+        return value if self.rows is None else take(value, self.rows)
 
     @property
     def prim(self):

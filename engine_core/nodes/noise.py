@@ -78,85 +78,108 @@ def _scaled(p, s):
     return [c * s for c in p]
 
 
+def clamp_detail(detail):
+    """Cycles' clamp(detail, 0, 15) of the Noise and Voronoi nodes, () or (N,) float64 (NaN -> 0)."""
+    return np.clip(np.nan_to_num(np.asarray(detail, np.float64), nan=0.0), 0.0, 15.0)
+
+
+def _octaves(detail):
+    """(floor(detail), detail - floor(detail), the loop count): the octaves of the largest detail among the hits,
+    plus one when some hit blends a fractional octave. ``detail`` () or (N,), already clamped by the caller."""
+    detail = np.asarray(detail, np.float64)
+    whole = np.floor(detail)
+    rmd = detail - whole
+    return whole, rmd, int(np.max(whole + (rmd != 0.0), initial=0.0)) + 1
+
+
 def fbm(p, detail, roughness, lacunarity, normalize):
-    """Cycles' noise_fbm: sum over octaves i <= int(detail) of amp^i snoise(lacunarity^i p), the fractional
-    octave blended by detail - floor(detail); normalize maps to [0, 1] by the amplitude sum."""
+    """Cycles' noise_fbm per hit: sum over octaves i <= floor(detail) of roughness^i snoise(lacunarity^i p), then
+    the octave floor(detail) + 1 blended by detail - floor(detail) (normalize: each sum mapped to [0, 1] by its
+    amplitude sum before the blend). ``detail`` () or (N,) >= 0: the loop runs to the largest and each hit
+    keeps its own octaves (masked), so a hit's value is the constant-detail value for its detail."""
+    whole, rmd, count = _octaves(detail)
     fscale, amp, maxamp, total = 1.0, 1.0, 0.0, 0.0
-    for _ in range(int(detail) + 1):
-        total = total + snoise(_scaled(p, fscale)) * amp
-        maxamp = maxamp + amp
+    sum2, maxamp2 = 0.0, 1.0                  # the blended octave's sum and amplitude sum
+    for i in range(count):
+        t = snoise(_scaled(p, fscale)) * amp
+        full, last = i <= whole, (i == whole + 1.0) & (rmd != 0.0)
+        sum2 = np.where(last, total + t, sum2)
+        maxamp2 = np.where(last, maxamp + amp, maxamp2)
+        total = np.where(full, total + t, total)
+        maxamp = np.where(full, maxamp + amp, maxamp)
         amp = amp * roughness
         fscale = fscale * lacunarity
-    rmd = detail - np.floor(detail)
-    if rmd != 0.0:
-        sum2 = total + snoise(_scaled(p, fscale)) * amp
-        if normalize:
-            return lerp(0.5 * total / maxamp + 0.5, 0.5 * sum2 / (maxamp + amp) + 0.5, rmd)
-        return lerp(total, sum2, rmd)
-    return 0.5 * total / maxamp + 0.5 if normalize else total
+    if normalize:
+        plain = 0.5 * total / maxamp + 0.5
+        return np.where(rmd != 0.0, lerp(plain, 0.5 * sum2 / maxamp2 + 0.5, rmd), plain)
+    return np.where(rmd != 0.0, lerp(total, sum2, rmd), total)
 
 
 def multi_fractal(p, detail, roughness, lacunarity):
-    """Cycles' noise_multi_fractal: the product of (amp^i snoise + 1) over the octaves."""
+    """Cycles' noise_multi_fractal: the product over octaves i <= floor(detail) of (roughness^i snoise + 1), the
+    next octave's factor (rmd roughness^i snoise + 1) for a fractional detail; per hit as in fbm."""
+    whole, rmd, count = _octaves(detail)
     value, pwr = 1.0, 1.0
-    for _ in range(int(detail) + 1):
-        value = value * (pwr * snoise(p) + 1.0)
+    for i in range(count):
+        s = snoise(p)
+        full, last = i <= whole, (i == whole + 1.0) & (rmd != 0.0)
+        value = np.where(full, value * (pwr * s + 1.0), np.where(last, value * (rmd * pwr * s + 1.0), value))
         pwr = pwr * roughness
         p = _scaled(p, lacunarity)
-    rmd = detail - np.floor(detail)
-    if rmd != 0.0:
-        value = value * (rmd * pwr * snoise(p) + 1.0)
     return value
 
 
 def hetero_terrain(p, detail, roughness, lacunarity, offset):
-    """Cycles' noise_hetero_terrain: octaves scaled by the value so far (offset + snoise first)."""
+    """Cycles' noise_hetero_terrain: offset + snoise, then octaves 1..floor(detail) each adding
+    (snoise + offset) roughness^i x the value so far, the next one scaled by the fraction; per hit as in fbm."""
+    whole, rmd, count = _octaves(detail)
     pwr = roughness
     value = offset + snoise(p)
     p = _scaled(p, lacunarity)
-    for _ in range(1, int(detail) + 1):
-        value = value + (snoise(p) + offset) * pwr * value
+    for i in range(1, count):
+        increment = (snoise(p) + offset) * pwr * value
+        full, last = i <= whole, (i == whole + 1.0) & (rmd != 0.0)
+        value = np.where(full, value + increment, np.where(last, value + rmd * increment, value))
         pwr = pwr * roughness
         p = _scaled(p, lacunarity)
-    rmd = detail - np.floor(detail)
-    if rmd != 0.0:
-        value = value + rmd * ((snoise(p) + offset) * pwr * value)
     return value
 
 
 def hybrid_multi_fractal(p, detail, roughness, lacunarity, offset, gain):
-    """Cycles' noise_hybrid_multi_fractal: octaves weighted by the previous signal (per hit, stopped once the
-    weight falls to 0.001, as Cycles' loop stops)."""
+    """Cycles' noise_hybrid_multi_fractal: octaves weighted by the previous signal (weight capped at 1), a hit's
+    loop stopped once its weight falls to 0.001 or past floor(detail), the next octave scaled by the fraction."""
+    whole, rmd, count = _octaves(detail)
     pwr, value = 1.0, 0.0
-    weight = np.ones(np.broadcast(*p).shape)
-    for _ in range(int(detail) + 1):
-        active = weight > 0.001
-        weight = np.where(active, np.minimum(weight, 1.0), weight)
+    weight = np.ones(np.broadcast(*p, whole).shape)
+    for i in range(count):
+        alive = weight > 0.001
+        active = alive & (i <= whole)
+        blend = alive & (i == whole + 1.0) & (rmd != 0.0)
+        capped = np.minimum(weight, 1.0)
         signal = (snoise(p) + offset) * pwr
         pwr = pwr * roughness
-        value = value + np.where(active, weight * signal, 0.0)
-        weight = np.where(active, weight * gain * signal, weight)
+        value = value + np.where(active, capped * signal, np.where(blend, rmd * capped * signal, 0.0))
+        weight = np.where(active, capped * gain * signal, weight)
         p = _scaled(p, lacunarity)
-    rmd = detail - np.floor(detail)
-    if rmd != 0.0:
-        active = weight > 0.001
-        signal = (snoise(p) + offset) * pwr
-        value = value + np.where(active, rmd * np.minimum(weight, 1.0) * signal, 0.0)
     return value
 
 
 def ridged_multi_fractal(p, detail, roughness, lacunarity, offset, gain):
-    """Cycles' noise_ridged_multi_fractal: squared (offset - |snoise|) ridges, weighted by the previous one."""
+    """Cycles' noise_ridged_multi_fractal: squared (offset - |snoise|) ridges, each weighted by the previous one
+    (clamp(signal gain, 0, 1)), octaves 1..floor(detail) (Cycles blends no fractional octave here); per hit."""
+    whole, _, _ = _octaves(detail)
     pwr = roughness
     signal = offset - np.abs(snoise(p))
     signal = signal * signal
     value = signal
-    for _ in range(1, int(detail) + 1):
+    for i in range(1, int(np.max(whole, initial=0.0)) + 1):
         p = _scaled(p, lacunarity)
         weight = np.clip(signal * gain, 0.0, 1.0)
-        signal = offset - np.abs(snoise(p))
-        signal = signal * signal * weight
-        value = value + signal * pwr
+        octave = offset - np.abs(snoise(p))
+        octave = octave * octave * weight
+        full = i <= whole
+        value = np.where(full, value + octave * pwr, value)
+        signal = np.where(full, octave, signal)
         pwr = pwr * roughness
     return value
 
@@ -204,12 +227,13 @@ def _noise_select(p, noise_type, detail, roughness, lacunarity, offset, gain, no
 
 
 @kernel("tex.noise")
-def noise_texture(ctx, vector, w, scale, roughness, lacunarity, offset, gain, distortion, dimensions, noise_type,
-                  detail, normalize, output):
+def noise_texture(ctx, vector, w, scale, detail, roughness, lacunarity, offset, gain, distortion, dimensions,
+                  noise_type, normalize, output):
     """Noise Texture (Cycles' svm_node_tex_noise): the fractal of Perlin noise at (vector, w) x scale, the point
     first displaced by snoise x distortion at seeded offsets; output 'fac' (N,) or 'color' (N, 3) (the value and
-    two more fractals at seeded offsets). ``detail`` is constant, clamped to [0, 15]; roughness >= 0."""
-    detail = float(np.clip(detail, 0.0, 15.0))
+    two more fractals at seeded offsets). Every input may vary per hit: ``detail`` () or (N,), clamped to
+    [0, 15] as Cycles clamps it (NaN -> 0, as its fmaxf), sets each hit's octave count; roughness >= 0."""
+    detail = clamp_detail(detail)
     roughness = np.maximum(np.asarray(roughness, np.float64), 0.0)
     scale = np.asarray(scale, np.float64)
     p = _points(np.asarray(vector, np.float64) * np.asarray(scale)[..., None], np.asarray(w) * scale, dimensions)

@@ -5,7 +5,7 @@ import numpy as np
 
 from .expr import kernel
 from .hashes import U32, u32
-from .noise import fbm
+from .noise import clamp_detail, fbm
 
 
 # --- Checker, Gradient (svm/checker.h, svm/gradient.h) -----------------------------------------------------------
@@ -51,12 +51,16 @@ def gradient(ctx, vector, gradient_type):
 # --- Wave, Magic (svm/wave.h, svm/magic.h) ----------------------------------------------------------------------
 
 @kernel("tex.wave")
-def wave(ctx, vector, scale, distortion, detail_scale, detail_roughness, phase, wave_type, direction, profile,
-         detail):
+def wave(ctx, vector, scale, detail, distortion, detail_scale, detail_roughness, phase, wave_type, direction,
+         profile):
     """Wave Texture (Cycles' svm_wave) at p = (vector scale + 1e-6) 0.999999: n = 20 x (Bands) the coordinate
     along the direction (Diagonal: 10 (x + y + z)) or (Rings) the distance from the axis (Spherical: the origin),
     plus phase and distortion x (2 fBm(p detail_scale) - 1) (normalized fBm, lacunarity 2); Sine
-    0.5 + 0.5 sin(n - pi/2), Saw frac(n / 2pi), Triangle 2 |n/2pi - round(n/2pi)|. ``detail`` constant."""
+    0.5 + 0.5 sin(n - pi/2), Saw frac(n / 2pi), Triangle 2 |n/2pi - round(n/2pi)|. Every float input may vary
+    per hit, () or (N,); ``detail`` sets each hit's fBm octaves. Cycles' svm_wave passes detail to noise_fbm
+    unclamped; here it is clamped to [0, 15] (the socket's range) so the octave loop stays bounded: a linked
+    detail beyond 15 differs from Cycles by the octaves past the 16th, and a negative one reads as 0 (Cycles
+    truncates it toward 0 and blends by detail - floor(detail); at detail <= -1 its sum is 0/0)."""
     p = np.asarray(vector, np.float64) * np.asarray(scale, np.float64)[..., None]
     p = (p + 1e-6) * 0.999999
     x, y, z = p[..., 0], p[..., 1], p[..., 2]
@@ -69,7 +73,7 @@ def wave(ctx, vector, scale, distortion, detail_scale, detail_roughness, phase, 
     distortion = np.asarray(distortion, np.float64)
     if np.any(distortion != 0.0):
         q = p * np.asarray(detail_scale, np.float64)[..., None]
-        f = fbm([q[..., 0], q[..., 1], q[..., 2]], float(np.clip(detail, 0.0, 15.0)),
+        f = fbm([q[..., 0], q[..., 1], q[..., 2]], clamp_detail(detail),
                 np.asarray(detail_roughness, np.float64), 2.0, True)
         n = n + distortion * (f * 2.0 - 1.0)
     if profile == 'SIN':

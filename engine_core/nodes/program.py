@@ -29,6 +29,16 @@ class Program:
     ops: dict = field(default_factory=dict)       # kernel name -> number of steps using it
     nodes: list = field(default_factory=list)     # the Blender node labels it evaluates (the stats line)
 
+    @property
+    def all_ops(self):
+        """The kernel names this program and the programs inside its steps (a Bump's height) use."""
+        names = set(self.ops)
+        for step in self.steps:
+            for value in step.attrs.values():
+                if isinstance(value, Program):
+                    names |= value.all_ops
+        return names
+
     def run(self, ctx):
         """Evaluate every step over the hits of ``ctx``; returns the outputs broadcast to (N,) or (N, 3)."""
         regs = []

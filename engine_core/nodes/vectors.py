@@ -8,8 +8,10 @@ for glossy lobes as Cycles' closures do (ensure_valid_specular_reflection), so n
 
 Bump as Cycles differences it: the height at P, P + w dP T and P + w dP B, where dP is the ray cone's width at the
 hit (Cycles' compact ray differential: the camera's per-pixel spread times the path's length, integrators/path.py),
-w the node's Filter Width (1 on Blender 4.2, which has none: the whole footprint) and (T, B) Duff et al.'s
-orthonormal basis of the triangle's plane (Cycles' make_orthonormals of Ng). The height's own sub-program runs three
+w the node's Filter Width (1 on Blender 4.2, which has none: the whole footprint) and (T, B) the orthonormal basis of
+the triangle's plane that Cycles' differential_from_compact takes (its classic make_orthonormals of Ng: T along
+(1, 1, 1) x Ng; measured: Duff et al.'s basis, which Cycles uses elsewhere, differs on heights that are not
+symmetric in the two axes, tests/addon/test_nodes_normals.py). The height's own sub-program runs three
 times, on the hit and on two views of it shifted within the triangle's plane (ShiftedContext: position and
 barycentric weights move together, so positions, UV maps, attributes, Generated and Object coordinates follow).
 A height that varies within the step (bands finer than a pixel) is differenced as Cycles does, not at the point;
@@ -183,13 +185,14 @@ def _edges(ctx):
 
 
 def _plane_basis(ng):
-    """An orthonormal (T, B) with T x B = ng for unit ng (N, 3) (Duff et al.'s branchless frame)."""
-    s = np.where(ng[:, 2] >= 0.0, 1.0, -1.0)
-    a = -1.0 / (s + ng[:, 2])
-    b = ng[:, 0] * ng[:, 1] * a
-    T = np.stack([1.0 + s * ng[:, 0] ** 2 * a, s * b, -s * ng[:, 0]], axis=1)
-    B = np.stack([b, s + ng[:, 1] ** 2 * a, -ng[:, 1]], axis=1)
-    return T, B
+    """The orthonormal (T, B) of the plane of unit ng (N, 3) in which Cycles lays a compact ray differential
+    (differential_from_compact): T = normalize((1, 1, 1) x ng), or normalize((-1, 1, 1) x ng) where ng's three
+    components are equal, and B = ng x T."""
+    x, y, z = ng[:, 0], ng[:, 1], ng[:, 2]
+    equal = (x == y) & (x == z)
+    T = np.stack([z - y, np.where(equal, x + z, x - z), np.where(equal, -y - x, y - x)], axis=1)
+    T = T / np.sqrt(_dot(T, T))[:, None]
+    return T, np.cross(ng, T)
 
 
 @kernel("bump", reads_hit=True)

@@ -8,7 +8,7 @@ import numpy as np
 
 from .expr import kernel
 from .hashes import hash_float, hash_int_to_float
-from .noise import lerp
+from .noise import clamp_detail, lerp
 
 
 def _distance(d, metric, exponent):
@@ -78,48 +78,69 @@ def voronoi_f(p, feature, metric, exponent, randomness, cell_hash='pcg'):
     return dist, color, [q + c for q, c in zip(pos, cell)]
 
 
-@kernel("tex.voronoi")
+def _select(mask, new, old):
+    """``new`` where ``mask`` (() or (N,)) holds, else ``old``; colours (N, 3) take the mask per row."""
+    new, old = np.asarray(new), np.asarray(old)
+    return np.where(mask[..., None] if max(new.ndim, old.ndim) > mask.ndim else mask, new, old)
+
+
+def _step(full, blend, old, summed, mixed):
+    """A running sum after one octave: ``summed`` where the octave is whole, ``mixed`` (None: no hit blends)
+    where it is the fractional one, else ``old`` (the hit's octaves are done)."""
+    if np.all(full):
+        return summed
+    return _select(full, summed, old if mixed is None else _select(blend, mixed, old))
+
+
 def voronoi_texture(ctx, vector, scale, roughness, lacunarity, exponent, randomness, dimensions, feature, metric,
                     detail, normalize, output, cell_hash='pcg'):
-    """Voronoi Texture (Cycles' svm_node_tex_voronoi, F1/F2, 2D/3D): the fractal sum over octaves of the feature
-    point's distance / cell colour, its position mixed per octave by amplitude and divided by scale; normalize
-    divides by the amplitude sum and the largest possible distance. ``detail`` constant, clamped to [0, 15].
-    ``cell_hash``: 'pcg' (Cycles of Blender 5.0+ hashes integer cells by PCG) or 'lookup3' (earlier Cycles)."""
-    detail = float(np.clip(detail, 0.0, 15.0))
-    roughness = float(np.clip(roughness, 0.0, 1.0))
+    """Voronoi Texture (Cycles' svm_node_tex_voronoi -> fractal_voronoi_x_fx, F1/F2, 2D/3D): over octaves
+    i <= detail (coordinate x lacunarity^i, amplitude roughness^i) the sums of the feature point's distance and
+    cell colour, its position mixed by amplitude (each octave's divided by its lacunarity^i); the octave
+    ceil(detail) of a fractional detail blended in by the fraction; detail, roughness or lacunarity 0 give the
+    first octave alone. normalize divides by the amplitude sum and the largest possible distance; the position
+    is divided by scale (0 where scale is 0). Every float input may vary per hit, () or (N,): detail clamped to
+    [0, 15], roughness and randomness to [0, 1] as Cycles clamps them; the loop runs to the largest detail and
+    each hit keeps its own octaves (masked). ``cell_hash``: 'pcg' (Cycles of Blender 5.0+ hashes integer cells
+    by PCG) or 'lookup3' (earlier Cycles)."""
+    detail = clamp_detail(detail)
+    roughness = np.clip(np.asarray(roughness, np.float64), 0.0, 1.0)
+    lacunarity = np.asarray(lacunarity, np.float64)
     randomness = np.clip(np.asarray(randomness, np.float64), 0.0, 1.0)
     scale = np.asarray(scale, np.float64)
     v = np.asarray(vector, np.float64) * scale[..., None]
     dim = 2 if dimensions == '2D' else 3
     coord = [v[..., k] for k in range(dim)]
-    zero_input = detail == 0.0 or roughness == 0.0 or lacunarity == 0.0
+    # a zero input stops Cycles' loop after the first octave, whose sums equal that octave's values exactly
+    detail = np.where((detail == 0.0) | (roughness == 0.0) | (lacunarity == 0.0), 0.0, detail)
+    top = np.ceil(detail)
+    rmd = detail - np.floor(detail)
     amplitude, max_amplitude, octave_scale = 1.0, 0.0, 1.0
     dist, color, pos = 0.0, 0.0, [0.0] * dim
-    for i in range(int(np.ceil(detail)) + 1):
+    for i in range(int(np.max(top, initial=0.0)) + 1):
         od, oc, op = voronoi_f([c * octave_scale for c in coord], feature, metric, exponent, randomness,
                                cell_hash)
-        if zero_input:
-            max_amplitude, dist, color, pos = 1.0, od, oc, op
-            break
-        if i <= detail:
-            max_amplitude += amplitude
-            dist = dist + od * amplitude
-            color = color + oc * amplitude
-            pos = [lerp(a, b / octave_scale, amplitude) for a, b in zip(pos, op)]
-            octave_scale *= lacunarity
-            amplitude *= roughness
-        else:
-            rmd = detail - np.floor(detail)
-            if rmd != 0.0:
-                max_amplitude = lerp(max_amplitude, max_amplitude + amplitude, rmd)
-                dist = lerp(dist, dist + od * amplitude, rmd)
-                color = lerp(color, color + oc * amplitude, rmd)
-                pos = [lerp(a, lerp(a, b / octave_scale, amplitude), rmd) for a, b in zip(pos, op)]
+        full = i <= detail
+        blend = ~full & (i <= top) & (rmd != 0.0)           # the fractional octave ceil(detail)
+        summed = (max_amplitude + amplitude, dist + od * amplitude, color + oc * np.asarray(amplitude)[..., None],
+                  [lerp(a, b / octave_scale, amplitude) for a, b in zip(pos, op)])
+        mixed = None
+        if np.any(blend):
+            mixed = (lerp(max_amplitude, summed[0], rmd), lerp(dist, summed[1], rmd),
+                     lerp(color, summed[2], np.asarray(rmd)[..., None]),
+                     [lerp(a, q, rmd) for a, q in zip(pos, summed[3])])
+        max_amplitude, dist, color = (_step(full, blend, old, new, None if mixed is None else mixed[k])
+                                      for k, (old, new) in enumerate(zip((max_amplitude, dist, color), summed)))
+        pos = [_step(full, blend, a, q, None if mixed is None else mixed[3][k])
+               for k, (a, q) in enumerate(zip(pos, summed[3]))]
+        more = i + 1 <= top                  # a hit with no octave left keeps its scale (a zero input stays 1)
+        octave_scale = np.where(more, octave_scale * lacunarity, octave_scale)
+        amplitude = np.where(more, amplitude * roughness, amplitude)
     if normalize:
         half = 0.5 + 0.5 * randomness
         max_distance = _distance([half] * dim, metric, exponent) * (2.0 if feature == 'F2' else 1.0)
         dist = dist / (max_amplitude * max_distance)
-        color = color / max_amplitude
+        color = color / np.asarray(max_amplitude)[..., None]
     if output == 'distance':
         return dist
     if output == 'color':
@@ -128,3 +149,11 @@ def voronoi_texture(ctx, vector, scale, roughness, lacunarity, exponent, randomn
     if dim == 2:
         pos.append(np.zeros_like(pos[0]))
     return np.stack(np.broadcast_arrays(*pos), axis=-1)
+
+
+@kernel("tex.voronoi")
+def voronoi_kernel(ctx, vector, scale, detail, roughness, lacunarity, exponent, randomness, dimensions, feature,
+                   metric, normalize, output, cell_hash='pcg'):
+    """The Voronoi Texture kernel: voronoi_texture with every float input positional (each () or (N,))."""
+    return voronoi_texture(ctx, vector, scale, roughness, lacunarity, exponent, randomness, dimensions, feature,
+                           metric, detail, normalize, output, cell_hash)

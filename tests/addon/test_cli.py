@@ -281,7 +281,7 @@ def test_place_says_when_nothing_could_be_saved(tmp_path, temp_folder):
 # ---- Ctrl-C and the progress line ------------------------------------------------------------------------------
 
 PROGRESS = re.compile(r"Kajiya \| Sample (\d+)/4096 \| (\d+\.\d) % \| elapsed (\d+):(\d\d) \| "
-                      r"ETA (?:\d+:)?\d+:\d\d")
+                      r"ETA (?:(?:\d+:)?\d+:\d\d|--:--)")       # --:-- until a sample has finished (a loaded machine)
 LINES_BEFORE_CTRL_C = 3
 
 

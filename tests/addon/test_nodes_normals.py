@@ -299,12 +299,6 @@ def bump_renders(kajiya, tmp_path_factory):
     return out
 
 
-@pytest.mark.xfail(
-    bpy.app.version < (4, 3), strict=False,
-    reason="Blender 4.2's Cycles differs on this sun-lit Diffuse under a Math-node height: relMSE 5.2e-4 against its "
-           "own 2.5e-7, mean 0.9996, whatever the footprint's scale (1e-4 to sqrt(2)); a Wave height of the same "
-           "coordinates shown through Emission matches 4.2 to 1e-9 (test_bump_differences_over_the_footprint...): "
-           "not explained")
 @pytest.mark.parametrize("source", ["uv", "position"])
 def test_bump_matches_cycles(bump_renders, source):
     """Measured (5.3): mean +0.13 % (Cycles' bump-map-correction softening, which Kajiya lacks: -0.03 % without
@@ -323,8 +317,9 @@ def test_negative_control_bump_inverted_fails(bump_renders, tmp_path):
 
 # -- Bump over the ray's footprint ---------------------------------------------------------------------------------
 
-def _footprint_scene(view, filter_width):
-    """A 4 m plane of diagonal Wave bands (period 0.31 m, near a pixel's footprint far away) under a Bump node whose
+def _footprint_scene(view, filter_width, bands='X'):
+    """A 4 m plane of Wave bands (along x by default: not symmetric in the plane's two axes, so the directions of
+    the steps matter; period 0.31 m, near a pixel's footprint far away) under a Bump node whose
     Normal is shown through an Emission shader (N / 2 + 1/2: Emission keeps no negative colour), seen by a tilted
     perspective camera or an orthographic one looking straight down. No lighting: the pixel is the bumped normal
     averaged over its footprint, as Cycles differences the height over Filter Width times the ray's footprint."""
@@ -334,7 +329,7 @@ def _footprint_scene(view, filter_width):
     plane = bpy.context.active_object
     tree, emission = R.emission_material(plane, "footprint")
     wave = tree.nodes.new("ShaderNodeTexWave")
-    wave.wave_type, wave.bands_direction = 'BANDS', 'DIAGONAL'
+    wave.wave_type, wave.bands_direction = 'BANDS', bands
     wave.inputs["Scale"].default_value, wave.inputs["Distortion"].default_value = 2.0, 0.0
     coord = tree.nodes.new("ShaderNodeTexCoord")
     tree.links.new(coord.outputs["Object"], wave.inputs["Vector"])
@@ -360,11 +355,13 @@ def _footprint_scene(view, filter_width):
     return sc
 
 
-@pytest.mark.parametrize("view,filter_width", [("tilted", 1.0), ("down", 1.0), ("tilted", 0.3)])
-def test_bump_differences_over_the_footprint_as_cycles(kajiya, tmp_path, view, filter_width):
-    """The bands alias differently in every pixel, so this sees the step's length and direction; the footprint's
-    sqrt(2) (camera.DIFFERENTIAL_SCALE) left out fails the rule (the negative control below)."""
-    ratio, rk, rc = _footprint_agreement(_footprint_scene(view, filter_width), tmp_path)
+@pytest.mark.parametrize("view,filter_width,bands", [("tilted", 1.0, 'X'), ("down", 1.0, 'X'), ("tilted", 0.3, 'X'),
+                                                     ("tilted", 1.0, 'DIAGONAL')])
+def test_bump_differences_over_the_footprint_as_cycles(kajiya, tmp_path, view, filter_width, bands):
+    """The bands alias differently in every pixel, so this sees the step's length and direction. Measured (5.3 and
+    4.2): relMSE 1e-9..1e-6, below Cycles' own noise; the steps along Duff et al.'s basis instead of Cycles'
+    classic one fail the rule (the negative control below)."""
+    ratio, rk, rc = _footprint_agreement(_footprint_scene(view, filter_width, bands), tmp_path)
     assert abs(ratio - 1.0) < 0.01 and rk <= 2.0 * rc + 1e-6, (ratio, rk, rc)
 
 
@@ -376,9 +373,18 @@ def _footprint_agreement(sc, tmp_path):
     return _agreement(kajiya_image, *cycles)
 
 
-def test_negative_control_bump_footprint_unscaled_fails(kajiya, tmp_path, monkeypatch):
-    core_camera = importlib.import_module(f"{kajiya.__name__}.engine_core.camera")   # the add-on's own core
-    monkeypatch.setattr(core_camera, "DIFFERENTIAL_SCALE", 1.0)
+def _duff_basis(ng):
+    """Duff et al.'s branchless orthonormal basis of ng's plane (the one Cycles' make_orthonormals has today)."""
+    s = np.where(ng[:, 2] >= 0.0, 1.0, -1.0)
+    a = -1.0 / (s + ng[:, 2])
+    b = ng[:, 0] * ng[:, 1] * a
+    return (np.stack([1.0 + s * ng[:, 0] ** 2 * a, s * b, -s * ng[:, 0]], axis=1),
+            np.stack([b, s + ng[:, 1] ** 2 * a, -ng[:, 1]], axis=1))
+
+
+def test_negative_control_bump_steps_in_another_basis_fail(kajiya, tmp_path, monkeypatch):
+    vectors = importlib.import_module(f"{kajiya.__name__}.engine_core.nodes.vectors")   # the add-on's own core
+    monkeypatch.setattr(vectors, "_plane_basis", _duff_basis)
     ratio, rk, rc = _footprint_agreement(_footprint_scene("tilted", 1.0), tmp_path)
     assert not rk <= 2.0 * rc + 1e-6, (ratio, rk, rc)
 

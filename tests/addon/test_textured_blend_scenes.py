@@ -25,7 +25,8 @@ if bpy.app.version < (4, 5):
     KNOWN_MISMATCH["normal_mapped"] = (
         "the reference is Cycles 5.0's, whose bump shadowing term (microfacet, from 4.5) Kajiya follows on 4.5+; on "
         "4.2 Kajiya follows 4.2's Cycles (Chiang et al.'s term): relMSE 5.9e-3 against the 5.0 reference (limit "
-        "1.8e-3), mean 1.015 / 1.006 / 0.997; 4.5 and 5.3 pass at 1.27e-3")
+        "1.8e-3), mean 1.015 / 1.006 / 0.997; against 4.2's own Cycles (2 x 512 spp) it is 1.24e-3 with that "
+        "Cycles' 64-spp floor at 8.2e-4, means within 0.13 %; 4.5 and 5.3 pass at 1.27e-3")
 
 
 def rel_mse(x, ref):

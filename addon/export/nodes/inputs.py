@@ -5,6 +5,7 @@ attribute as "color:<name>" (the render-active one for ""), any other attribute 
 what the materials ask for).
 """
 from ....engine_core.nodes import expr as E
+from ....engine_core.nodes.inputs import LIGHT_PATH_OUTPUTS
 from . import handler
 
 
@@ -29,6 +30,8 @@ _GEOMETRY = {"Position": "input.position", "Normal": "input.normal", "True Norma
 
 @handler('NEW_GEOMETRY')
 def geometry(compiler, ref, out):
+    if out.name == "Normal" and getattr(compiler, "surface_normal", None) is not None:
+        return compiler.surface_normal          # bent by the Material Output's Displacement (Cycles' sd->N)
     op = _GEOMETRY.get(out.name)
     if op is None:
         compiler.warn(f"Geometry node output '{out.name}' is not supported yet: 0 is used")
@@ -52,6 +55,8 @@ def texture_coordinate(compiler, ref, out):
         return E.apply("input.object_normal", width=3)
     if name == "Reflection":
         return E.apply("input.reflection", width=3)
+    if name in {"Camera", "Window"}:
+        return E.apply(f"input.{name.lower()}", width=3)
     compiler.warn(f"Texture Coordinate output '{name}' is not supported yet: (0, 0, 0) is used")
     return E.const(0.0, 3)
 
@@ -90,6 +95,8 @@ def attribute(compiler, ref, out):
 
 @handler('OBJECT_INFO')
 def object_info(compiler, ref, out):
+    if out.name == "Material Index":
+        return E.apply("input.material_index")
     fields = {"Location": ("location", 3), "Color": ("color", 3), "Random": ("random", 1),
               "Object Index": ("pass_index", 1), "Alpha": ("alpha", 1)}
     if out.name not in fields:
@@ -98,3 +105,11 @@ def object_info(compiler, ref, out):
     compiler.need("instances")
     field, width = fields[out.name]
     return E.apply("input.object_info", field=field, width=width)
+
+
+@handler('LIGHT_PATH')
+def light_path(compiler, ref, out):
+    if out.name not in LIGHT_PATH_OUTPUTS:
+        compiler.warn(f"Light Path output '{out.name}' is not supported (Kajiya has no volumes or portals): 0 is used")
+        return E.const(0.0, 1)
+    return E.apply("input.light_path", output=out.name)

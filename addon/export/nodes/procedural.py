@@ -1,7 +1,7 @@
 """Procedural texture nodes: Checker, Gradient, White Noise, Noise, Voronoi, Wave, Magic, Brick (kernels:
 engine_core/nodes/noise.py, voronoi.py, patterns.py). An unlinked Vector input reads Generated coordinates, as in
-Blender. Inputs that set a loop count (Detail) must be constant: a linked one is replaced by its socket value with
-one warning."""
+Blender. Every socket may be linked: Detail (the octave count of Noise, Voronoi and Wave) varies per hit as in
+Cycles, the kernels looping to the largest detail among a material's hits."""
 import bpy
 
 from ....engine_core.nodes import expr as E
@@ -22,20 +22,6 @@ def _find(ref, identifier):
     """The input socket ``identifier``, or None (an older Blender, or a socket the node's mode makes unavailable,
     which the render depsgraph's copy may not list)."""
     return next((s for s in ref.node.inputs if s.identifier == identifier), None)
-
-
-def constant_input(compiler, ref, name, default=0.0):
-    """A float input that must be constant (it sets a loop count or a branch): a linked one is replaced by the
-    socket's own value with one warning."""
-    sock = _find(ref, name)
-    if sock is None:
-        return default
-    value = compiler.input_id(ref, name, 'VALUE')
-    if E.is_const(value):
-        return float(value)
-    compiler.warn(f"{ref.node.bl_label} node: a linked {name} input is not supported (it sets the octave count): "
-                  "the socket's own value is used")
-    return float(sock.default_value)
 
 
 def _value(compiler, ref, name, default=0.0):
@@ -78,11 +64,11 @@ def noise(compiler, ref, out):
     vector = vector_input(compiler, ref) if dims != '1D' else E.const(0.0, 3)
     w = _value(compiler, ref, "W") if dims in {'1D', '4D'} else E.const(0.0, 1)
     noise_type = getattr(node, "noise_type", 'FBM')
-    args = (vector, w, compiler.input(ref, "Scale", 'VALUE'), compiler.input(ref, "Roughness", 'VALUE'),
+    args = (vector, w, compiler.input(ref, "Scale", 'VALUE'), _value(compiler, ref, "Detail", 2.0),
+            compiler.input(ref, "Roughness", 'VALUE'),
             _value(compiler, ref, "Lacunarity", 2.0), _value(compiler, ref, "Offset"),
             _value(compiler, ref, "Gain", 1.0), _value(compiler, ref, "Distortion"))
-    attrs = dict(dimensions=dims, noise_type=noise_type, detail=constant_input(compiler, ref, "Detail", 2.0),
-                 normalize=bool(getattr(node, "normalize", True)))
+    attrs = dict(dimensions=dims, noise_type=noise_type, normalize=bool(getattr(node, "normalize", True)))
     if out.identifier == "Fac":
         return E.apply("tex.noise", *args, output='fac', **attrs)
     return E.apply("tex.noise", *args, output='color', width=3, **attrs)
@@ -100,14 +86,11 @@ def voronoi(compiler, ref, out):
                       "Distance, Color, Position are): 0 is used")
         return E.const(0.0, 1 if out.type == 'VALUE' else 3)
     output, width = _VORONOI_OUT[out.identifier]
-    detail = constant_input(compiler, ref, "Detail", 0.0)
-    roughness = constant_input(compiler, ref, "Roughness", 0.5)
-    lacunarity = constant_input(compiler, ref, "Lacunarity", 2.0)
-    return E.apply("tex.voronoi", vector_input(compiler, ref), compiler.input(ref, "Scale", 'VALUE'),
-                   roughness=roughness, lacunarity=lacunarity,
-                   exponent=constant_input(compiler, ref, "Exponent", 0.5), dimensions=dims, feature=feature,
-                   metric=node.distance, detail=detail, normalize=bool(getattr(node, "normalize", False)),
-                   randomness=constant_input(compiler, ref, "Randomness", 1.0), output=output, width=width,
+    args = (vector_input(compiler, ref), compiler.input(ref, "Scale", 'VALUE'), _value(compiler, ref, "Detail", 0.0),
+            _value(compiler, ref, "Roughness", 0.5), _value(compiler, ref, "Lacunarity", 2.0),
+            _value(compiler, ref, "Exponent", 0.5), _value(compiler, ref, "Randomness", 1.0))
+    return E.apply("tex.voronoi", *args, dimensions=dims, feature=feature, metric=node.distance,
+                   normalize=bool(getattr(node, "normalize", False)), output=output, width=width,
                    cell_hash='pcg' if bpy.app.version >= PCG_VORONOI else 'lookup3')
 
 
@@ -116,10 +99,10 @@ def wave(compiler, ref, out):
     node = ref.node
     direction = node.bands_direction if node.wave_type == 'BANDS' else node.rings_direction
     fac = E.apply("tex.wave", vector_input(compiler, ref), compiler.input(ref, "Scale", 'VALUE'),
-                  _value(compiler, ref, "Distortion"), _value(compiler, ref, "Detail Scale", 1.0),
+                  _value(compiler, ref, "Detail", 2.0), _value(compiler, ref, "Distortion"),
+                  _value(compiler, ref, "Detail Scale", 1.0),
                   _value(compiler, ref, "Detail Roughness", 0.5), _value(compiler, ref, "Phase Offset"),
-                  wave_type=node.wave_type, direction=direction, profile=node.wave_profile,
-                  detail=constant_input(compiler, ref, "Detail", 2.0))
+                  wave_type=node.wave_type, direction=direction, profile=node.wave_profile)
     return fac if out.identifier == "Fac" else E.as_color(fac)
 
 
