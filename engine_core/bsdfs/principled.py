@@ -215,19 +215,12 @@ def prepare(materials, row, ns, wo, front, active, ng=None, values=None, nd=None
             rec.smooth[mapped] = _local(_Frame(s[mapped], t[mapped], ns[mapped]), smooth[mapped])
             rec.bump_correction = take(m.bump_correction, row)
     if nd is not None and DIFFUSE in rec.active:
-        split = np.any(nd != ns, axis=1)
-        if split.any():
-            rec.nd = np.zeros((len(ns), 3))
-            rec.nd[:, 2] = 1.0
-            rec.nd[split] = _local(_Frame(s[split], t[split], ns[split]), nd[split])
+        rec.nd = _lobe_normal(nd, ns, s, t)
     cos_o = np.clip(rec.wo[:, 2], 0.0, 1.0)
     cos_coat = cos_o
     if nc is not None and COAT in rec.active:
-        split = np.any(nc != ns, axis=1)
-        if split.any():
-            rec.nc = np.zeros((len(ns), 3))
-            rec.nc[:, 2] = 1.0
-            rec.nc[split] = _local(_Frame(s[split], t[split], ns[split]), nc[split])
+        rec.nc = _lobe_normal(nc, ns, s, t)
+        if rec.nc is not None:
             cos_coat = np.clip(dot(rec.wo, rec.nc), 0.0, 1.0)
     weight = np.zeros((len(row), len(LOBES)))
     spec_albedo = coat_albedo = sheen_below = None
@@ -281,6 +274,18 @@ def prepare(materials, row, ns, wo, front, active, ng=None, values=None, nd=None
     total = weight.sum(axis=1, keepdims=True)
     rec.p = np.where(total > 0.0, weight / np.where(total > 0.0, total, 1.0), 0.0)
     return rec
+
+
+def _lobe_normal(n_lobe, ns, s, t):
+    """A lobe's own world normal n_lobe (N, 3) in the local frame (s, t, ns): exactly (0, 0, 1) on the rows where
+    it is ns; None when it is ns on every row (the lobe then needs no frame of its own)."""
+    split = np.any(n_lobe != ns, axis=1)
+    if not split.any():
+        return None
+    local = np.zeros((len(ns), 3))
+    local[:, 2] = 1.0
+    local[split] = _local(_Frame(s[split], t[split], ns[split]), n_lobe[split])
+    return local
 
 
 def _reflection_F(rec, j, c, rows=slice(None)):

@@ -4,6 +4,16 @@ import numpy as np
 from engine_core import Camera, Materials, Scene
 
 
+def mixed_material(**kw):
+    """One Materials row with diffuse, specular, metal and glass lobes (the mixed-lobe material of the BSDF tests);
+    keyword arguments replace its fields."""
+    base = dict(albedo=[[0.5, 0.4, 0.3]], emission=[[0, 0, 0]], specular_tint=[[1, 1, 1]], specular_alpha=[0.2],
+                specular_eta=[1.5], metal_f0=[[0.3, 0.3, 0.3]], metal_f90=[[1, 1, 1]], metal_alpha=[0.3],
+                glass_tint=[[0.4, 0.4, 0.4]], glass_alpha=[0.25], glass_eta=[1.5])
+    base.update(kw)
+    return Materials(**base)
+
+
 def uv_sphere(radius=1.0, center=(0.0, 0.0, 0.0), n_u=48, n_v=24):
     """(V, 3) positions and (T, 3) triangles of a UV sphere (pole triangles are degenerate and get dropped)."""
     theta = np.linspace(0.0, np.pi, n_v + 1)

@@ -7,17 +7,13 @@ from engine_core import Materials, RenderSettings, Scene, render
 from engine_core.bsdfs import principled
 from engine_core.sampling import rng
 
-from analytic_scenes import furnace_scene, look_at_camera
+from analytic_scenes import furnace_scene, look_at_camera, mixed_material
 
 FURNACE_CAMERA = dict(eye=(0, -4, 0), target=(0, 0, 0), half_width=0.3, size=(24, 24))
 
 
 def _material(**kw):
-    base = dict(albedo=[[0.5, 0.4, 0.3]], emission=[[0, 0, 0]], specular_tint=[[1, 1, 1]], specular_alpha=[0.2],
-                specular_eta=[1.5], metal_f0=[[0.3, 0.3, 0.3]], metal_f90=[[1, 1, 1]], metal_alpha=[0.3],
-                glass_tint=[[0.4, 0.4, 0.4]], glass_alpha=[0.25], glass_eta=[1.5])
-    base.update(kw)
-    return Materials(**base)
+    return mixed_material(**kw)
 
 
 def _record(mat, n, wo, front=True):

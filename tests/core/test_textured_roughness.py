@@ -7,20 +7,17 @@ import numpy as np
 import pytest
 
 from chi2 import chi2_directions, chi2_quantile
-from engine_core import Materials
 from engine_core.bsdfs import principled
 from engine_core.sampling import rng
+
+from analytic_scenes import mixed_material
 
 N = 1_000_000
 WO = (0.6, 0.0, 0.8)
 
 
 def _material(**kw):
-    base = dict(albedo=[[0.5, 0.4, 0.3]], emission=[[0, 0, 0]], specular_tint=[[1, 1, 1]], specular_alpha=[0.2],
-                specular_eta=[1.5], metal_f0=[[0.3, 0.3, 0.3]], metal_f90=[[1, 1, 1]], metal_alpha=[0.3],
-                glass_tint=[[0.4, 0.4, 0.4]], glass_alpha=[0.25], glass_eta=[1.5])
-    base.update(kw)
-    return Materials(**base)
+    return mixed_material(**kw)
 
 
 def _record(mat, n, values=None):
