@@ -6,7 +6,7 @@ Std Error and Sample Count. Names and channel ids follow Cycles so existing comp
 """
 from dataclasses import dataclass
 
-from ..engine_core.integrators.passes import bounce_pass_names
+from ..engine_core import bounce_pass_names
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,7 @@ def enabled_passes(b_view_layer):
 
 def core_request(specs):
     """(aov names, bounce pass count) for the core's RenderSettings."""
-    from ..engine_core.integrators.passes import AOV_CHANNELS
+    from ..engine_core import AOV_CHANNELS
     aovs = tuple(p.name for p in specs if p.name in AOV_CHANNELS)
     bounces = sum(1 for p in specs if p.name.startswith("Bounce "))
     return aovs, bounces

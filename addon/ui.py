@@ -32,6 +32,18 @@ class KajiyaButtonsPanel:
         layout.use_property_decorate = False
         return layout
 
+    @staticmethod
+    def aligned(layout, settings, *names, active=True, **texts):
+        """An aligned column of ``settings``' properties ``names`` (a name's label replaced by texts[name])."""
+        col = layout.column(align=True)
+        col.active = active
+        for name in names:
+            if name in texts:
+                col.prop(settings, name, text=texts[name])
+            else:
+                col.prop(settings, name)
+        return col
+
 
 class KAJIYA_RENDER_PT_sampling(KajiyaButtonsPanel, bpy.types.Panel):
     bl_label = "Sampling"
@@ -43,10 +55,8 @@ class KAJIYA_RENDER_PT_sampling(KajiyaButtonsPanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.split_layout()
         settings = context.scene.kajiya
-        col = layout.column(align=True)
-        col.prop(settings, "samples", text="Max Samples" if settings.use_adaptive_sampling else "Samples")
-        col.prop(settings, "time_limit")
-        col.prop(settings, "noise_threshold")
+        self.aligned(layout, settings, "samples", "time_limit", "noise_threshold",
+                     samples="Max Samples" if settings.use_adaptive_sampling else "Samples")
         layout.prop(settings, "seed")
         layout.prop(settings, "sampling_pattern")
         layout.prop(settings, "light_samples")
@@ -60,12 +70,9 @@ class KAJIYA_RENDER_PT_sampling_adaptive(KajiyaButtonsPanel, bpy.types.Panel):
         self.layout.prop(context.scene.kajiya, "use_adaptive_sampling", text="")
 
     def draw(self, context):
-        layout = self.split_layout()
         settings = context.scene.kajiya
-        col = layout.column(align=True)
-        col.active = settings.use_adaptive_sampling
-        col.prop(settings, "adaptive_threshold")
-        col.prop(settings, "adaptive_min_samples")
+        self.aligned(self.split_layout(), settings, "adaptive_threshold", "adaptive_min_samples",
+                     active=settings.use_adaptive_sampling)
 
 
 class KAJIYA_RENDER_PT_light_paths(KajiyaButtonsPanel, bpy.types.Panel):
@@ -75,9 +82,7 @@ class KAJIYA_RENDER_PT_light_paths(KajiyaButtonsPanel, bpy.types.Panel):
         layout = self.split_layout()
         layout.prop(context.scene.kajiya, "estimator")
         layout.prop(context.scene.kajiya, "max_bounces", text="Total")
-        col = layout.column(align=True)
-        col.prop(context.scene.kajiya, "sample_clamp_direct")
-        col.prop(context.scene.kajiya, "sample_clamp_indirect")
+        self.aligned(layout, context.scene.kajiya, "sample_clamp_direct", "sample_clamp_indirect")
 
 
 class KAJIYA_VIEWLAYER_PT_passes(KajiyaButtonsPanel, bpy.types.Panel):
@@ -100,6 +105,13 @@ class KAJIYA_VIEWLAYER_PT_passes(KajiyaButtonsPanel, bpy.types.Panel):
         col.prop(settings, "use_denoising_data")
         col.prop(settings, "use_pass_std_error")
         col.prop(settings, "use_pass_sample_count")
+
+
+# the (min, max) property pairs a panorama type draws: (property prefix, label)
+_PANORAMA_RANGES = {
+    'EQUIRECTANGULAR': (("latitude", "Latitude"), ("longitude", "Longitude")),
+    'CENTRAL_CYLINDRICAL': (("central_cylindrical_range_v", "Height"), ("central_cylindrical_range_u", "Longitude")),
+}
 
 
 class KAJIYA_DATA_PT_panorama(bpy.types.Panel):
@@ -129,24 +141,15 @@ class KAJIYA_DATA_PT_panorama(bpy.types.Panel):
         elif kind == 'FISHEYE_EQUISOLID':
             col.prop(cam, "fisheye_lens", text="Lens")
             col.prop(cam, "fisheye_fov")
-        elif kind == 'EQUIRECTANGULAR':
-            sub = col.column(align=True)
-            sub.prop(cam, "latitude_min", text="Latitude Min")
-            sub.prop(cam, "latitude_max", text="Max")
-            sub = col.column(align=True)
-            sub.prop(cam, "longitude_min", text="Longitude Min")
-            sub.prop(cam, "longitude_max", text="Max")
         elif kind == 'FISHEYE_LENS_POLYNOMIAL':
             col.prop(cam, "fisheye_fov")
             for i in range(5):
                 col.prop(cam, f"fisheye_polynomial_k{i}", text=f"K{i}")
-        elif kind == 'CENTRAL_CYLINDRICAL':
+        for prefix, label in _PANORAMA_RANGES.get(kind, ()):
             sub = col.column(align=True)
-            sub.prop(cam, "central_cylindrical_range_v_min", text="Height Min")
-            sub.prop(cam, "central_cylindrical_range_v_max", text="Max")
-            sub = col.column(align=True)
-            sub.prop(cam, "central_cylindrical_range_u_min", text="Longitude Min")
-            sub.prop(cam, "central_cylindrical_range_u_max", text="Max")
+            sub.prop(cam, f"{prefix}_min", text=f"{label} Min")
+            sub.prop(cam, f"{prefix}_max", text="Max")
+        if kind == 'CENTRAL_CYLINDRICAL':
             col.prop(cam, "central_cylindrical_radius", text="Cylinder Radius")
 
 

@@ -3,9 +3,40 @@
 It never imports bpy or mathutils (a test enforces it): it takes plain arrays (scene.Scene, scene.Camera) and
 returns NumPy buffers (film.Film). Import ranks, one direction only:
 records -> sampling -> geometry/accel -> bsdfs/lights/camera -> integrators -> film -> adaptive -> render.
-"""
-from .film import Film
-from .render import RenderSettings, RenderStats, render
-from .scene import Camera, Materials, Scene
 
-__all__ = ["Camera", "Film", "Materials", "RenderSettings", "RenderStats", "Scene", "render"]
+The public API is ``__all__`` below: the only names the add-on imports (tests/core/test_import_wall.py fails on an
+``addon/`` import of anything deeper), so modules under engine_core/ may move without touching the add-on.
+
+    scene, in world space    Scene, Camera, Materials, Instances, PANORAMAS (camera projections by Blender's name)
+    lights                   blender_light (one light from Blender's type, power and matrix), LightSet,
+                             LIGHT_KINDS, build_world (the world light)
+    render                   render, RenderSettings, RenderStats, Film
+    pass names               AOV_CHANNELS (first-hit passes and their channels), bounce_pass_names
+    shader nodes             expr, compile_program, Image, TiledImage, LIGHT_PATH_OUTPUTS, hash_uint
+    colour                   LUMINANCE (the Rec.709 weights every "how bright" in the core uses)
+
+Everything a Scene holds is in world space; ``render.prepare`` rebases geometry and lights to the camera (the
+accelerator's origin) in float64 before any float32 cast. ``expr`` is a namespace, not one function: the node
+expression builder's vocabulary (apply, const, is_const, mul, add, channel, as_color, ...), which the add-on's node
+handlers spell ``E.apply(...)``; re-exporting its dozen helpers one by one would crowd this list with names that
+mean something only inside a node tree.
+"""
+from .camera import PANORAMAS
+from .film import Film
+from .integrators.passes import AOV_CHANNELS, bounce_pass_names
+from .lights.light_set import KIND_NAMES as LIGHT_KINDS, LightSet, blender_light
+from .lights.world import build_world
+from .nodes import compile_program, expr
+from .nodes.hashes import hash_uint
+from .nodes.inputs import LIGHT_PATH_OUTPUTS
+from .nodes.textures import Image, TiledImage
+from .render import RenderSettings, RenderStats, render
+from .scene import Camera, Instances, Materials, Scene
+from .vec import LUMINANCE
+
+__all__ = [
+    "AOV_CHANNELS", "Camera", "Film", "Image", "Instances", "LIGHT_KINDS", "LIGHT_PATH_OUTPUTS", "LUMINANCE",
+    "LightSet",
+    "Materials", "PANORAMAS", "RenderSettings", "RenderStats", "Scene", "TiledImage", "blender_light",
+    "bounce_pass_names", "build_world", "compile_program", "expr", "hash_uint", "render",
+]

@@ -40,7 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])   # Rec. 709 weights: Blender's default working space
+from .vec import LUMINANCE
+
 DARK_FLOOR = 0.5          # fraction of the image's mean luminance below which relative error is measured in absolute
 MIN_WAVE = 4096           # paths: smaller rounds go in one wave (a wave's fixed cost is a few ms of NumPy calls)
 BARRIER = "barrier"       # yielded by the planner: accumulate every pending wave before asking for more

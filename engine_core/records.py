@@ -1,13 +1,40 @@
-"""Records of arrays whose first axis is the ray count N (never one object per ray)."""
-from dataclasses import dataclass
+"""Records of arrays whose first axis is the ray count N (never one object per ray).
+
+Every record is a dataclass deriving from Record: ``take(idx)`` keeps the rows ``idx`` (an index array or a mask) of
+each array field at once, so a stage compacts a whole record, never its arrays one by one.
+"""
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from .vec import take
 
 
+def take_rows(value, idx):
+    """The rows ``idx`` of one field: arrays along their first axis, dicts of arrays key by key, a nested Record by
+    its own ``take``; None and per-record constants (ints, tuples) as they are."""
+    if isinstance(value, np.ndarray):
+        return take(value, idx)
+    if isinstance(value, Record):
+        return value.take(idx)
+    if isinstance(value, dict):
+        return {k: take_rows(v, idx) for k, v in value.items()}
+    return value
+
+
+class Record:
+    """A record of arrays whose first axis is the row (a ray, a path, a vertex)."""
+
+    def take(self, idx):
+        """The record of the rows ``idx`` (every array field compacted together; other fields shared)."""
+        out = object.__new__(type(self))
+        for f in fields(self):
+            object.__setattr__(out, f.name, take_rows(getattr(self, f.name), idx))
+        return out
+
+
 @dataclass
-class Hits:
+class Hits(Record):
     """Result of a closest-hit query."""
     t: np.ndarray     # (N,) float32, ray parameter of the hit (meters when |d| = 1); undefined on a miss
     prim: np.ndarray  # (N,) int64, Embree primitive id, -1 on a miss
@@ -23,13 +50,9 @@ class Hits:
     def hit(self):
         return self.prim >= 0
 
-    def take(self, idx):
-        """The rows ``idx`` (a mask or index array) as a new Hits."""
-        return Hits(t=take(self.t, idx), prim=take(self.prim, idx), u=take(self.u, idx), v=take(self.v, idx))
-
 
 @dataclass
-class SurfaceInteraction:
+class SurfaceInteraction(Record):
     """A path vertex on a surface, in the accelerator's rebased frame."""
     p: np.ndarray         # (N, 3) float64, hit point from barycentrics
     p_error: np.ndarray   # (N, 3) float64, conservative bound on |p - p_exact| per component
@@ -46,9 +69,3 @@ class SurfaceInteraction:
     footprint: np.ndarray = None  # (N,) float64 m, the ray cone's width at the hit (Cycles' compact dP), or None
     ray_state: dict = None        # what the ray is, for the Light Path node (integrators/ray_state.py), or None
 
-    def take(self, idx):
-        def part(value):
-            if isinstance(value, dict):
-                return {k: take(v, idx) for k, v in value.items()}
-            return None if value is None else take(value, idx)
-        return SurfaceInteraction(**{name: part(value) for name, value in self.__dict__.items()})

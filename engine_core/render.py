@@ -12,6 +12,7 @@ import dataclasses
 import time
 from concurrent.futures import wait, FIRST_COMPLETED
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -22,7 +23,8 @@ from .camera import camera_rays, camera_sample, ray_cones
 from .film import Film
 from .bsdfs import principled
 from .integrators.passes import PassRequest, bounce_pass_names
-from .integrators.path import STRATIFIED_DIMS, PathSettings, SceneData, radiance
+from .integrators import shading
+from .integrators.path import STRATIFIED_DIMS, radiance
 from .lights import mesh_emitters, selection
 from .lights import world as world_light
 from .lights.light_set import LightSet
@@ -89,6 +91,52 @@ class RenderStats:
     adaptive_converged: bool = False  # adaptive sampling ended because every pixel met its threshold
 
 
+@dataclass
+class PreparedScene:
+    """A Scene prepared for tracing (``prepare``): the accelerator, the light table and the per-triangle and
+    per-material arrays, every position in the accelerator's frame. The integrator's stages read it as ``scene``."""
+    accel: object                # accel.Accel
+    lights: object               # lights.selection.LightTable (emissive triangles, Blender lights, world)
+    material_idx: np.ndarray     # (T,) int64 material row per scene triangle
+    materials: object            # scene.Materials (lobe weights and parameters per row)
+    active_lobes: tuple          # lobe kinds any used material has (principled.active_lobes): the others are pruned
+    corner_normals: np.ndarray = None  # (T', 3, 3) per accelerator primitive, or None (flat shading)
+    object_index: np.ndarray = None    # (T,) object pass index per scene triangle, or None
+    uvs: np.ndarray = None             # (T, 3, 2) UV per scene triangle corner, or None
+    attributes: dict = None            # name -> (T, 3, k) per-corner attributes the shader programs read
+    instances: object = None           # scene.Instances the shader programs read (object space, Object Info)
+    camera: object = None              # scene.Camera, for Texture Coordinate > Camera and Window
+
+    @property
+    def emission(self):
+        return self.materials.emission
+
+    @cached_property
+    def lambertian(self):
+        """(M,) bool: materials whose only lobe is Lambert's (shading.lambertian_materials), computed once."""
+        return shading.lambertian_materials(self.materials)
+
+    @property
+    def world(self):
+        return self.lights.world
+
+    @cached_property
+    def uses_footprint(self):
+        """Whether a shader program reads the rays' footprints (a Bump node): only then are ray cones traced."""
+        return any(p is not None and "bump" in p.ops for p in self.materials.programs or [])
+
+    @cached_property
+    def uses_light_path(self):
+        """Whether a shader program reads the rays' kind and depth (a Light Path node): only then are they kept."""
+        programs = self.materials.programs or []
+        return any(p is not None and "input.light_path" in p.all_ops for p in programs)
+
+    @cached_property
+    def textured(self):
+        """(M,) bool: materials with a shader program (per-hit values), computed once."""
+        return self.materials.textured
+
+
 def prepare(scene, camera, prune=True):
     """Build the accelerator (camera-relative) and the arrays the estimator reads."""
     accel = Accel(scene.positions, scene.triangles, origin=camera.position)
@@ -99,10 +147,11 @@ def prepare(scene, camera, prune=True):
                                            scene.normals[accel.tri_idx])
     world = scene.world if scene.world is not None else world_light.build_world(scene.world_radiance)
     lights = scene.lights if scene.lights is not None else LightSet.empty()
+    lights = dataclasses.replace(lights, position=lights.position - accel.origin)   # world -> the BVH's frame
     table = selection.build(emitters, lights, world, scene_radius=_scene_radius(accel))
     used = np.flatnonzero(np.bincount(scene.material_idx)) if len(scene.material_idx) else np.zeros(0, np.int64)
     accel.finish()                   # the BVH, built meanwhile: before any worker traces (or forks)
-    return SceneData(accel=accel, lights=table, material_idx=scene.material_idx, materials=scene.materials,
+    return PreparedScene(accel=accel, lights=table, material_idx=scene.material_idx, materials=scene.materials,
                      active_lobes=principled.active_lobes(scene.materials, used, prune),
                      corner_normals=normals, object_index=scene.object_index, uvs=scene.uvs,
                      attributes=scene.attributes, instances=scene.instances, camera=camera)
@@ -149,7 +198,7 @@ class NonFiniteSample(FloatingPointError):
     """Raised by the NaN firewall in debug mode (RenderSettings.debug_nan) at the first non-finite sample."""
 
 
-def trace_wave(data, camera, settings, wave):
+def trace_wave(prepared, camera, settings, wave):
     """Trace the samples of ``wave`` (adaptive.Wave: a run of consecutive sample indices per pixel).
 
     Returns a WaveResult of per-pixel sums in the order of wave.pixels: L and L² (float64), valid sample counts,
@@ -164,14 +213,10 @@ def trace_wave(data, camera, settings, wave):
                       batches=settings.error_batches)
     keys = sampler.keys(settings.seed, pixel, sample)
     u_camera = camera_sample(sampler, keys, camera)
-    o, d, t_max, inside = camera_rays(camera, pixel, u_camera, data.accel.origin)
-    cones = ray_cones(camera, pixel, u_camera) if data.uses_footprint else None
-    path_settings = PathSettings(max_bounces=settings.max_bounces, rr_depth=settings.rr_depth,
-                                 use_nee=settings.use_nee, estimator=settings.estimator, sampler=sampler,
-                                 light_samples=max(1, settings.light_samples), prune=settings.prune,
-                                 strategy=settings.strategy)
-    request = _pass_request(settings, camera, data.accel.origin)
-    acc = radiance(data, o, d, t_max, keys, path_settings, request, cones)
+    o, d, t_max, inside = camera_rays(camera, pixel, u_camera, prepared.accel.origin)
+    cones = ray_cones(camera, pixel, u_camera) if prepared.uses_footprint else None
+    request = _pass_request(settings, camera, prepared.accel.origin)
+    acc = radiance(prepared, o, d, t_max, keys, settings, request, cones, sampler)
     if inside is not None and not inside.all():      # outside a fisheye's image circle: black and opaque (Cycles)
         _drop_rows(acc, ~inside)
         acc.alpha[~inside] = 1.0
@@ -255,9 +300,9 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     if (settings.noise_threshold > 0 or settings.use_adaptive) and settings.error_batches < 2:
         # a halting rule needs an honest error: two independently scrambled batches (see Film.std_error)
         settings = dataclasses.replace(settings, error_batches=2)
-    data = prepare(scene, camera, settings.prune)
+    prepared = prepare(scene, camera, settings.prune)
     film = Film(camera.width, camera.height, batches=settings.error_batches)
-    accel = data.accel
+    accel = prepared.accel
     stats = RenderStats(triangles_dropped=accel.n_dropped, triangles_nonfinite=accel.n_nonfinite,
                         triangles_far=accel.n_far, triangles_outliers=accel.n_outliers,
                         far_extent=accel.far_extent, scene_extent=accel.scene_extent,
@@ -267,7 +312,7 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     checked = None                   # (samples_min, adaptive round) at the last noise check
     pending = []                     # futures in submission order
     forked = [0, 0.0, 0]             # Embree counters reported by forked workers
-    with workers.Pool(settings.workers, max(1, settings.threads), trace_wave, data, camera, settings) as pool:
+    with workers.Pool(settings.workers, max(1, settings.threads), trace_wave, prepared, camera, settings) as pool:
         exhausted = at_barrier = False
         while True:
             stop = should_stop is not None and should_stop()
@@ -311,8 +356,8 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     _fill_sample_stats(stats, film, planner)
     if film.batches > 1 and film.samples_min >= film.batches:
         stats.relative_error = film.relative_error()[0]
-    stats.rays, stats.embree_seconds = data.accel.rays + forked[0], data.accel.seconds + forked[1]
-    stats.bad_rays = data.accel.bad_rays + forked[2]
+    stats.rays, stats.embree_seconds = prepared.accel.rays + forked[0], prepared.accel.seconds + forked[1]
+    stats.bad_rays = prepared.accel.bad_rays + forked[2]
     stats.seconds = time.perf_counter() - start
     if on_progress is not None:
         on_progress(film, _fraction(stats, settings, planner), stats)

@@ -194,7 +194,7 @@ class Scene:
     materials: Materials
     world_radiance: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (3,) float64 background radiance
     normals: np.ndarray = None  # (T, 3, 3) float32/64 world-space corner normals per triangle, or None (flat)
-    lights: object = None       # lights.light_set.LightSet of Blender lights (rebased to the camera), or None
+    lights: object = None       # lights.light_set.LightSet of Blender lights in world space (prepare rebases), or None
     world: object = None        # lights.world.World (e.g. an environment image); None: constant world_radiance
     object_index: np.ndarray = None  # (T,) Blender's object pass index per triangle (Object Index pass)
     uvs: np.ndarray = None           # (T, 3, 2) active UV map per triangle corner, or None

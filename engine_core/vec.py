@@ -2,6 +2,10 @@
 indexing of 2-D arrays: ``take`` gathers rows 2-3x faster by np.take / np.compress)."""
 import numpy as np
 
+# Rec.709 luminance weights (Blender's default working space): the one definition of "how bright" the core uses to
+# pick lights, lobes and cells, and to rank pixels (any positive weights would keep the estimators unbiased).
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+
 
 def dot(a, b):
     """Row-wise dot product of (N, 3) arrays: (N,)."""

@@ -18,7 +18,7 @@ import sys
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 KINDS = ("AUTO", "THREADS", "PROCESSES")
-_SHARED = None          # (function, data, camera, settings), set before the fork and inherited by the workers
+_SHARED = None          # (function, prepared, camera, settings), set before the fork and inherited by the workers
 
 
 def resolve(kind, n):
@@ -49,16 +49,16 @@ def fork_is_safe():
 
 
 class Pool:
-    """``submit(wave)`` runs ``function(data, camera, settings, wave)`` on one of ``n`` workers; a future."""
+    """``submit(wave)`` runs ``function(prepared, camera, settings, wave)`` on one of ``n`` workers; a future."""
 
-    def __init__(self, kind, n, function, data, camera, settings):
+    def __init__(self, kind, n, function, prepared, camera, settings):
         self.kind = resolve(kind, n)
-        self._args = (function, data, camera, settings)
+        self._args = (function, prepared, camera, settings)
         if self.kind == "PROCESSES":
             global _SHARED
             _SHARED = self._args
             self._pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("fork"))
-            # fork every worker now, while _SHARED holds this render's data
+            # fork every worker now, while _SHARED holds this render's prepared
             for f in [self._pool.submit(_ready) for _ in range(n)]:
                 f.result()
         else:
@@ -67,8 +67,8 @@ class Pool:
     def submit(self, wave):
         if self.kind == "PROCESSES":
             return self._pool.submit(_run_forked, wave)
-        function, data, camera, settings = self._args
-        return self._pool.submit(function, data, camera, settings, wave)
+        function, prepared, camera, settings = self._args
+        return self._pool.submit(function, prepared, camera, settings, wave)
 
     def __enter__(self):
         return self
@@ -87,9 +87,9 @@ def _ready():
 def _run_forked(wave):
     """In a forked worker: trace the wave and return its result with this worker's Embree counters for it (the
     parent's accelerator never sees the child's queries)."""
-    function, data, camera, settings = _SHARED
-    accel = data.accel
+    function, prepared, camera, settings = _SHARED
+    accel = prepared.accel
     before = (accel.rays, accel.seconds, accel.bad_rays)
-    result = function(data, camera, settings, wave)
+    result = function(prepared, camera, settings, wave)
     result.counters = (accel.rays - before[0], accel.seconds - before[1], accel.bad_rays - before[2])
     return result

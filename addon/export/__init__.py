@@ -34,7 +34,7 @@ def export_scene(b_depsgraph, width, height, test_break=None, progress=None):
     b_scene = b_depsgraph.scene
     core_camera = camera.export_camera(b_scene, b_depsgraph, width, height)
     core_world = world.export_world(b_scene.world, report)
-    core_lights = lights.export_lights(b_depsgraph, core_camera.position, report)   # camera-relative, as the BVH
+    core_lights = lights.export_lights(b_depsgraph, report)   # world space: the core rebases it
     scene = Scene(positions=geometry.positions, triangles=geometry.triangles,
                   material_idx=geometry.material_idx, materials=table.to_core(), normals=geometry.normals,
                   world_radiance=core_world.radiance, world=core_world, lights=core_lights,

@@ -52,7 +52,7 @@ def _panorama(b_scene, b_cam, width, height):
     height range is divided by its radius. Panorama types Kajiya does not know (a newer Blender's) are an error, not
     a silent other projection.
     """
-    from ...engine_core.camera import PANORAMAS
+    from ...engine_core import PANORAMAS
     b_source = b_cam if hasattr(b_cam, "panorama_type") else getattr(b_cam, "cycles", b_cam)
     kind = str(getattr(b_source, "panorama_type", "FISHEYE_EQUISOLID"))
     if kind not in PANORAMAS:

@@ -1,9 +1,9 @@
 """Light objects of the evaluated depsgraph -> the core's LightSet, in Cycles' units (as blender/light.cpp syncs them).
 
 Blender's power P = color x energy x 2^exposure (x the blackbody color when "Temperature" is on) is converted to
-the quantity Cycles renders with (light_set.le_from_power: I = P / 4pi, L = P / (4 pi^2 r^2), sun L = S / (pi
+the quantity Cycles renders with (engine_core.blender_light: I = P / 4pi, L = P / (4 pi^2 r^2), sun L = S / (pi
 sin^2(angle / 2)), area L = P / (pi A)). Each instance (collection instances, particles) becomes one row with its
-own world matrix. Positions are written relative to ``origin``, the accelerator's rebased frame.
+own world matrix, in world space (the core's prepare() rebases lights to the camera, as it does geometry).
 
 Skipped, with one warning each: power <= 0 (Cycles disables zero-strength lights; negative light is not
 modelled), area lights of zero size, lights whose node tree is not a plain Emission node. Portals emit nothing
@@ -16,9 +16,7 @@ import math
 import numpy as np
 
 from .. import compat
-
-KINDS = {'POINT': 0, 'SPOT': 1, 'SUN': 2, 'AREA': 3}
-SHAPES = {'SQUARE': 0, 'RECTANGLE': 1, 'DISK': 2, 'ELLIPSE': 3}
+from ...engine_core import LIGHT_KINDS, LightSet, blender_light
 
 
 def _node_factor(b_light, report):
@@ -52,17 +50,15 @@ def blender_power(b_light):
     return color * float(b_light.energy) * 2.0 ** float(getattr(b_light, "exposure", 0.0))
 
 
-def _light_row(b_obj, b_light, matrix, origin, report):
+def _light_row(b_obj, b_light, matrix, report):
     """One-row LightSet for a light instance, or None (skipped, with a warning where Blender would render it)."""
-    from ...engine_core.lights import light_set
-
     name = b_obj.name
-    kind = KINDS.get(b_light.type)
-    if kind is None:
+    kind = b_light.type
+    if kind not in LIGHT_KINDS:
         report.warn(f"Light '{name}': type {b_light.type} is not supported: skipped")
         return None
     cycles = getattr(b_light, "cycles", None)
-    if kind == light_set.AREA and cycles is not None and getattr(cycles, "is_portal", False):
+    if kind == 'AREA' and cycles is not None and getattr(cycles, "is_portal", False):
         return None
     factor = _node_factor(b_light, report)
     if factor is None:
@@ -74,42 +70,32 @@ def _light_row(b_obj, b_light, matrix, origin, report):
         return None
     m = np.array(matrix, np.float64)
     normalize = bool(getattr(b_light, "normalize", True))
-    kw = {"name": name}
-    if kind in (light_set.POINT, light_set.SPOT):
-        radius = max(float(b_light.shadow_soft_size), 0.0)   # Cycles: not scaled by the object
-        kw.update(radius=radius, soft_falloff=bool(getattr(b_light, "use_soft_falloff", True)))
-        if kind == light_set.SPOT:
+    kw = {}
+    if kind in ('POINT', 'SPOT'):
+        kw.update(radius=max(float(b_light.shadow_soft_size), 0.0),   # Cycles: not scaled by the object
+                  soft_falloff=bool(getattr(b_light, "use_soft_falloff", True)))
+        if kind == 'SPOT':
             kw.update(spot_size=float(b_light.spot_size), spot_blend=float(b_light.spot_blend))
-        Le = light_set.le_from_power(kind, power, radius=radius, normalize=normalize)
-    elif kind == light_set.SUN:
-        angle = min(max(float(b_light.angle), 0.0), math.pi)
-        kw.update(sun_angle=angle)
-        Le = light_set.le_from_power(kind, power, sun_angle=angle, normalize=normalize)
+    elif kind == 'SUN':
+        kw.update(sun_angle=min(max(float(b_light.angle), 0.0), math.pi))
     else:
-        shape = SHAPES[b_light.shape]
-        kw.update(shape=shape, size=float(b_light.size), size_y=float(b_light.size_y),
+        kw.update(shape=b_light.shape, size=float(b_light.size), size_y=float(b_light.size_y),
                   spread=float(b_light.spread))
-        row = light_set.make_light(kind, np.zeros(3), m, origin, **kw)
-        if not row.area[0] > 0.0:
-            report.warn(f"Light '{name}': area light of zero size emits nothing (as in Cycles): skipped")
-            return None
-        row.Le[0] = light_set.le_from_power(kind, power, area=row.area[0], normalize=normalize)
-        row.power = light_set.estimate_power(row)
-        return row
-    return light_set.make_light(kind, Le, m, origin, **kw)
+    row = blender_light(kind, power, m, normalize=normalize, name=name, **kw)
+    if kind == 'AREA' and not row.area[0] > 0.0:
+        report.warn(f"Light '{name}': area light of zero size emits nothing (as in Cycles): skipped")
+        return None
+    return row
 
 
-def export_lights(b_depsgraph, origin, report):
-    """Every light instance of the evaluated depsgraph as a LightSet (rows in depsgraph order)."""
-    from ...engine_core.lights.light_set import LightSet
-
-    origin = np.asarray(origin, np.float64)
+def export_lights(b_depsgraph, report):
+    """Every light instance of the evaluated depsgraph as a LightSet in world space (rows in depsgraph order)."""
     rows = []
     for inst in b_depsgraph.object_instances:
         b_obj = inst.object
         if b_obj.type != 'LIGHT' or (not inst.is_instance and not inst.show_self):
             continue
-        row = _light_row(b_obj, b_obj.data, inst.matrix_world, origin, report)
+        row = _light_row(b_obj, b_obj.data, inst.matrix_world, report)
         if row is None:
             continue
         row.visible_camera[:] = bool(getattr(b_obj, "visible_camera", True))

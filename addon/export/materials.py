@@ -37,14 +37,12 @@ import math
 
 import numpy as np
 
-from ...engine_core.nodes import compile_program
-from ...engine_core.nodes import expr as E
+from ...engine_core import LUMINANCE, compile_program, expr as E
 from .nodes import Compiler, follow
 from .nodes.textures import ImageCache
 from .nodes.vectors import displacement_bump, vector_displacement
 
 DEFAULT_ALBEDO = (0.8, 0.8, 0.8)
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 _RGB = ("albedo", "emission", "specular_tint", "metal_f0", "metal_f90", "glass_tint", "transparent", "coat",
         "coat_tint", "sheen")
 # scalar parameter -> the lobe weight it is averaged with

@@ -226,7 +226,7 @@ def name_random_id(name):
     """Cycles' random_id of an object that is not an instance: hash_uint2(hash_string(name), 0), hash_string being
     i = 37 i + c over the name's bytes read as C chars (signed: a UTF-8 byte above 127 wraps), uint32 arithmetic.
     (bpy's DepsgraphObjectInstance.random_id is 0 for such objects.)"""
-    from ...engine_core.nodes.hashes import hash_uint
+    from ...engine_core import hash_uint
     h = 0
     for byte in name.encode("utf-8"):
         h = (h * 37 + (byte if byte < 128 else byte + 0xFFFFFF00)) & 0xFFFFFFFF
@@ -237,7 +237,7 @@ def _instances(meshes, proto, world, random_id, color):
     """core Instances of the placements (for Object Info and object-space texture coordinates): one row per
     placement, in the triangles' order. Random is Blender's per-instance random_id read as the unsigned 32-bit
     integer Cycles takes (bpy gives it signed) and scaled to [0, 1]."""
-    from ...engine_core.scene import Instances
+    from ...engine_core import Instances
     n_tri = np.array([len(m.tri) for m in meshes], np.int64)[proto]
     m = np.zeros((len(proto), 4, 4))
     m[:, :3] = world

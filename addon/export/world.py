@@ -19,7 +19,7 @@ LINEAR_SPACES = {"Linear Rec.709", "Linear", "Scene Linear", "Non-Color"}     # 
 
 def export_world(b_world, report):
     """(radiance (3,) float64, image (H, W, 3) float64 or None) for the core's world light."""
-    from ...engine_core.lights.world import build_world
+    from ...engine_core import build_world
 
     if b_world is None:
         return build_world(np.zeros(3))

@@ -12,7 +12,7 @@
     principled.py  a material row's lobes summed (Lambertian diffuse included), one lobe sampled per vertex
 
 Adding a material kind: a lobe module here with eval_f/pdf/sample, its weights and parameters in scene.Materials
-and its stage in principled.py (prepare, _eval_local, sample, active_lobes, _Rows), its share of energy in
+and its stage in principled.py (prepare, _eval_local, sample, active_lobes), its share of energy in
 layering.py if it is a layer, the exporter mapping in addon/export/materials.py, a closed-form or furnace test and a
 chi-square test in tests/core/, and a comparison with Cycles in tests/addon/test_principled_cycles.py.
 """

@@ -30,18 +30,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..sampling.warps import INV_PI, orthonormal_basis, sample_cosine_hemisphere
-from ..vec import dot, take
+from ..records import Record
+from ..vec import LUMINANCE, dot, take
 from . import conductor, dielectric, layering, sheen
 from .fresnel import fresnel_dielectric
 
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 LOBES = ("diffuse", "specular", "metal", "glass", "transparent", "coat", "sheen")
 DIFFUSE, SPECULAR, METAL, GLASS, TRANSPARENT, COAT, SHEEN = range(7)
 REFLECTION = (SPECULAR, METAL, COAT)    # the GGX reflection lobes: conductor.sample's shape, each its own Fresnel
 
 
 @dataclass
-class BSDFRecord:
+class BSDFRecord(Record):
     """Per-vertex lobe weights, parameters and frame (rows = path vertices)."""
     s: np.ndarray            # (N, 3) tangent
     t: np.ndarray            # (N, 3) bitangent
@@ -81,12 +81,6 @@ class BSDFRecord:
                              #   None: the diffuse lobe is on n at every row
     nc: np.ndarray = None    # (N, 3) local normal of the coat lobe where it differs from n (the Principled BSDF's
                              #   Coat Normal); exactly (0, 0, 1) elsewhere; None: the coat is on n at every row
-
-    def take(self, idx):
-        """The record of the rows ``idx``."""
-        kw = {name: (take(value, idx) if isinstance(value, np.ndarray) else value)
-              for name, value in self.__dict__.items()}
-        return BSDFRecord(**kw)
 
     @property
     def side_normal(self):
@@ -514,7 +508,7 @@ def sample(rec, u_lobe, u):
         pdf_out[d_rows] = np.where(up, wi[d_rows, 2] * INV_PI, 0.0)
     rough_rows = np.flatnonzero(~is_delta & ~absorbed & ~only_diffuse)
     if len(rough_rows):
-        sub = _Rows(rec, rough_rows)
+        sub = rec.take(rough_rows)
         f, pdf = _eval_local(sub, wo[rough_rows], wi[rough_rows])
         ok = pdf > 0.0
         cos_i = np.abs(wi[rough_rows, 2])
@@ -544,16 +538,3 @@ def _sample_diffuse(rec, u):
     pdf = np.where(up, wi[:, 2] * INV_PI, 0.0)
     rec.sampled_lobe = np.where(rec.p[:, DIFFUSE] > 0.0, DIFFUSE, -1)
     return _world(rec, wi), weight, pdf, np.zeros(len(wi), bool)
-
-
-class _Rows:
-    """A BSDFRecord restricted to some rows (for evaluation only)."""
-
-    def __init__(self, rec, rows):
-        for name in ("diffuse", "spec", "spec_alpha", "spec_eta", "spec_scale", "metal_f0", "metal_f90",
-                     "metal_alpha", "metal_scale", "glass", "glass_scale", "coat", "coat_alpha", "coat_eta",
-                     "coat_scale", "sheen", "sheen_a", "sheen_b",
-                     "glass_alpha", "glass_eta", "p", "flip", "nd", "nc", "smooth", "bump_correction"):
-            value = getattr(rec, name)
-            setattr(self, name, None if value is None else take(value, rows))
-        self.active = rec.active

@@ -1,5 +1,5 @@
 """What a path's rays are, for the Light Path node: Cycles' path flags and bounce counters (kernel/integrator/
-path_state.h, path_state_next), kept only when a shader program reads them (SceneData.uses_light_path).
+path_state.h, path_state_next), kept only when a shader program reads them (render.PreparedScene.uses_light_path).
 
 A state is a dict of (N,) arrays, one row per path (so records' generic ``take`` compacts it):
     flags         bits of nodes.context.RAY_* : what the ray that reached the vertex is

@@ -17,18 +17,20 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from ..vec import LUMINANCE
+
 POINT, SPOT, SUN, AREA = 0, 1, 2, 3                    # kind codes
 KIND_NAMES = ("POINT", "SPOT", "SUN", "AREA")
 SQUARE, RECTANGLE, DISK, ELLIPSE = 0, 1, 2, 3           # area shapes (Blender's AreaLight.shape)
 SHAPE_NAMES = ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE")
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])          # Rec.709 weights, for light selection only
 
 
 @dataclass
 class LightSet:
-    """K lights of every kind, one row each; frames and positions in the accelerator's rebased frame."""
+    """K lights of every kind, one row each: in world space in a Scene, in the accelerator's rebased frame (world -
+    origin) once render.prepare has rebased them."""
     kind: np.ndarray          # (K,) int8 POINT | SPOT | SUN | AREA
-    position: np.ndarray      # (K, 3) float64, world position - origin (meters); unused for the sun
+    position: np.ndarray      # (K, 3) float64, position in meters (world, or world - origin); unused for the sun
     frame: np.ndarray         # (K, 3, 3) float64, columns = unit world directions of the light's local x, y, z;
                               #   light travels along -z (spot axis, sun direction, area normal side)
     local_from_world: np.ndarray  # (K, 3, 3) float64, inverse of the object's 3x3 (with scale): a scaled spot's
@@ -137,6 +139,27 @@ def make_light(kind, Le, world_from_light=np.eye(4), origin=np.zeros(3), radius=
     return one
 
 
+def blender_light(kind, power, world_from_light, normalize=True, name="", **params):
+    """A one-row LightSet in world space from Blender's quantities, with Cycles' Le (module docstring).
+
+    ``kind`` is Blender's Light.type ('POINT' | 'SPOT' | 'SUN' | 'AREA', KIND_NAMES), ``power`` (3,) float64 is
+    P = color x energy x 2^exposure (W; the sun: W/m^2), ``world_from_light`` the (4, 4) world matrix, ``normalize``
+    Blender's "Normalize"; ``params`` are make_light's keywords for that kind (an area light's ``shape`` by
+    Blender's name, SHAPE_NAMES). An area light's Le is taken over its area after the object's scale: a zero-size
+    one gets Le = 0 and area 0 (Cycles renders nothing; the caller decides whether to keep it).
+    """
+    code = KIND_NAMES.index(kind)
+    if code != AREA:
+        Le = le_from_power(code, power, radius=params.get("radius", 0.0), sun_angle=params.get("sun_angle", 0.0),
+                           normalize=normalize)
+        return make_light(code, Le, world_from_light, name=name, **params)
+    params["shape"] = SHAPE_NAMES.index(params.get("shape", "SQUARE"))
+    row = make_light(code, np.zeros(3), world_from_light, name=name, **params)
+    row.Le[0] = le_from_power(code, power, area=row.area[0], normalize=normalize)
+    row.power = estimate_power(row)
+    return row
+
+
 def le_from_power(kind, power_rgb, radius=0.0, sun_angle=0.0, area=1.0, normalize=True):
     """Cycles' Le (3,) from Blender's power P = color x energy (W; the sun: W/m^2), as device_update_lights does."""
     p = np.asarray(power_rgb, np.float64)
@@ -164,15 +187,6 @@ def estimate_power(lights):
     power = np.select([lights.kind == POINT, lights.kind == SPOT, lights.kind == SUN],
                       [point_like, point_like * cone, sun], np.pi * lights.area * lum)
     return np.where(np.isfinite(power) & (power > 0.0), power, 0.0)
-
-
-def selection_pmf(lights, scene_radius=1.0):
-    """(K,) probabilities of picking each light, proportional to power; a sun counts as its irradiance over a disk of
-    radius ``scene_radius`` (the scene's bounding sphere). Zero-power rows get 0; all zeros give all zeros."""
-    weight = np.where(lights.kind == SUN, lights.power * np.pi * scene_radius ** 2, lights.power)
-    weight = np.where(np.isfinite(weight) & (weight > 0.0), weight, 0.0)
-    total = weight.sum()
-    return weight / total if total > 0.0 else weight
 
 
 @dataclass

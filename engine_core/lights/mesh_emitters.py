@@ -23,9 +23,8 @@ import numpy as np
 from ..nodes import HitContext
 from ..records import SurfaceInteraction
 from ..scene import Materials
-from ..vec import dot, normalize, take
+from ..vec import LUMINANCE, dot, normalize, take
 
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])   # Rec.709 weights for the selection only (any positive works)
 CELL_BUDGET = 1 << 18   # program evaluations (points) a table's tabulation may spend: bounds memory and build time
 MAX_GRID = 16           # G for a scene of a few textured triangles
 FLOOR = 0.1             # share of a triangle's mean cell luminance every cell gets (see TexturedCells)

@@ -1,16 +1,24 @@
-"""Every light of a scene behind one interface: which light to sample, and the pdf of every strategy for MIS.
+"""Every light of a scene behind one interface, the LightTable (pbrt's LightSampler and SampleLi in one):
+
+    table.sample(accel, p, u_select, u_point) -> LightSample   next-event estimation: one light point per vertex
+    table.escaped(d)                          -> Escaped       the BSDF strategy's rays that leave the scene
+    table.crossed(o, d, t_surface, camera)    -> Crossed       ... that pass through a Blender light on the way
+    table.emitter_pdf(prim, dist2, n_y, wi, b1, b2)            ... that hit an emissive triangle: its light pdf
+    table.hittable, table.empty
 
 A path vertex draws one light source with probability proportional to its power: the emissive triangles as one
 group (then a triangle by power, mesh_emitters.py), each Blender light (analytic.py), and the world (world.py).
 The solid-angle pdf of a light sample includes that selection probability, so the estimator stays
-f |cos| Li V / pdf with no further bookkeeping, and the BSDF strategy's hits are weighted against the same
-numbers (pdf_emitter_hit, pdf_escape, pdf_light_hit).
+f |cos| Li V / pdf with no further bookkeeping, and the BSDF strategy's radiance comes with the light strategy's
+pdf of the same direction for MIS. The integrator reaches the light modules only through this table.
 """
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from .. import geometry
+from ..records import Record
 from . import analytic, mesh_emitters
 from . import world as world_light
 from .light_set import SUN, LightSample, LightSet
@@ -32,6 +40,93 @@ class LightTable:
     def empty(self):
         return self.cdf[-1] <= 0.0 if len(self.cdf) else True
 
+    @property
+    def has_emitters(self):
+        """Whether any emissive triangle can be light-sampled (the BSDF strategy's hits on them are MIS-weighted)."""
+        return not self.emitters.empty
+
+    @cached_property
+    def hittable(self):
+        """Whether a BSDF ray can cross any Blender light (a point or spot light of some radius, a spread area)."""
+        return len(self.lights) > 0 and bool(analytic.hittable(self.lights).any())
+
+    def sample(self, accel, p, u_select, u_point):
+        """One light sample per shading point p (N, 3): a NEESample (see ``sample`` below)."""
+        ls, source, target = sample(self, accel, p, u_select, u_point)
+        return NEESample(wi=ls.wi, dist=ls.dist, Li=ls.Li, pdf=ls.pdf, is_delta=ls.is_delta, source=source,
+                         target=target)
+
+    def escaped(self, d):
+        """What rays leaving the scene along d (N, 3) float64 see: the world's radiance (None when it is black) and
+        its light pdf, and each sun with an angle (Escaped)."""
+        world = None if self.world.black else world_light.eval_radiance(self.world, d)
+        suns = []
+        if len(self.lights):
+            sun_idx, Le_sun = analytic.escaped_radiance(self.lights, d)           # (S,), (n, S, 3)
+            suns = [(int(s), Le_sun[:, j]) for j, s in enumerate(sun_idx)]
+        return Escaped(self, d, world, suns)
+
+    def crossed(self, o, d, t_surface, camera):
+        """The Blender lights rays o + t d (float64) pass through before t_surface: Crossed (rows, light, Le).
+        Camera rays see the lights visible to the camera, others those with MIS (Cycles)."""
+        mask = self.lights.visible_camera if camera else self.lights.use_mis
+        _, idx, Le = analytic.intersect(self.lights, o, d, t_surface, mask=mask)
+        rows = np.flatnonzero(idx >= 0)
+        return Crossed(rows=rows, light=idx[rows], Le=Le[rows])
+
+    def crossed_pdf(self, light, origin, d):
+        """Light-strategy pdf (N,) of directions d from ``origin`` that reached Blender lights ``light``."""
+        return pdf_light_hit(self, light, origin, d)
+
+    def casts_shadow(self, source):
+        """(N,) bool: whether the light samples of ``source`` (NEESample.source) need a shadow ray: emissive
+        triangles and the world always, Blender lights unless their shadows are off."""
+        casts = np.ones(len(source), bool)
+        light = source >= 0
+        if light.any():
+            casts[light] = self.lights.cast_shadow[source[light]]
+        return casts
+
+    def emitter_pdf(self, prim, dist2, n_y, wi, b1=None, b2=None):
+        """Light-strategy pdf (N,) of BSDF rays that hit emissive triangles ``prim`` (pdf_emitter_hit)."""
+        return pdf_emitter_hit(self, prim, dist2, n_y, wi, b1, b2)
+
+
+@dataclass
+class NEESample(Record):
+    """Next-event estimation's light sample per shading point: the light_set.LightSample fields and where the
+    shadow ray goes."""
+    wi: np.ndarray        # (N, 3) unit direction toward the light
+    dist: np.ndarray      # (N,) distance to the light point, m (inf toward the world and the sun)
+    Li: np.ndarray        # (N, 3) incident radiance, W sr^-1 m^-2 (delta lights: see LightSample)
+    pdf: np.ndarray       # (N,) solid-angle pdf including the light's selection probability (0: no sample)
+    is_delta: np.ndarray  # (N,) bool
+    source: np.ndarray    # (N,) GROUP_MESH, GROUP_WORLD or the Blender light's index
+    target: np.ndarray    # (N, 3) the shadow ray's far end on an emissive triangle (offset off it), NaN otherwise
+
+
+@dataclass
+class Crossed:
+    """Blender lights crossed by rays: the rows that crossed one, which, and its radiance Le (n, 3)."""
+    rows: np.ndarray
+    light: np.ndarray
+    Le: np.ndarray
+
+
+class Escaped:
+    """What escaping rays see: ``world`` (N, 3) radiance or None (a black world), ``suns`` [(light index, Le (N, 3))]
+    of the suns with an angle; the light strategy's pdfs on demand (world_pdf(), sun_pdf(index))."""
+
+    def __init__(self, table, d, world, suns):
+        self.table, self.d, self.world, self.suns = table, d, world, suns
+
+    def world_pdf(self):
+        return pdf_escape(self.table, self.d)
+
+    def sun_pdf(self, index):
+        n = len(self.d)
+        return pdf_light_hit(self.table, np.full(n, index), np.zeros((n, 3)), self.d)
+
 
 def build(emitters, lights, world, scene_radius, world_sampling=True):
     """Selection probabilities proportional to power (any positive choice is unbiased; power keeps noise low).
@@ -48,7 +143,7 @@ def build(emitters, lights, world, scene_radius, world_sampling=True):
     world_power = 0.0
     if world_sampling and world.image is not None and not world.black:
         world_power = 4.0 * np.pi * world.mean_luminance() * np.pi * scene_radius ** 2
-    # a sun's power is its irradiance over the scene's cross-section (light_set.selection_pmf's rule)
+    # a sun's power is its irradiance over the scene's cross-section
     light_w = np.where(lights.kind == SUN, lights.power * np.pi * scene_radius ** 2, lights.power)
     light_w = np.where(np.isfinite(light_w) & (light_w > 0.0), light_w, 0.0)
     total = mesh_power + world_power + float(light_w.sum())

@@ -18,7 +18,8 @@ from functools import cached_property
 
 import numpy as np
 
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+from ..vec import LUMINANCE
+
 _SIN_FLOOR = 1e-12
 
 

@@ -72,26 +72,18 @@ def hsl_to_rgb(hsl):
     return np.stack([(nr - 0.5) * chroma + l, (ng - 0.5) * chroma + l, (nb - 0.5) * chroma + l], axis=-1)
 
 
-@kernel("separate_hsl")
-def separate_hsl(ctx, color):
-    """Separate Color (HSL): Cycles' rgb_to_hsl."""
-    return rgb_to_hsl(color)
+def _converter(convert, label):
+    def node(ctx, color):
+        return convert(color)
+    node.__doc__ = f"{label}: Cycles' {convert.__name__}."
+    return node
 
 
-@kernel("combine_hsl")
-def combine_hsl(ctx, hsl):
-    """Combine Color (HSL): Cycles' hsl_to_rgb."""
-    return hsl_to_rgb(hsl)
-
-
-@kernel("separate_hsv")
-def separate_hsv(ctx, color):
-    return rgb_to_hsv(color)
-
-
-@kernel("combine_hsv")
-def combine_hsv(ctx, hsv):
-    return hsv_to_rgb(hsv)
+for _op, _convert, _label in (("separate_hsl", rgb_to_hsl, "Separate Color (HSL)"),
+                              ("combine_hsl", hsl_to_rgb, "Combine Color (HSL)"),
+                              ("separate_hsv", rgb_to_hsv, "Separate Color (HSV)"),
+                              ("combine_hsv", hsv_to_rgb, "Combine Color (HSV)")):
+    kernel(_op)(_converter(_convert, _label))
 
 
 # --- Mix (svm_mix.h) --------------------------------------------------------------------------------------------

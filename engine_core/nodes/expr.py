@@ -12,6 +12,8 @@ which read the hit, are never folded).
 """
 import numpy as np
 
+from ..vec import LUMINANCE
+
 KERNELS = {}        # op name -> (function, reads_hit)
 
 
@@ -98,7 +100,6 @@ def _float_to_color(ctx, x):
     return np.repeat(x[..., None], 3, axis=-1)
 
 
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
 @kernel("color_to_float")

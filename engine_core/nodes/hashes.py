@@ -19,31 +19,27 @@ def _rot(x, k):
     return (x << U32(k)) | (x >> U32(32 - k))
 
 
+# Bob Jenkins' lookup3 rounds as Cycles writes them (util/hash.h final and mix), as tables of (x, y, z, k):
+# final: x = (x ^ y) - rot(y, k); mix: x = (x - z) ^ rot(z, k), then z = z + y.
+_FINAL = (("c", "b", 14), ("a", "c", 11), ("b", "a", 25), ("c", "b", 16), ("a", "c", 4), ("b", "a", 14),
+          ("c", "b", 24))
+_MIX = (("a", "c", "b", 4), ("b", "a", "c", 6), ("c", "b", "a", 8), ("a", "c", "b", 16), ("b", "a", "c", 19),
+        ("c", "b", "a", 4))
+
+
 def _final(a, b, c):
-    c = (c ^ b) - _rot(b, 14)
-    a = (a ^ c) - _rot(c, 11)
-    b = (b ^ a) - _rot(a, 25)
-    c = (c ^ b) - _rot(b, 16)
-    a = (a ^ c) - _rot(c, 4)
-    b = (b ^ a) - _rot(a, 14)
-    c = (c ^ b) - _rot(b, 24)
-    return c
+    r = {"a": a, "b": b, "c": c}
+    for x, y, k in _FINAL:
+        r[x] = (r[x] ^ r[y]) - _rot(r[y], k)
+    return r["c"]
 
 
 def _mix(a, b, c):
-    a = (a - c) ^ _rot(c, 4)
-    c = c + b
-    b = (b - a) ^ _rot(a, 6)
-    a = a + c
-    c = (c - b) ^ _rot(b, 8)
-    b = b + a
-    a = (a - c) ^ _rot(c, 16)
-    c = c + b
-    b = (b - a) ^ _rot(a, 19)
-    a = a + c
-    c = (c - b) ^ _rot(b, 4)
-    b = b + a
-    return a, b, c
+    r = {"a": a, "b": b, "c": c}
+    for x, z, y, k in _MIX:
+        r[x] = (r[x] - r[z]) ^ _rot(r[z], k)
+        r[z] = r[z] + r[y]
+    return r["a"], r["b"], r["c"]
 
 
 def hash_uint(*keys):

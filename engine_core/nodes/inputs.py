@@ -9,29 +9,16 @@ from .context import (RAY_CAMERA, RAY_DIFFUSE, RAY_GLOSSY, RAY_REFLECT, RAY_SHAD
 from .expr import kernel
 
 
-@kernel("input.position", reads_hit=True)
-def position(ctx):
-    return ctx.position
+def _hit_field(name):
+    def read(ctx):
+        return getattr(ctx, name)
+    read.__doc__ = f"Geometry > {name.replace('_', ' ').title()}: context.HitContext.{name} at the hits."
+    return read
 
 
-@kernel("input.normal", reads_hit=True)
-def normal(ctx):
-    return ctx.normal
-
-
-@kernel("input.true_normal", reads_hit=True)
-def true_normal(ctx):
-    return ctx.true_normal
-
-
-@kernel("input.incoming", reads_hit=True)
-def incoming(ctx):
-    return ctx.incoming
-
-
-@kernel("input.backfacing", reads_hit=True)
-def backfacing(ctx):
-    return ctx.backfacing
+for _op, _field in (("input.position", "position"), ("input.normal", "normal"), ("input.true_normal", "true_normal"),
+                    ("input.incoming", "incoming"), ("input.backfacing", "backfacing")):
+    kernel(_op, reads_hit=True)(_hit_field(_field))
 
 
 @kernel("input.attribute", reads_hit=True)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import rng, sobol
-from ..vec import take
+from ..records import Record
 
 # The camera lens position (u, v) of depth of field: a named pair of dimensions past every path vertex's
 # (integrators/path.py: DIM_BOUNCE + DIMS_PER_BOUNCE * depth stays below it for any depth Blender allows) and
@@ -21,14 +21,11 @@ DIM_LENS = (1 << 20) - 2
 
 
 @dataclass
-class SampleKeys:
+class SampleKeys(Record):
     """Per-path keys, compacted together with the path."""
     pixel_key: np.ndarray   # (N,) uint32 hash of (seed, pixel, sample >> 32)
     index: np.ndarray       # (N,) uint32 sample index within the pixel (low 32 bits)
     path_key: np.ndarray    # (N,) uint32 hash of (seed, pixel, sample) for independent dimensions
-
-    def take(self, idx):
-        return SampleKeys(take(self.pixel_key, idx), take(self.index, idx), take(self.path_key, idx))
 
 
 class Sampler:

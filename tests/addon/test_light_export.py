@@ -1,12 +1,11 @@
-"""The light exporter against values computed by hand from the Blender properties (Cycles' units)."""
+"""The light exporter against values computed by hand from the Blender properties (Cycles' units), in world space;
+the core's prepare() rebases the lights to the camera."""
 import math
 
 import bpy
 import numpy as np
 import pytest
 from mathutils import Euler, Matrix
-
-ORIGIN = np.array([0.5, -1.0, 0.25])
 
 
 @pytest.fixture
@@ -29,7 +28,7 @@ def _export(kajiya):
     from kajiya.addon.export import ExportReport
     from kajiya.addon.export.lights import export_lights
     report = ExportReport()
-    lights = export_lights(bpy.context.evaluated_depsgraph_get(), ORIGIN, report)
+    lights = export_lights(bpy.context.evaluated_depsgraph_get(), report)
     return lights, report
 
 
@@ -42,7 +41,7 @@ def test_point_light_units_and_transform(empty_scene, kajiya):
     lights, report = _export(kajiya)
     assert len(lights) == 1 and not report.warnings
     assert lights.kind[0] == 0 and lights.is_delta[0]
-    assert np.allclose(lights.position[0], np.array([1.0, 2.0, 3.0]) - ORIGIN)
+    assert np.allclose(lights.position[0], np.array([1.0, 2.0, 3.0]))                     # world space
     assert np.allclose(lights.Le[0], 100.0 * np.array([1.0, 0.5, 0.25]) / (4 * math.pi))   # I = P / 4pi
     assert np.allclose(lights.frame[0], _rot((0.3, -0.2, 0.7)), atol=1e-6)
     assert lights.power[0] == pytest.approx(100.0 * (0.2126 + 0.7152 * 0.5 + 0.0722 * 0.25), rel=1e-6)
@@ -52,7 +51,7 @@ def test_point_light_irradiance_by_hand(empty_scene, kajiya):
     from kajiya.engine_core.lights import analytic
     _light(empty_scene, 'POINT', location=(0.0, 0.0, 2.0), energy=50.0, shadow_soft_size=0.0)
     lights, _ = _export(kajiya)
-    p = np.array([[1.0, 0.0, 0.0]]) - ORIGIN                   # a floor point, in the rebased frame
+    p = np.array([[1.0, 0.0, 0.0]])                            # a floor point, in world space as the lights
     s = analytic.sample_li(lights, np.zeros(1, int), p, np.zeros((1, 2)))
     E = s.Li[0, 0] * s.wi[0, 2]
     d2, cos = 5.0, 2.0 / math.sqrt(5.0)
@@ -200,7 +199,7 @@ def test_instanced_lights_and_visibility(empty_scene, kajiya):
     expected = []
     for k, offset in enumerate(offsets):
         m = Matrix.Translation(offset) @ Euler((0.0, 0.0, 0.5 * k)).to_matrix().to_4x4()
-        expected.append(np.array(m @ lamp.location) - ORIGIN)
+        expected.append(np.array(m @ lamp.location))
     assert np.allclose(np.sort(lights.position, axis=0), np.sort(np.array(expected), axis=0), atol=1e-6)
     assert not lights.visible_camera.any() and lights.use_mis.all() and lights.cast_shadow.all()
 
@@ -211,3 +210,23 @@ def test_thousand_lights_export(empty_scene, kajiya):
     lights, report = _export(kajiya)
     assert len(lights) == 1000 and not report.warnings
     assert np.allclose(np.sort(lights.Le[:, 0]), (1.0 + np.arange(1000)) / (4 * math.pi), rtol=1e-6)
+
+
+def test_prepare_rebases_world_space_lights_to_the_camera(empty_scene, kajiya):
+    # the add-on exports world positions; the core subtracts the accelerator's origin (the camera) in float64, the
+    # same subtraction the add-on made before (images bit for bit unchanged)
+    from kajiya.addon.export import export_scene
+    from kajiya.engine_core.render import prepare
+    _light(empty_scene, 'POINT', location=(1.25, -2.5, 3.0), energy=10.0)
+    _light(empty_scene, 'AREA', location=(-0.75, 0.5, 2.0), energy=10.0)
+    bpy.ops.mesh.primitive_plane_add(size=4.0)
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    cam.location = (0.5, -1.0, 7.25)
+    empty_scene.collection.objects.link(cam)
+    empty_scene.camera = cam
+    core_scene, camera, _ = export_scene(bpy.context.evaluated_depsgraph_get(), 8, 8)
+    world = np.array(sorted(map(tuple, core_scene.lights.position)))
+    assert np.array_equal(world, [(-0.75, 0.5, 2.0), (1.25, -2.5, 3.0)])
+    rebased = prepare(core_scene, camera).lights.lights.position
+    assert np.array_equal(rebased, core_scene.lights.position - np.asarray(camera.position, np.float64))
+    assert not np.array_equal(rebased, core_scene.lights.position)

@@ -81,14 +81,19 @@ def test_power_estimate_recovers_blender_watts():
         assert make_light(kind, Le, **kw).power[0] == pytest.approx(P)
 
 
-def test_selection_pmf_ignores_zero_and_nan_power():
+def test_light_selection_ignores_zero_and_nan_power():
+    """The light table's selection (lights/selection.py build): probability proportional to power, none for a
+    light of zero or NaN power, and an empty table for no lights."""
+    from engine_core.lights import mesh_emitters, selection, world
     lights = light_set.LightSet.concatenate([make_light(POINT, 1.0), make_light(POINT, 0.0),
                                              make_light(AREA, 1.0, size=0.0), make_light(POINT, 3.0)])
     lights.power[1] = np.nan
-    pmf = light_set.selection_pmf(lights)
+    no_emitters = mesh_emitters.EmitterTable(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros((0, 3)))
+    black = world.build_world(np.zeros(3))
+    pmf = selection.build(no_emitters, lights, black, scene_radius=1.0).p_lights
     assert pmf.sum() == pytest.approx(1.0) and pmf[1] == pmf[2] == 0.0
     assert pmf[3] == pytest.approx(3 * pmf[0])
-    assert np.all(light_set.selection_pmf(light_set.LightSet.empty()) == 0)
+    assert selection.build(no_emitters, light_set.LightSet.empty(), black, scene_radius=1.0).empty
 
 
 # --- Delta lights: exact ----------------------------------------------------------------------------------------

@@ -14,7 +14,7 @@ Cycles render of the node's output through an Emission shader (tests/addon/test_
 """
 import numpy as np
 
-from ....engine_core.nodes import expr as E
+from ....engine_core import expr as E
 
 HANDLERS = {}          # node.type -> function(compiler, ref, out_socket) -> value
 

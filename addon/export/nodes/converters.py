@@ -8,7 +8,7 @@ Cycles' own approximation of the curve.
 """
 import numpy as np
 
-from ....engine_core.nodes import expr as E
+from ....engine_core import expr as E
 from . import handler
 
 RAMP_TABLE_SIZE = 256       # Cycles' table size for ramps and curves: entries at i / 256, i = 0..256

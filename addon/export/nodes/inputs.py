@@ -4,8 +4,7 @@ Attribute names: a UV map is read as the corner attribute "uv:<name>" (the rende
 attribute as "color:<name>" (the render-active one for ""), any other attribute as "attr:<name>" (mesh.py exports
 what the materials ask for).
 """
-from ....engine_core.nodes import expr as E
-from ....engine_core.nodes.inputs import LIGHT_PATH_OUTPUTS
+from ....engine_core import LIGHT_PATH_OUTPUTS, expr as E
 from . import handler
 
 

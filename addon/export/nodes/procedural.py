@@ -4,7 +4,7 @@ Blender. Every socket may be linked: Detail (the octave count of Noise, Voronoi 
 Cycles, the kernels looping to the largest detail among a material's hits."""
 import bpy
 
-from ....engine_core.nodes import expr as E
+from ....engine_core import expr as E
 from . import handler
 
 PCG_VORONOI = (5, 0, 0)     # the first Blender whose Cycles hashes Voronoi cells by PCG (4.5 still by lookup3)

@@ -26,8 +26,7 @@ the file.
 """
 import numpy as np
 
-from ....engine_core.nodes import expr as E
-from ....engine_core.nodes.textures import Image, TiledImage
+from ....engine_core import Image, TiledImage, expr as E
 from . import handler
 from .inputs import uv
 

@@ -14,8 +14,7 @@ shading normal (materials.py, displacement_bump below). ``compiler.surface_norma
 that bumped normal: what an unlinked Normal input reads (Cycles' sd->N, which the bump from displacement
 overwrites before the surface shader runs).
 """
-from ....engine_core.nodes import expr as E
-from ....engine_core.nodes.program import compile_program
+from ....engine_core import compile_program, expr as E
 from . import handler
 
 
