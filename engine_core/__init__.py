@@ -7,7 +7,8 @@ records -> sampling -> geometry/accel -> bsdfs/lights/camera -> integrators -> f
 The public API is ``__all__`` below: the only names the add-on imports (tests/core/test_import_wall.py fails on an
 ``addon/`` import of anything deeper), so modules under engine_core/ may move without touching the add-on.
 
-    scene, in world space    Scene, Camera, Materials, Instances, PANORAMAS (camera projections by Blender's name)
+    scene, in world space    Scene, Camera, Materials, Instances, PANORAMAS (camera projections by Blender's name),
+                             LOBE_RGB, LOBE_SCALARS (the Materials fields of every lobe: scene.LOBE_FIELDS)
     lights                   blender_light (one light from Blender's type, power and matrix), LightSet,
                              LIGHT_KINDS, build_world (the world light)
     render                   render, RenderSettings, RenderStats, Film
@@ -31,11 +32,12 @@ from .nodes.hashes import hash_uint
 from .nodes.inputs import LIGHT_PATH_OUTPUTS
 from .nodes.textures import Image, TiledImage
 from .render import RenderSettings, RenderStats, render
-from .scene import Camera, Instances, Materials, Scene
+from .scene import LOBE_RGB, LOBE_SCALARS, Camera, Instances, Materials, Scene
 from .vec import LUMINANCE
 
 __all__ = [
-    "AOV_CHANNELS", "Camera", "Film", "Image", "Instances", "LIGHT_KINDS", "LIGHT_PATH_OUTPUTS", "LUMINANCE",
+    "AOV_CHANNELS", "Camera", "Film", "Image", "Instances", "LIGHT_KINDS", "LIGHT_PATH_OUTPUTS", "LOBE_RGB",
+    "LOBE_SCALARS", "LUMINANCE",
     "LightSet",
     "Materials", "PANORAMAS", "RenderSettings", "RenderStats", "Scene", "TiledImage", "blender_light",
     "bounce_pass_names", "build_world", "compile_program", "expr", "hash_uint", "render",

@@ -8,6 +8,23 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+# The lobes' fields of Materials, one table (bsdfs/principled.py LOBES order): per lobe its RGB weights, the first
+# the weight its scalars are averaged by when two lobes of a kind merge (addon/export/materials.py), and its scalar
+# parameters with the value a row gets without one. Materials fills and cleans them, principled.prepare gathers
+# them per vertex, the exporter sums and averages them.
+LOBE_FIELDS = {
+    "diffuse": (("albedo",), {}),
+    "specular": (("specular_tint",), {"specular_alpha": 0.25, "specular_eta": 1.5, "specular_multiscatter": 0.0}),
+    "metal": (("metal_f0", "metal_f90"), {"metal_alpha": 0.25, "metal_multiscatter": 0.0}),
+    "glass": (("glass_tint",), {"glass_alpha": 0.0, "glass_eta": 1.5, "glass_multiscatter": 0.0}),
+    "transparent": (("transparent",), {}),
+    "coat": (("coat", "coat_tint"), {"coat_alpha": 0.0009, "coat_eta": 1.5, "coat_multiscatter": 0.0}),
+    "sheen": (("sheen",), {"sheen_roughness": 0.5, "sheen_layer": 1.0}),
+}
+LOBE_RGB = tuple(name for rgb, _ in LOBE_FIELDS.values() for name in rgb)           # albedo ... sheen
+LOBE_SCALARS = {name: rgb[0] for rgb, scalars in LOBE_FIELDS.values() for name in scalars}  # scalar -> its weight
+
+
 @dataclass
 class Materials:
     """One row per material: the weights and parameters of each lobe kind (a lobe of weight 0 is absent).
@@ -58,11 +75,9 @@ class Materials:
     programs: list = None              # (M,) nodes.Program or None: per-hit values replacing the row's fields
                                        #   (textures); a textured weight's row holds 1 (the lobe is present)
 
-    _RGB = ("specular_tint", "metal_f0", "metal_f90", "glass_tint", "transparent", "coat", "sheen")
-    _SCALAR = {"specular_alpha": 0.25, "specular_eta": 1.5, "metal_alpha": 0.25, "glass_alpha": 0.0,
-               "glass_eta": 1.5, "specular_multiscatter": 0.0, "metal_multiscatter": 0.0,
-               "glass_multiscatter": 0.0, "coat_alpha": 0.0009, "coat_eta": 1.5, "coat_multiscatter": 0.0,
-               "sheen_roughness": 0.5, "sheen_layer": 1.0, "bump_correction": 1.0}
+    _RGB = tuple(name for name in LOBE_RGB if name not in ("albedo", "coat_tint"))    # (albedo, coat_tint: below)
+    _SCALAR = {**{name: default for _, scalars in LOBE_FIELDS.values() for name, default in scalars.items()},
+               "bump_correction": 1.0}
 
     def __post_init__(self):
         self.albedo = np.clip(np.nan_to_num(np.asarray(self.albedo, np.float64).reshape(-1, 3)), 0.0, 1.0)

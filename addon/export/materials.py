@@ -37,19 +37,14 @@ import math
 
 import numpy as np
 
-from ...engine_core import LUMINANCE, compile_program, expr as E
+from ...engine_core import LOBE_RGB, LOBE_SCALARS, LUMINANCE, compile_program, expr as E
 from .nodes import Compiler, follow
 from .nodes.textures import ImageCache
 from .nodes.vectors import displacement_bump, vector_displacement
 
 DEFAULT_ALBEDO = (0.8, 0.8, 0.8)
-_RGB = ("albedo", "emission", "specular_tint", "metal_f0", "metal_f90", "glass_tint", "transparent", "coat",
-        "coat_tint", "sheen")
-# scalar parameter -> the lobe weight it is averaged with
-_PARAM_OF = {"specular_alpha": "specular_tint", "specular_eta": "specular_tint", "metal_alpha": "metal_f0",
-             "glass_alpha": "glass_tint", "glass_eta": "glass_tint", "specular_multiscatter": "specular_tint",
-             "metal_multiscatter": "metal_f0", "glass_multiscatter": "glass_tint", "coat_alpha": "coat",
-             "coat_eta": "coat", "coat_multiscatter": "coat", "sheen_roughness": "sheen", "sheen_layer": "sheen"}
+_RGB = ("albedo", "emission") + LOBE_RGB[1:]       # the closure's colours: emission and every lobe weight
+_PARAM_OF = LOBE_SCALARS                              # scalar parameter -> the lobe weight it is averaged with
 
 
 def _mul(a, b):

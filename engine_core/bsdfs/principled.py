@@ -31,6 +31,7 @@ import numpy as np
 
 from ..sampling.warps import INV_PI, orthonormal_basis, sample_cosine_hemisphere
 from ..records import Record
+from ..scene import LOBE_FIELDS
 from ..vec import LUMINANCE, dot, take
 from . import conductor, dielectric, layering, sheen
 from .fresnel import fresnel_dielectric
@@ -181,19 +182,16 @@ def prepare(materials, row, ns, wo, front, active, ng=None, values=None, nd=None
     def pick(a):
         return per_hit[id(a)] if id(a) in per_hit else take(a, row)
 
-    def gather(lobe, *arrays):             # lobes absent from the scene carry no arrays at all (pruning)
-        return [pick(a) if lobe in active else None for a in arrays]
+    def gather(lobe):                      # a lobe's Materials fields (scene.LOBE_FIELDS), None if pruned
+        rgb, scalars = LOBE_FIELDS[LOBES[lobe]]
+        return [pick(getattr(m, name)) if lobe in active else None for name in (*rgb, *scalars)]
 
-    spec, spec_alpha, spec_eta, spec_ms = gather(SPECULAR, m.specular_tint, m.specular_alpha, m.specular_eta,
-                                                 m.specular_multiscatter)
-    metal_f0, metal_f90, metal_alpha, metal_ms = gather(METAL, m.metal_f0, m.metal_f90, m.metal_alpha,
-                                                        m.metal_multiscatter)
-    glass, glass_alpha, glass_eta, glass_ms = gather(GLASS, m.glass_tint, m.glass_alpha, m.glass_eta,
-                                                     m.glass_multiscatter)
-    (transparent,) = gather(TRANSPARENT, m.transparent)
-    coat, coat_tint, coat_alpha, coat_eta, coat_ms = gather(COAT, m.coat, m.coat_tint, m.coat_alpha, m.coat_eta,
-                                                            m.coat_multiscatter)
-    sheen_w, sheen_rough, sheen_layer = gather(SHEEN, m.sheen, m.sheen_roughness, m.sheen_layer)
+    spec, spec_alpha, spec_eta, spec_ms = gather(SPECULAR)
+    metal_f0, metal_f90, metal_alpha, metal_ms = gather(METAL)
+    glass, glass_alpha, glass_eta, glass_ms = gather(GLASS)
+    (transparent,) = gather(TRANSPARENT)
+    coat, coat_tint, coat_alpha, coat_eta, coat_ms = gather(COAT)
+    sheen_w, sheen_rough, sheen_layer = gather(SHEEN)
     rec = BSDFRecord(s=s, t=t, n=ns, flip=np.where(front, 1.0, -1.0), wo=None, diffuse=pick(m.albedo),
                      spec=spec, spec_alpha=spec_alpha, spec_eta=spec_eta, spec_scale=None, metal_f0=metal_f0,
                      metal_f90=metal_f90, metal_alpha=metal_alpha, metal_scale=None, glass=glass,
