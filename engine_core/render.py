@@ -271,8 +271,7 @@ def _pass_request(settings, camera, origin):
     m = np.asarray(camera.world_from_camera, np.float64)
     return PassRequest(aovs=tuple(settings.aovs), bounces=int(settings.bounce_passes),
                        eye=m[:3, 3] - np.asarray(origin, np.float64), forward=-m[:3, 2] / np.linalg.norm(m[:3, 2]),
-                       transparent=bool(settings.transparent), clamp_direct=float(settings.clamp_direct),
-                       clamp_indirect=float(settings.clamp_indirect))
+                       transparent=bool(settings.transparent))
 
 
 def _check_noise(film, stats, settings, elapsed):

@@ -35,8 +35,6 @@ class PassRequest:
     eye: np.ndarray = field(default_factory=lambda: np.zeros(3))       # camera position, accelerator frame
     forward: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))  # view axis (unit)
     transparent: bool = False  # Blender's Film > Transparent: the world seen directly is alpha 0, not in Combined
-    clamp_direct: float = 0.0   # Cycles-style clamp of each contribution of term 1 (direct light), 0 = off
-    clamp_indirect: float = 0.0  # ... of terms >= 2 (indirect light); term 0 (emission seen directly) is never clamped
 
     @property
     def empty(self):
@@ -57,15 +55,7 @@ class Accumulator:
             self.aov["Depth"][:] = BACKGROUND_DEPTH
 
     def add(self, rows, value, term):
-        """L[rows] += value, filed under Neumann term ``term`` (the number of reflections it took).
-
-        With a clamp for that term, a contribution whose brightest channel exceeds it is scaled down to it (hue
-        kept): biased, less variance; off (0) by default.
-        """
-        limit = self.request.clamp_direct if term == 1 else self.request.clamp_indirect if term >= 2 else 0.0
-        if limit > 0.0:
-            peak = np.max(value, axis=1, keepdims=True)
-            value = value * np.minimum(1.0, limit / np.maximum(peak, 1e-300))
+        """L[rows] += value, filed under Neumann term ``term`` (the number of reflections it took)."""
         self.L[rows] += value
         if self.terms is not None:
             self.terms[rows, min(term, self.request.bounces - 1)] += value

@@ -141,7 +141,7 @@ class _MIS:
 
 class _Wave:
     """What one wave's stages share: the scene, the settings' consequences (render.RenderSettings: max_bounces,
-    rr_depth, use_nee, estimator, light_samples, prune, strategy), the sampler and the accumulator."""
+    rr_depth, use_nee, estimator, light_samples, prune, strategy, the clamps), the sampler and the accumulator."""
 
     def __init__(self, scene, settings, acc, sampler):
         if settings.estimator not in ESTIMATORS:
@@ -156,6 +156,18 @@ class _Wave:
         self.use_nee = settings.use_nee and not (settings.prune and lights.empty)
         self.light_hits = lights.hittable
         self.emissive = (max_rgb(scene.emission) > 0.0) | scene.materials.textured_emission   # (M,) that emit
+        self.clamp = (0.0, float(settings.clamp_direct), float(settings.clamp_indirect))    # per term 0, 1, >= 2
+
+    def add(self, rows, value, term):
+        """L[rows] += value for Neumann term ``term`` (the reflections it took), clamped as Cycles clamps: a
+        contribution of term 1 (direct light) or >= 2 (indirect) whose brightest channel exceeds that term's limit
+        is scaled down to it, hue kept (biased, less variance; off when the limit is 0, the default). Emission
+        seen directly (term 0) is never clamped."""
+        limit = self.clamp[min(term, 2)]
+        if limit > 0.0:
+            peak = np.max(value, axis=1, keepdims=True)
+            value = value * np.minimum(1.0, limit / np.maximum(peak, 1e-300))
+        self.acc.add(rows, value, term)
 
 
 def radiance(scene, o, d, t_max, keys, settings, request=None, cones=None, sampler=None):
@@ -200,8 +212,8 @@ def radiance(scene, o, d, t_max, keys, settings, request=None, cones=None, sampl
         if depth == 0 and acc.aov:
             _record_first_hit(scene, acc, path.row, si, hits, bsdf, _emission(scene, si))
         if wave.use_nee:
-            acc.add(path.row, path.beta * direct_light(scene, si, bsdf, wave.sampler, path.keys, dim, wave.mis),
-                    depth + 1)
+            wave.add(path.row, path.beta * direct_light(scene, si, bsdf, wave.sampler, path.keys, dim, wave.mis),
+                     depth + 1)
         path = _scatter(wave, path, si, hits, bsdf, depth, dim)
         if len(path) == 0:
             break
@@ -283,7 +295,7 @@ def _gather_emission(wave, path, si, hits, depth):
         pdf_light = table.emitter_pdf(hits.prim[rows], dist * dist, take(si.ng, rows), take(si.wo, rows),
                                       hits.u[rows], hits.v[rows])
         Le = Le * mis.bsdf_weight(path.pdf_prev[rows], path.delta_prev[rows], pdf_light)[:, None]
-    wave.acc.add(path.row[rows], take(path.beta, rows) * Le, depth)
+    wave.add(path.row[rows], take(path.beta, rows) * Le, depth)
 
 
 def _emission(scene, si, rows=None):
@@ -327,7 +339,7 @@ def _gather_escaped(wave, path, hits, depth):
     and suns with an angle; each MIS-weighted against light sampling."""
     table, acc, mis = wave.scene.lights, wave.acc, wave.mis
     if wave.light_hits:
-        _gather_light_hits(table, acc, path, np.where(hits.hit, hits.t, np.inf), depth, mis)
+        _gather_light_hits(wave, path, np.where(hits.hit, hits.t, np.inf), depth)
     escaped = ~hits.hit
     if not escaped.any():
         return
@@ -342,18 +354,19 @@ def _gather_escaped(wave, path, hits, depth):
         if depth == 0:
             acc.set("Environment", path.row[rows], Le)
         if not (depth == 0 and acc.request.transparent):
-            acc.add(path.row[rows], beta * Le, depth)
+            wave.add(path.row[rows], beta * Le, depth)
     if depth == 0 and acc.request.transparent:
         acc.alpha[path.row[rows]] = 0.0
     for index, Le in seen.suns:
         if mis:
             Le = Le * mis.bsdf_weight(pdf_prev, delta_prev, seen.sun_pdf(index))[:, None]
-        acc.add(path.row[rows], beta * Le, depth)
+        wave.add(path.row[rows], beta * Le, depth)
 
 
-def _gather_light_hits(table, acc, path, t_surface, depth, mis):
+def _gather_light_hits(wave, path, t_surface, depth):
     """Blender lights the rays cross before ``t_surface`` add their emission; camera rays see lights visible to
     the camera, others the MIS-enabled ones."""
+    table, acc, mis = wave.scene.lights, wave.acc, wave.mis
     o64, d64 = path.o.astype(np.float64), path.d.astype(np.float64)
     crossed = table.crossed(o64, d64, t_surface, camera=depth == 0)
     rows = crossed.rows
@@ -364,7 +377,7 @@ def _gather_light_hits(table, acc, path, t_surface, depth, mis):
         origin = o64[rows] - path.mis_t[rows, None] * d64[rows]       # the last vertex that scattered
         pdf_light = table.crossed_pdf(crossed.light, origin, d64[rows])
         Le = Le * mis.bsdf_weight(path.pdf_prev[rows], path.delta_prev[rows], pdf_light)[:, None]
-    acc.add(path.row[rows], path.beta[rows] * Le, depth)
+    wave.add(path.row[rows], path.beta[rows] * Le, depth)
     if depth == 0 and "Emission" in acc.aov:
         acc.aov["Emission"][path.row[rows]] += Le
 
