@@ -4,7 +4,7 @@ Picking a preset sets the values below. Editing any of them afterwards turns the
 values are kept: picking a preset saves them first, picking Custom again brings them back, so switching presets
 never loses an artist's settings silently. Seed, time limit and the image-level noise halt are never touched.
 
-The tooltips quote each preset's time and error measured on the benchmark scenes by tools/bench_presets.py (which
+The tooltips quote each preset's time and error measured on the benchmark scenes by tools/bench/presets.py (which
 writes docs/benchmarks/presets.md and preset_figures.json next to this file); nothing in them is guessed.
 """
 import json

@@ -7,7 +7,7 @@ Run from the repository root:
 Each scene: a Lambertian floor (Diffuse BSDF, albedo 0.8, roughness 0) filling the view of a camera 3 m above it
 looking straight down (+Y up in the picture), 64 x 64 pixels, a black world and exactly one light object, hidden
 from camera rays, so every pixel is (0.8 / pi) x the floor irradiance averaged over its footprint: a closed form
-(tests/light_closed_forms.py) that pins Blender's light units. ``tests/refs/make_light_refs.py`` renders each with
+(tests/light_closed_forms.py) that pins Blender's light units. ``tests/refs/make_refs.py`` renders each with
 Cycles and records how far Cycles is from that closed form. Shared helpers come from build_scenes.py.
 """
 import math

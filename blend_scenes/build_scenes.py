@@ -6,7 +6,7 @@ Run from the repository root:
 
 Each scene function builds one scene with bpy, saves ``blend_scenes/<name>.blend`` and writes
 ``blend_scenes/<name>.json`` (what the scene tests, its analytic values, and the Cycles settings that
-``tests/refs/make_cycles_refs.py`` uses for the reference).  Nothing here is random.
+``tests/refs/make_refs.py`` uses for the reference).  Nothing here is random.
 
 Conventions shared by every scene, chosen so that Cycles and Kajiya model the same physics:
 - materials are a bare Diffuse BSDF (roughness 0, i.e. Lambertian) or Emission, never Principled;
@@ -15,8 +15,8 @@ Conventions shared by every scene, chosen so that Cycles and Kajiya model the sa
 - the camera looks along world +Y (Blender camera: local -Z forward, local +Y up, rotation (90°, 0, 0));
 - Cycles' Emission shader emits from both sides of a face.
 
-Measured Cycles values (``cycles_measured``) are written into the sidecars by make_cycles_refs.py; this
-script keeps that block when it rewrites a sidecar, so re-run make_cycles_refs.py after changing a scene.
+Measured Cycles values (``cycles_measured``) are written into the sidecars by tests/refs/make_refs.py; this
+script keeps that block when it rewrites a sidecar, so re-run tests/refs/make_refs.py after changing a scene.
 """
 
 import json
@@ -360,7 +360,7 @@ def build_closed_box():
     camera = camera_looking_plus_y(scene, (0.0, 0.0, 0.0), 90.0)
 
     series = [0, 1, 2, 4, 12]
-    # Cycles' max_bounces = N keeps paths of up to N + 1 reflections (checked by make_cycles_refs.py):
+    # Cycles' max_bounces = N keeps paths of up to N + 1 reflections (checked by tests/refs/make_refs.py):
     # L = sum_{k=0}^{N+1} Le rho^k = Le (1 - rho^(N+2)) / (1 - rho).
     per_n = {str(n): round(radiance * (1 - albedo ** (n + 2)) / (1 - albedo), 12) for n in series}
     save(name, {

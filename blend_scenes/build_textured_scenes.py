@@ -5,7 +5,7 @@ Run from the repository root, with the oldest supported Blender so that every li
 
     ./kajiya python --blender 4.2 blend_scenes/build_textured_scenes.py [scene ...]
 
-Scenes (small, so the Cycles references of tests/refs/make_textured_refs.py are cheap):
+Scenes (small, so the Cycles references of tests/refs/make_refs.py are cheap):
 - textured_room: a room with an image-textured floor (a generated sRGB image, Linear, tiled by a Mapping node),
   a procedural back wall (Noise, Checker and Voronoi into a Principled base colour and roughness), a cube coloured
   by a corner-domain byte Color Attribute, lit by an area light under the ceiling.

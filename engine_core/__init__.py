@@ -11,7 +11,7 @@ The public API is ``__all__`` below: the only names the add-on imports (tests/co
                              LOBE_RGB, LOBE_SCALARS (the Materials fields of every lobe: scene.LOBE_FIELDS)
     lights                   blender_light (one light from Blender's type, power and matrix), LightSet,
                              LIGHT_KINDS, build_world (the world light)
-    render                   render, RenderSettings, RenderStats, Film
+    render                   render, RenderSettings (its test and debug switches: DebugSwitches), RenderStats, Film
     pass names               AOV_CHANNELS (first-hit passes and their channels), bounce_pass_names
     shader nodes             expr, compile_program, Image, TiledImage, LIGHT_PATH_OUTPUTS, hash_uint
     colour                   LUMINANCE (the Rec.709 weights every "how bright" in the core uses)
@@ -31,12 +31,12 @@ from .nodes import compile_program, expr
 from .nodes.hashes import hash_uint
 from .nodes.inputs import LIGHT_PATH_OUTPUTS
 from .nodes.textures import Image, TiledImage
-from .render import RenderSettings, RenderStats, render
+from .render import DebugSwitches, RenderSettings, RenderStats, render
 from .scene import LOBE_RGB, LOBE_SCALARS, Camera, Instances, Materials, Scene
 from .vec import LUMINANCE
 
 __all__ = [
-    "AOV_CHANNELS", "Camera", "Film", "Image", "Instances", "LIGHT_KINDS", "LIGHT_PATH_OUTPUTS", "LOBE_RGB",
+    "AOV_CHANNELS", "Camera", "DebugSwitches", "Film", "Image", "Instances", "LIGHT_KINDS", "LIGHT_PATH_OUTPUTS", "LOBE_RGB",
     "LOBE_SCALARS", "LUMINANCE",
     "LightSet",
     "Materials", "PANORAMAS", "RenderSettings", "RenderStats", "Scene", "TiledImage", "blender_light",

@@ -29,7 +29,7 @@ only by BSDF-sampled hits of a lamp, the skewed worst case, threshold 0.1, cap 2
 with the default 16-sample pilot (-0.98 % with 4, -0.18 % with 64), the summed per-pixel bias^2 only 0.001 of the
 variance; judging each pixel alone (k = 0) gives -9.5 %, which the test's tolerance catches (its negative control).
 On the Cornell box (NEE + MIS, Production's threshold 0.03, K = 8 seeds at 64 x 64) the image mean is 0.99887 +-
-0.00024 of uniform sampling's: -0.11 % (docs/benchmarks/presets.md, tools/bench_presets.py).
+0.00024 of uniform sampling's: -0.11 % (docs/benchmarks/presets.md, tools/bench/presets.py).
 
 Gain. Equalising the relative error is Cycles' aim (no pixel noisier than the threshold), not the least mean error:
 at an equal sample budget relMSE is 1.45-1.47x lower (two runs) on the spheres scene (caustics, glass: noise very uneven; the 99th

@@ -11,7 +11,7 @@ the film, so the image is the same bit for bit whatever the thread count. Memory
 import dataclasses
 import time
 from concurrent.futures import wait, FIRST_COMPLETED
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -31,6 +31,14 @@ from .lights.light_set import LightSet
 from .sampling.sampler import Sampler
 
 
+@dataclass(frozen=True)
+class DebugSwitches:
+    """What tests and debugging switch, kept out of the settings an artist sets (RenderSettings.debug)."""
+    strategy: str = "MIS"      # MIS; LIGHT = light sampling alone (strategy-agreement tests); BSDF = use_nee False
+    prune: bool = True         # run only the stages the scene needs (False: every stage; the same image: a test)
+    nan: bool = False          # raise NonFiniteSample at the first non-finite sample (pixel and sample ids)
+
+
 @dataclass
 class RenderSettings:
     samples: int = 64          # samples per pixel
@@ -40,12 +48,10 @@ class RenderSettings:
     estimator: str = "PATH"    # PATH (Kajiya), DIRECT (terms i <= 1) or WHITTED (delta chains + direct light)
     stratified: bool = True    # Owen-scrambled Sobol for the leading dimensions; False: independent hashing
     light_samples: int = 1     # shadow rays per vertex
-    prune: bool = True         # run only the stages the scene needs (same image bit for bit: a test)
     aovs: tuple = ()           # first-hit passes to compute (names in integrators/passes.py AOV_CHANNELS)
     bounce_passes: int = 0     # Neumann-term passes (Bounce 0 .. Bounce k-1+), 0 = none
     error_batches: int = 1     # independent sample batches per pixel (B > 1: an honest Std Error, see Film)
     transparent: bool = False  # transparent film: the world seen directly goes to alpha 0 (an "Alpha" film pass)
-    debug_nan: bool = False    # raise NonFiniteSample at the first non-finite sample (pixel and sample ids)
     noise_threshold: float = 0.0  # stop once the image's relative RMS error (calibrated Std Error) is below this
     clamp_direct: float = 0.0  # Cycles' sample_clamp_direct: max channel of a direct-light contribution (0 = off)
     clamp_indirect: float = 0.0  # Cycles' sample_clamp_indirect (0 = off)
@@ -54,12 +60,12 @@ class RenderSettings:
     adaptive_threshold: float = 0.01  # per-pixel relative standard error (3x3 window) a pixel stops at
     adaptive_min_samples: int = 0     # pilot spp (rounded up to a power of two, >= 4); 0 = about sqrt(samples)
     adaptive_radius: int = 1   # half width of the window the error is measured over (0 = the pixel alone)
-    strategy: str = "MIS"      # MIS; LIGHT = light sampling alone (for strategy tests); BSDF = use_nee False
     seed: int = 0
     time_limit: float = 0.0    # seconds, 0 = none
     threads: int = 2           # workers tracing waves at once
     workers: str = "AUTO"      # THREADS, PROCESSES (forked, Linux) or AUTO (processes on Linux): workers.py
     wave_size: int = 1 << 16   # paths per wave
+    debug: DebugSwitches = field(default_factory=DebugSwitches)
 
 
 @dataclass
@@ -195,7 +201,7 @@ def waves(n_pixels, n_samples, wave_size, max_samples_per_wave=None, first_sampl
 
 
 class NonFiniteSample(FloatingPointError):
-    """Raised by the NaN firewall in debug mode (RenderSettings.debug_nan) at the first non-finite sample."""
+    """Raised by the NaN firewall in debug mode (RenderSettings.debug.nan) at the first non-finite sample."""
 
 
 def trace_wave(prepared, camera, settings, wave):
@@ -223,7 +229,7 @@ def trace_wave(prepared, camera, settings, wave):
     finite = np.all(np.isfinite(acc.L), axis=1)
     n_bad = int(np.count_nonzero(~finite))
     if n_bad:
-        if settings.debug_nan:
+        if settings.debug.nan:
             first = int(np.flatnonzero(~finite)[0])
             raise NonFiniteSample(f"non-finite radiance {acc.L[first]} at pixel {int(pixel[first])}, "
                                   f"sample {int(sample[first])}")
@@ -299,7 +305,7 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     if (settings.noise_threshold > 0 or settings.use_adaptive) and settings.error_batches < 2:
         # a halting rule needs an honest error: two independently scrambled batches (see Film.std_error)
         settings = dataclasses.replace(settings, error_batches=2)
-    prepared = prepare(scene, camera, settings.prune)
+    prepared = prepare(scene, camera, settings.debug.prune)
     film = Film(camera.width, camera.height, batches=settings.error_batches)
     accel = prepared.accel
     stats = RenderStats(triangles_dropped=accel.n_dropped, triangles_nonfinite=accel.n_nonfinite,

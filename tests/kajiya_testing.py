@@ -3,6 +3,9 @@ import pathlib
 
 import numpy as np
 
+import references
+from references import CYCLES_MATCHED
+
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
 
@@ -14,13 +17,7 @@ def node_tree(b_id):
 
 def read_exr(path):
     """(H, W, C) float64 array of an EXR's first part, rows top to bottom; channels RGB(A) in order."""
-    import OpenEXR
-    with OpenEXR.File(str(path)) as f:
-        channels = f.channels()
-        for name in ("RGBA", "RGB"):
-            if name in channels:
-                return np.asarray(channels[name].pixels, np.float64)
-        return np.stack([np.asarray(channels[c].pixels, np.float64) for c in "RGB"], axis=-1)
+    return references.read_exr(path)[0]
 
 
 def render_to_exr(scene, path):
@@ -37,18 +34,8 @@ def render_to_exr(scene, path):
     return read_exr(path)
 
 
-CYCLES_MATCHED = {
-    "device": "CPU", "pixel_filter_type": "BOX", "filter_width": 1.0, "use_denoising": False,
-    "use_adaptive_sampling": False, "sample_clamp_direct": 0.0, "sample_clamp_indirect": 0.0,
-    "light_sampling_threshold": 0.0, "blur_glossy": 0.0, "use_guiding": False, "sampling_pattern": "TABULATED_SOBOL",
-    # only max_bounces truncates, as in Kajiya: Cycles' per-kind defaults (diffuse 4, glossy 4) cut paths earlier
-    "diffuse_bounces": 1024, "glossy_bounces": 1024, "transmission_bounces": 1024, "volume_bounces": 1024,
-    "transparent_max_bounces": 1024,
-}
-
-
 def render_cycles(scene, path, samples, seed=0, max_bounces=None):
-    """Render ``scene`` with Cycles as a plain path tracer (box filter, no denoising/adaptive/clamping)."""
+    """Render ``scene`` with Cycles as a plain path tracer (references.CYCLES_MATCHED)."""
     old = scene.render.engine
     scene.render.engine = 'CYCLES'
     for key, value in CYCLES_MATCHED.items():

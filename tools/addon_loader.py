@@ -36,6 +36,44 @@ def register(name="kajiya"):
     return module
 
 
+SCENES = ROOT / "blend_scenes"
+
+
+def load_sidecar(name):
+    """blend_scenes/<name>.json as a dict."""
+    import json
+    with open(SCENES / f"{name}.json") as fh:
+        return json.load(fh)
+
+
+def open_scene(name, engine=None, name_as="kajiya"):
+    """Open blend_scenes/<name>.blend with the extension registered: (bpy scene, sidecar dict). ``engine``: set the
+    scene's render engine (e.g. 'KAJIYA'). The one open-a-scene helper of tests, benchmarks and reference scripts."""
+    import bpy
+    register(name_as)
+    bpy.ops.wm.open_mainfile(filepath=str(SCENES / f"{name}.blend"))
+    scene = bpy.context.scene
+    if engine is not None:
+        scene.render.engine = engine
+    return scene, load_sidecar(name)
+
+
+def export_open_scene(width=None, height=None, b_scene=None):
+    """Export the open scene to the core through the add-on: (core Scene, core Camera, export seconds) at
+    ``width`` x ``height``, by default the render size (resolution x percentage)."""
+    import importlib
+    import time
+    import bpy
+    export_scene = importlib.import_module(load().__name__ + ".addon.export").export_scene
+    b_scene = b_scene or bpy.context.scene
+    r = b_scene.render
+    w = width or int(r.resolution_x * r.resolution_percentage / 100)
+    h = height or int(r.resolution_y * r.resolution_percentage / 100)
+    t0 = time.perf_counter()
+    scene, camera, _ = export_scene(bpy.context.evaluated_depsgraph_get(), w, h)
+    return scene, camera, time.perf_counter() - t0
+
+
 def exit_process(code):
     """End this bpy process now with exit status ``code``, skipping the interpreter's finalisation.
 

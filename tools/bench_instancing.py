@@ -115,7 +115,7 @@ def child(args):
     import resource
     import bpy
     import addon_loader
-    from bench_common import CYCLES_MATCHED
+    from references import CYCLES_MATCHED
     from kajiya_testing import read_exr
     kajiya = addon_loader.register("kajiya")
     count = build_scene(args.count, args.mesh, args.size, args.samples)
@@ -298,7 +298,7 @@ def header(args, started, load, blender):
 
 
 def section(mesh, rows, kajiya_points, notes):
-    from bench_common import md_table
+    from bench.common import md_table
     tri = MESHES[mesh]
     table = []
     for count, runs in rows:

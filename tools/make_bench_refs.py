@@ -2,18 +2,18 @@
 
     ./kajiya python tools/make_bench_refs.py [scene ...] [--seeds K] [--spp N] [--out DIR] [--quick]
 
-Each reference EXR holds R, G, B = the per-pixel mean (float32, linear, row 0 = top) and var.R, var.G, var.B = the
-variance of that mean (half), so a benchmark can subtract the reference's own noise from its squared errors
-(bench_common.rel_mse/rmse with ref_var). Pixels with no exact value are NaN. Two kinds:
+Each reference is in tools/references.py's format: R, G, B = the per-pixel mean (float32, linear, row 0 = top) and
+stderr.R/G/B = the standard error of that mean (half), so a benchmark can subtract the reference's own noise from
+its squared errors (bench/common.rel_mse/rmse with ref_var = stderr^2). Pixels with no exact value are NaN. Two kinds:
 
-- ``cycles``: Cycles on the CPU at the settings of the scene's sidecar plus bench_common.CYCLES_MATCHED (box filter
+- ``cycles``: Cycles on the CPU at the settings of the scene's sidecar plus references.CYCLES_MATCHED (box filter
   1 px, no denoising, adaptive sampling, clamping or guiding), K independent seeds x N spp each. mean = the mean
-  of the K renders; var = their sample variance (ddof 1) / K, an unbiased estimate of the variance of the mean.
+  of the K renders; stderr = sqrt(their sample variance (ddof 1) / K), the standard error of the mean.
   Seeds start at 1001, apart from the seeds the benchmark itself uses (0 ..< 1000).
 - ``analytic``: the closed form. furnace: 0.8 on the sphere, 1.0 on the background, NaN on the silhouette
   pixels (the sidecar's pixel classes); closed_box: Le (1 - rho^(N+2)) / (1 - rho) for the sidecar's
   max_bounces N, every pixel; light_area_rect: albedo / pi x the floor irradiance of Lambert's polygon formula
-  averaged over each pixel's footprint (16 x 16 midpoints, tests/light_closed_forms.py). var = 0.
+  averaged over each pixel's footprint (16 x 16 midpoints, tests/light_closed_forms.py). stderr = 0.
 
 Default sizes: cornell_box 16 x 512 spp (8192 spp: 5.4e8 paths, about 10 min at the Cycles paths/s of
 docs/benchmarks/speed.md on 2 cores), spheres 16 x 1024 spp (16384 spp: 2.0e8 paths); the analytic ones take seconds.
@@ -28,7 +28,8 @@ import time
 import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-import bench_common as bc  # noqa: E402
+from bench import common as bc  # noqa: E402
+from references import write_reference  # noqa: E402
 
 SEED0 = 1001
 # scene -> (kind, seeds, spp per seed); analytic kinds ignore seeds and spp
@@ -43,33 +44,18 @@ QUICK_SEEDS, QUICK_SPP = 4, 16
 
 
 def cycles_reference(name, seeds, spp):
-    """(mean, var of the mean, comment) over ``seeds`` Cycles renders of ``spp`` samples each."""
+    """(mean, standard error of the mean, comment) over ``seeds`` Cycles renders of ``spp`` samples each."""
     bc.open_scene(name)
-    total = np.zeros(0)
-    total_sq = np.zeros(0)
-    seconds = 0.0
-    for k in range(seeds):
-        run = bc.render_cycles(name, samples=spp, seed=SEED0 + k, reopen=False)
-        if not np.all(np.isfinite(run.image)):
-            raise RuntimeError(f"{name} seed {SEED0 + k}: non-finite pixels")
-        if k == 0:
-            total, total_sq = np.zeros_like(run.image), np.zeros_like(run.image)
-        total += run.image
-        total_sq += run.image ** 2
-        seconds += run.wall_s
-        print(f"  {name} seed {SEED0 + k}: {spp} spp in {run.wall_s:.1f} s, "
-              f"mean {run.image.mean(axis=(0, 1)).round(4)}", flush=True)
-    mean = total / seeds
-    var = np.maximum(total_sq - seeds * mean ** 2, 0.0) / (seeds - 1) / seeds if seeds > 1 else np.zeros_like(mean)
+    mean, stderr, _, seconds = bc.cycles_seed_mean(name, range(SEED0, SEED0 + seeds), spp)
     comment = (f"Cycles reference for blend_scenes/{name}.blend: mean of {seeds} seeds {SEED0}..{SEED0 + seeds - 1} "
                f"x {spp} spp ({seeds * spp} spp), matched settings (box filter 1 px, no denoising/adaptive/clamp/"
-               f"guiding, sidecar bounce limits); var.* = sample variance over the seeds / {seeds}; "
-               f"{seconds:.0f} s of rendering")
-    return mean, var, comment
+               f"guiding, sidecar bounce limits); stderr.* = sqrt(sample variance over the seeds / {seeds}), the "
+               f"standard error of the mean; {sum(seconds):.0f} s of rendering")
+    return mean, stderr, comment
 
 
 def analytic_reference(name):
-    """(mean, zero var, comment) from the scene's closed form."""
+    """(mean, zero standard error, comment) from the scene's closed form."""
     sidecar = bc.load_sidecar(name)
     h_w = sidecar["resolution"][::-1]
     if name == "furnace":
@@ -109,13 +95,12 @@ def main(argv=None):
         if kind == "cycles":
             seeds = args.seeds or (QUICK_SEEDS if args.quick else seeds)
             spp = args.spp or (QUICK_SPP if args.quick else spp)
-            mean, var, comment = cycles_reference(name, seeds, spp)
+            mean, stderr, comment = cycles_reference(name, seeds, spp)
         else:
-            mean, var, comment = analytic_reference(name)
-        path = bc.reference_path(name, out)
-        bc.write_reference(path, mean, var, kind, comment)
+            mean, stderr, comment = analytic_reference(name)
+        path = write_reference(bc.reference_path(name, out), mean, stderr, kind, comment, "tools/make_bench_refs.py")
         finite = np.isfinite(mean)
-        rel_se = np.sqrt(np.mean(var[finite])) / np.mean(np.abs(mean[finite]))
+        rel_se = np.sqrt(np.mean(stderr[finite] ** 2)) / np.mean(np.abs(mean[finite]))
         print(f"{name}: {kind}, wrote {path} ({path.stat().st_size // 1024} KiB) in {time.perf_counter() - t0:.1f} s;"
               f" image mean {np.nanmean(mean, axis=(0, 1)).round(5)}, relative RMS standard error {rel_se:.2e}",
               flush=True)

@@ -141,7 +141,8 @@ class _MIS:
 
 class _Wave:
     """What one wave's stages share: the scene, the settings' consequences (render.RenderSettings: max_bounces,
-    rr_depth, use_nee, estimator, light_samples, prune, strategy, the clamps), the sampler and the accumulator."""
+    rr_depth, use_nee, estimator, light_samples, the clamps, debug.prune and debug.strategy), the sampler and the
+    accumulator."""
 
     def __init__(self, scene, settings, acc, sampler):
         if settings.estimator not in ESTIMATORS:
@@ -152,8 +153,8 @@ class _Wave:
         self.whitted = settings.estimator == "WHITTED"
         lights = scene.lights
         n_light = max(1, settings.light_samples) if settings.use_nee else 0        # MIS counts the light samples
-        self.mis = _MIS(n_light, settings.strategy)
-        self.use_nee = settings.use_nee and not (settings.prune and lights.empty)
+        self.mis = _MIS(n_light, settings.debug.strategy)
+        self.use_nee = settings.use_nee and not (settings.debug.prune and lights.empty)
         self.light_hits = lights.hittable
         self.emissive = (max_rgb(scene.emission) > 0.0) | scene.materials.textured_emission   # (M,) that emit
         self.clamp = (0.0, float(settings.clamp_direct), float(settings.clamp_indirect))    # per term 0, 1, >= 2

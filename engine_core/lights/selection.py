@@ -1,6 +1,6 @@
 """Every light of a scene behind one interface, the LightTable (pbrt's LightSampler and SampleLi in one):
 
-    table.sample(accel, p, u_select, u_point) -> LightSample   next-event estimation: one light point per vertex
+    table.sample(accel, p, u_select, u_point) -> NEESample     next-event estimation: one light point per vertex
     table.escaped(d)                          -> Escaped       the BSDF strategy's rays that leave the scene
     table.crossed(o, d, t_surface, camera)    -> Crossed       ... that pass through a Blender light on the way
     table.emitter_pdf(prim, dist2, n_y, wi, b1, b2)            ... that hit an emissive triangle: its light pdf
@@ -51,10 +51,8 @@ class LightTable:
         return len(self.lights) > 0 and bool(analytic.hittable(self.lights).any())
 
     def sample(self, accel, p, u_select, u_point):
-        """One light sample per shading point p (N, 3): a NEESample (see ``sample`` below)."""
-        ls, source, target = sample(self, accel, p, u_select, u_point)
-        return NEESample(wi=ls.wi, dist=ls.dist, Li=ls.Li, pdf=ls.pdf, is_delta=ls.is_delta, source=source,
-                         target=target)
+        """One light sample per shading point p (N, 3): a NEESample (see ``_sample`` below)."""
+        return _sample(self, accel, p, u_select, u_point)
 
     def escaped(self, d):
         """What rays leaving the scene along d (N, 3) float64 see: the world's radiance (None when it is black) and
@@ -76,7 +74,7 @@ class LightTable:
 
     def crossed_pdf(self, light, origin, d):
         """Light-strategy pdf (N,) of directions d from ``origin`` that reached Blender lights ``light``."""
-        return pdf_light_hit(self, light, origin, d)
+        return _pdf_light_hit(self, light, origin, d)
 
     def casts_shadow(self, source):
         """(N,) bool: whether the light samples of ``source`` (NEESample.source) need a shadow ray: emissive
@@ -88,8 +86,8 @@ class LightTable:
         return casts
 
     def emitter_pdf(self, prim, dist2, n_y, wi, b1=None, b2=None):
-        """Light-strategy pdf (N,) of BSDF rays that hit emissive triangles ``prim`` (pdf_emitter_hit)."""
-        return pdf_emitter_hit(self, prim, dist2, n_y, wi, b1, b2)
+        """Light-strategy pdf (N,) of BSDF rays that hit emissive triangles ``prim`` (_pdf_emitter_hit)."""
+        return _pdf_emitter_hit(self, prim, dist2, n_y, wi, b1, b2)
 
 
 @dataclass
@@ -121,11 +119,11 @@ class Escaped:
         self.table, self.d, self.world, self.suns = table, d, world, suns
 
     def world_pdf(self):
-        return pdf_escape(self.table, self.d)
+        return _pdf_escape(self.table, self.d)
 
     def sun_pdf(self, index):
         n = len(self.d)
-        return pdf_light_hit(self.table, np.full(n, index), np.zeros((n, 3)), self.d)
+        return _pdf_light_hit(self.table, np.full(n, index), np.zeros((n, 3)), self.d)
 
 
 def build(emitters, lights, world, scene_radius, world_sampling=True):
@@ -156,10 +154,10 @@ def build(emitters, lights, world, scene_radius, world_sampling=True):
     return LightTable(emitters, lights, world, p_mesh, p_world, p_lights, cdf)
 
 
-def sample(table, accel, p, u_select, u_point):
-    """One light sample per shading point p (N, 3): (LightSample, source (N,), target (N, 3)).
+def _sample(table, accel, p, u_select, u_point):
+    """One light sample per shading point p (N, 3): a NEESample.
 
-    LightSample.pdf includes the selection probability. source: GROUP_MESH, GROUP_WORLD or a Blender light index.
+    NEESample.pdf includes the selection probability. source: GROUP_MESH, GROUP_WORLD or a Blender light index.
     target: for emissive triangles the sampled point itself (the caller offsets the shadow ray's far end off the
     triangle); NaN for the others, whose shadow ray runs to ``dist`` (inf toward the world and the sun).
     """
@@ -198,7 +196,8 @@ def sample(table, accel, p, u_select, u_point):
     bad = ~(np.isfinite(out.pdf) & (out.pdf > 0.0))
     out.pdf[bad] = 0.0
     out.Li[bad] = 0.0
-    return out, source, target
+    return NEESample(wi=out.wi, dist=out.dist, Li=out.Li, pdf=out.pdf, is_delta=out.is_delta, source=source,
+                     target=target)
 
 
 def _rows(mask):
@@ -221,7 +220,7 @@ def _emitter_radiance(emitters, prim, b1, b2, wo):
     return Li
 
 
-def pdf_emitter_hit(table, prim, dist2, n_y, wi, b1=None, b2=None):
+def _pdf_emitter_hit(table, prim, dist2, n_y, wi, b1=None, b2=None):
     """Light-strategy pdf (N,) per solid angle of a BSDF ray that hit emissive triangle ``prim`` (accelerator ids)
     at squared distance dist2, for MIS: p_mesh pdf_area r^2 / |cos theta_y|. b1, b2: the hits' barycentrics
     (Hits.u, Hits.v), which find a textured emitter's cell (mesh_emitters.pdf_area_at); None: constant emitters'
@@ -230,13 +229,13 @@ def pdf_emitter_hit(table, prim, dist2, n_y, wi, b1=None, b2=None):
     return table.p_mesh * mesh_emitters.solid_angle_pdf(pdf_area, dist2, n_y, wi)
 
 
-def pdf_escape(table, d):
+def _pdf_escape(table, d):
     """Light-strategy pdf of an escaping direction d (N, 3): the world's share (the suns are separate)."""
     if table.p_world <= 0.0:
         return np.zeros(len(d))
     return table.p_world * world_light.pdf(table.world, d)
 
 
-def pdf_light_hit(table, light_idx, p, wi):
+def _pdf_light_hit(table, light_idx, p, wi):
     """Light-strategy pdf of a BSDF ray from p that reached Blender light ``light_idx`` (N,); for MIS."""
     return table.p_lights[light_idx] * analytic.pdf_li(table.lights, light_idx, p, wi)

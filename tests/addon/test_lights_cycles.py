@@ -1,23 +1,20 @@
 """Every Blender light type rendered by Kajiya (F12 through bpy) against Cycles references of the same .blend
-(tests/refs/make_light_refs.py: 16 seeds x 256 spp), in absolute radiance: image mean within 2 %, and per pixel."""
+(tests/refs/make_refs.py: 16 seeds x 256 spp), in absolute radiance: image mean within 2 %, and per pixel."""
 from statistics import NormalDist
 
 import numpy as np
 import pytest
 
 from kajiya_testing import REPO, render_to_exr
+from references import read_reference
 
 SCENES = ["light_point", "light_point_soft", "light_spot", "light_sun", "light_area_rect", "light_area_disk",
           "light_area_spread"]
 
 
 def _reference(name):
-    import OpenEXR
-    with OpenEXR.File(str(REPO / "tests" / "refs" / f"{name}_cycles.exr")) as f:
-        ch = f.channels()
-        mean = np.asarray(ch["RGB"].pixels, np.float64)
-        stderr = np.asarray(ch["stderr"].pixels if "stderr" in ch else ch["stderr.RGB"].pixels, np.float64)
-    return mean, stderr
+    ref = read_reference(REPO / "tests" / "refs" / f"{name}_cycles.exr")
+    return ref.mean, ref.stderr
 
 
 @pytest.mark.parametrize("name", SCENES)

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from kajiya_testing import REPO
+from references import read_reference
 
 ALL_PASSES = ["Depth", "Position", "Normal", "UV", "Object Index", "Material Index", "Emission", "Environment",
               "Diffuse Color", "Glossy Color", "Transmission Color", "Denoising Normal", "Denoising Albedo",
@@ -112,10 +113,8 @@ def test_multilayer_exr_holds_every_pass_with_sane_values(multilayer):
 def test_denoise_node_on_kajiya_passes_gets_closer_to_the_reference(kajiya, tmp_path):
     """Render Layers -> Denoise (Image, Denoising Albedo, Denoising Normal) -> Group Output, rendered headless:
     the denoised 16-spp Cornell box is closer to the Cycles reference than the noisy one."""
-    import OpenEXR
     from kajiya_testing import read_exr
-    with OpenEXR.File(str(REPO / "tests" / "refs" / "cornell_box_cycles.exr")) as f:
-        ref = np.asarray(f.channels()["RGB"].pixels, np.float64)
+    ref = read_reference(REPO / "tests" / "refs" / "cornell_box_cycles.exr").mean
     ref = ref.reshape(128, 2, 128, 2, 3).mean(axis=(1, 3))            # the reference at 50 %
     scene = _cornell(percentage=50, samples=4)
     scene.view_layers[0].kajiya.use_denoising_data = True

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from kajiya_testing import REPO, read_exr, render_to_exr
+from references import read_reference
 
 
 def test_furnace_sphere_is_point_eight(open_scene, tmp_path):
@@ -29,12 +30,8 @@ def test_furnace_sphere_is_point_eight(open_scene, tmp_path):
 
 @pytest.fixture(scope="module")
 def cornell_reference():
-    import OpenEXR
-    with OpenEXR.File(str(REPO / "tests" / "refs" / "cornell_box_cycles.exr")) as f:
-        ch = f.channels()
-        mean = np.asarray(ch["RGB"].pixels, np.float64)
-        stderr = np.asarray(ch["stderr"].pixels if "stderr" in ch else ch["stderr.RGB"].pixels, np.float64)
-    return mean, stderr
+    ref = read_reference(REPO / "tests" / "refs" / "cornell_box_cycles.exr")
+    return ref.mean, ref.stderr
 
 
 @pytest.fixture(scope="module")

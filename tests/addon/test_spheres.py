@@ -6,16 +6,15 @@ import numpy as np
 import pytest
 
 from kajiya_testing import REPO, render_cycles, render_to_exr
+from references import read_reference
 
 SEEDS = 4
 
 
 @pytest.fixture(scope="module")
 def reference():
-    import OpenEXR
-    with OpenEXR.File(str(REPO / "tests" / "refs" / "spheres_cycles.exr")) as f:
-        ch = f.channels()
-        return np.asarray(ch["RGB"].pixels, np.float64), np.asarray(ch["stderr"].pixels, np.float64)
+    ref = read_reference(REPO / "tests" / "refs" / "spheres_cycles.exr")
+    return ref.mean, ref.stderr
 
 
 def rel_mse(image, ref, ref_se):

@@ -5,17 +5,16 @@ import numpy as np
 import pytest
 
 from kajiya_testing import REPO, open_with_kajiya
+from references import read_reference
 
 
 def _calibration(name, size, batches):
-    import OpenEXR
     from kajiya.addon.export import export_scene
     from kajiya.engine_core import RenderSettings, render
     bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / f"{name}.blend"))
     scene, camera, _ = export_scene(bpy.context.evaluated_depsgraph_get(), *size)
-    with OpenEXR.File(str(REPO / "tests" / "refs" / f"{name}_cycles.exr")) as f:
-        ref = np.asarray(f.channels()["RGB"].pixels, np.float64)
-        ref_se = np.asarray(f.channels()["stderr"].pixels, np.float64)
+    reference = read_reference(REPO / "tests" / "refs" / f"{name}_cycles.exr")
+    ref, ref_se = reference.mean, reference.stderr
     film, _ = render(scene, camera, RenderSettings(samples=64, max_bounces=bpy.context.scene.kajiya.max_bounces,
                                                    seed=3, error_batches=batches))
     true_ms = np.mean((film.mean() - ref) ** 2) - np.mean(ref_se ** 2)      # the reference's noise removed

@@ -3,16 +3,15 @@ import bpy
 import numpy as np
 
 from kajiya_testing import REPO
+from references import read_reference
 
 
 def test_stratified_beats_independent_on_cornell_box(kajiya):
-    import OpenEXR
     from kajiya.addon.export import export_scene
     from kajiya.engine_core import RenderSettings, render
 
-    with OpenEXR.File(str(REPO / "tests" / "refs" / "cornell_box_cycles.exr")) as f:
-        ref = np.asarray(f.channels()["RGB"].pixels, np.float64)
-        ref_var = np.mean(np.asarray(f.channels()["stderr"].pixels, np.float64) ** 2)
+    reference = read_reference(REPO / "tests" / "refs" / "cornell_box_cycles.exr")
+    ref, ref_var = reference.mean, np.mean(reference.stderr ** 2)
     bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / "cornell_box.blend"))
     scene, camera, _ = export_scene(bpy.context.evaluated_depsgraph_get(), 256, 256)
     mse = {}

@@ -1,7 +1,7 @@
 """The textured scenes of blend_scenes/ (build_textured_scenes.py) against their Cycles references (TESTING.md F).
 
 Each scene is opened from its .blend (as saved by Blender 4.2, images packed), rendered by Kajiya at 64 spp and
-compared with tests/refs/<name>_cycles.exr (tests/refs/make_textured_refs.py): the converged Cycles image (4 seeds x
+compared with tests/refs/<name>_cycles.exr (tests/refs/make_refs.py): the converged Cycles image (4 seeds x
 1024 spp) and one Cycles render at 64 spp of another seed, which sets the noise floor. Kajiya passes when
 relMSE(Kajiya, ref) <= 2 x relMSE(Cycles_64, ref) + 1e-4 and every channel of the image mean is within 2 %.
 Negative controls: the same rule fails when the texture named by the sidecar ("checks.negative_control") is
@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from kajiya_testing import REPO, render_to_exr
+from references import read_reference
 
 pytestmark = pytest.mark.usefixtures("kajiya")
 
@@ -39,12 +40,8 @@ def sidecar(name):
 
 def reference(name):
     """(converged Cycles RGB, Cycles 64-spp RGB), (H, W, 3) float64, rows top to bottom."""
-    import OpenEXR
-    with OpenEXR.File(str(REPO / sidecar(name)["reference"]), separate_channels=True) as f:
-        ch = f.channels()
-        ref = np.stack([np.asarray(ch[c].pixels, np.float64) for c in "RGB"], axis=-1)
-        low = np.stack([np.asarray(ch[f"cycles64.{c}"].pixels, np.float64) for c in "RGB"], axis=-1)
-    return ref, low
+    ref = read_reference(REPO / sidecar(name)["reference"])
+    return ref.mean, ref.layers["cycles64"]
 
 
 def render_kajiya(name, tmp_path, tag, unlink=()):

@@ -93,7 +93,7 @@ def test_mapped_world_pdf_is_consistent(kajiya):
     # the sampled directions' pdf equals pdf(); their mean radiance/pdf estimates the integral of the radiance
     wi, radiance, p = sample(world, rng.uniform(size=(200000, 2)))
     assert np.allclose(p, pdf(world, wi), rtol=1e-6)
-    lum = np.array([0.2126, 0.7152, 0.0722])
+    from kajiya.engine_core import LUMINANCE as lum
     exact = (eval_radiance(world, d) @ lum).sum() * 4.0 * np.pi / len(d)
     estimate = np.mean((radiance @ lum) / p)
     assert abs(estimate / exact - 1.0) < 0.01, (estimate, exact)

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from engine_core import RenderSettings, render
+from engine_core import DebugSwitches, RenderSettings, render
 from engine_core.integrators import path as path_integrator
 
 from analytic_scenes import closed_box_scene, floor_and_light_scene, furnace_scene, look_at_camera
@@ -10,8 +10,8 @@ from analytic_scenes import closed_box_scene, floor_and_light_scene, furnace_sce
 FURNACE_CAMERA = dict(eye=(0, -4, 0), target=(0, 0, 0), half_width=0.3, size=(32, 32))
 
 
-def _render(scene, camera, **kw):
-    film, stats = render(scene, camera, RenderSettings(**kw))
+def _render(scene, camera, prune=True, strategy="MIS", **kw):
+    film, stats = render(scene, camera, RenderSettings(debug=DebugSwitches(strategy=strategy, prune=prune), **kw))
     return film, stats
 
 

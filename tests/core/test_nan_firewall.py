@@ -6,7 +6,7 @@ import importlib
 
 render_module = importlib.import_module("engine_core.render")   # the package exports a function of that name
 # (the injection counters live in this process: the renders below trace on threads, workers="THREADS")
-from engine_core import RenderSettings, render
+from engine_core import DebugSwitches, RenderSettings, render
 from engine_core.render import NonFiniteSample
 
 from analytic_scenes import closed_box_scene, look_at_camera
@@ -50,7 +50,7 @@ def test_debug_setting_raises_at_the_first_bad_sample(monkeypatch):
     monkeypatch.setattr(render_module, "camera_rays", generate)
     camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), size=(8, 8))
     with pytest.raises(NonFiniteSample, match=r"at pixel \d+, sample \d+") as info:
-        render(closed_box_scene(), camera, RenderSettings(samples=2, debug_nan=True, threads=1))
+        render(closed_box_scene(), camera, RenderSettings(samples=2, debug=DebugSwitches(nan=True), threads=1))
     pixel = int(str(info.value).split("at pixel ")[1].split(",")[0])
     assert pixel % 7 == 0                                         # one of the poisoned pixels
 

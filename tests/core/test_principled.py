@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from chi2 import chi2_directions, chi2_quantile, sphere_integral
-from engine_core import Materials, RenderSettings, Scene, render
+from engine_core import DebugSwitches, Materials, RenderSettings, Scene, render
 from engine_core.bsdfs import principled
 from engine_core.sampling import rng
 
@@ -76,14 +76,14 @@ def test_energy_at_most_one():
         assert np.all(weight.mean(axis=0) <= 1.0 + 4 * weight.std(axis=0) / np.sqrt(n)), (cos, weight.mean(axis=0))
 
 
-def _sphere_furnace(materials, smooth=True, **settings):
+def _sphere_furnace(materials, smooth=True, prune=True, **settings):
     base = furnace_scene()
     corners = base.positions[base.triangles]
     normals = corners / np.linalg.norm(corners, axis=2, keepdims=True) if smooth else None
     scene = Scene(base.positions, base.triangles, base.material_idx, materials, world_radiance=[1, 1, 1],
                   normals=normals)
     camera = look_at_camera(**FURNACE_CAMERA)
-    film, _ = render(scene, camera, RenderSettings(**settings))
+    film, _ = render(scene, camera, RenderSettings(debug=DebugSwitches(prune=prune), **settings))
     return film
 
 

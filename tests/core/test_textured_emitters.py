@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from chi2 import chi2_cells, chi2_quantile, z_quantile
-from engine_core import Materials, RenderSettings, Scene, render
+from engine_core import DebugSwitches, Materials, RenderSettings, Scene, render
 from engine_core.accel import Accel
 from engine_core.lights import mesh_emitters, selection
 from engine_core.lights import world as world_light
@@ -177,7 +177,8 @@ def test_light_sample_radiance_is_the_programs():
     assert lights.p_mesh == 1.0
     n = 20000
     p = np.tile([[0.3, -0.2, 0.0]], (n, 1))
-    ls, source, target = selection.sample(lights, accel, p, *_u(n, 5))
+    ls = lights.sample(accel, p, *_u(n, 5))
+    source, target = ls.source, ls.target
     y = target
     world = y + accel.origin
     idx = np.floor((world * 4.0 + 1e-6) * 0.999999).astype(int) % 2
@@ -189,7 +190,7 @@ def test_light_sample_radiance_is_the_programs():
 def _strategies(scene, camera, spp, seeds):
     """Image means and standard errors of K independent renders per strategy: {name: (mean, se, images)}."""
     out = {}
-    for name, kw in (("MIS", {}), ("LIGHT", {"strategy": "LIGHT"}), ("BSDF", {"use_nee": False})):
+    for name, kw in (("MIS", {}), ("LIGHT", {"debug": DebugSwitches(strategy="LIGHT")}), ("BSDF", {"use_nee": False})):
         images = []
         for seed in seeds:
             film, _ = render(scene, camera, RenderSettings(samples=spp, max_bounces=0, stratified=False, seed=seed,
@@ -245,7 +246,7 @@ def _receiver(strategy):
                             size=(16, 16))
     want = RHO / np.pi * 0.5 * (DARK + BRIGHT) * _square_irradiance(half, h)
     film, _ = render(scene, camera, RenderSettings(samples=256, max_bounces=0, stratified=False, seed=7,
-                                                   strategy=strategy, threads=2))
+                                                   debug=DebugSwitches(strategy=strategy), threads=2))
     img = film.mean()[..., 0]
     return img.mean(), want, np.sqrt(np.sum(film.std_error()[..., 0] ** 2)) / img.size
 

@@ -1,5 +1,5 @@
-"""The engine benchmark's pure parts (tools/bench_engine.py): ray recording and replay, profile grouping, memory
-arithmetic. No bpy: a fake accelerator and a two-triangle embreex scene."""
+"""The engine benchmark's pure parts (tools/bench/engine.py, engine_memory.py): ray recording and replay, profile
+grouping, memory arithmetic. No bpy: a fake accelerator and a two-triangle embreex scene."""
 import io
 import sys
 import types
@@ -7,7 +7,8 @@ import types
 import numpy as np
 import pytest
 
-import bench_engine as be
+from bench import engine as be
+from bench import engine_memory as bm
 
 
 def _quad():
@@ -105,16 +106,16 @@ def test_group_self_time_and_top_functions(tmp_path):
 
 
 def test_memory_per_path_counts_the_waves_in_flight():
-    beyond, flight, executing = be.memory_per_path(1100, 60, 40, paths_total=10 ** 6, threads=2, wave_size=250)
+    beyond, flight, executing = bm.memory_per_path(1100, 60, 40, paths_total=10 ** 6, threads=2, wave_size=250)
     assert beyond == 1000 and flight == 1.0 and executing == 2.0
-    _, flight, executing = be.memory_per_path(1100, 60, 40, paths_total=100, threads=2, wave_size=250)
+    _, flight, executing = bm.memory_per_path(1100, 60, 40, paths_total=100, threads=2, wave_size=250)
     assert flight == executing == 10.0                     # a render smaller than one wave
 
 
 def test_parse_size():
-    assert be.parse_size("512") == (512, 512)
-    assert be.parse_size("4K") == (3840, 2160)
-    assert be.parse_size("320x240") == (320, 240)
+    assert bm.parse_size("512") == (512, 512)
+    assert bm.parse_size("4K") == (3840, 2160)
+    assert bm.parse_size("320x240") == (320, 240)
 
 
 def test_unpickler_maps_the_addon_package_to_the_plain_core(monkeypatch):
@@ -122,7 +123,7 @@ def test_unpickler_maps_the_addon_package_to_the_plain_core(monkeypatch):
     plain = types.ModuleType("engine_core_fake")
     plain.Thing = type("Thing", (), {})
     monkeypatch.setitem(sys.modules, plain.__name__, plain)
-    unpickler = be._CoreUnpickler(io.BytesIO(b""))
+    unpickler = bm._CoreUnpickler(io.BytesIO(b""))
     assert unpickler.find_class(be.PKG + ".engine_core_fake", "Thing") is plain.Thing
     assert unpickler.find_class("engine_core_fake", "Thing") is plain.Thing
 

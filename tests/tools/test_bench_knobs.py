@@ -1,8 +1,8 @@
-"""The knobs benchmark's statistics (tools/bench_knobs.py) on synthetic images with known bias and variance."""
+"""The knobs benchmark's statistics (tools/bench/knobs.py) on synthetic images with known bias and variance."""
 import numpy as np
 import pytest
 
-import bench_knobs as bk
+from bench import knobs as bk
 
 
 def _renders(rng, truth, sigma, k):

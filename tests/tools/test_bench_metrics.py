@@ -1,9 +1,10 @@
-"""tools/bench_common.py: the benchmark's error metrics on known arrays, the reference-noise correction on synthetic
+"""tools/bench/common.py and tools/references.py: the benchmark's error metrics on known arrays, the reference-noise correction on synthetic
 data, the log-log fit and time-to-target, and the reference EXR round trip."""
 import numpy as np
 import pytest
 
-import bench_common as bc
+from bench import common as bc
+from references import write_reference
 
 
 def test_rmse_and_relmse_on_known_arrays():
@@ -74,7 +75,7 @@ def test_errors_dict_and_reference_round_trip(tmp_path):
     mean[0, 0] = np.nan
     var = np.full_like(mean, 1e-3)
     path = tmp_path / "scene.exr"
-    bc.write_reference(path, mean, var, "cycles", "test reference")
+    write_reference(path, mean, np.sqrt(var), "cycles", "test reference", "test")
     ref = bc.load_reference("scene", tmp_path)
     assert ref.kind == "cycles" and ref.comment == "test reference"
     assert np.isnan(ref.mean[0, 0]).all() and np.allclose(ref.mean[1:], mean[1:], rtol=1e-7)

@@ -18,7 +18,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2]))
 from engine_core.nodes import HitContext, compile_program  # noqa: E402
 from engine_core.nodes import expr as E  # noqa: E402
 from engine_core.nodes.textures import Image  # noqa: E402

@@ -1,7 +1,6 @@
 """Measured time and error of the sampling presets, and what adaptive sampling buys and costs.
 
     ./kajiya bench presets [--quick] [--scenes cornell_box,spheres] [--seeds-bias K]
-    ./kajiya python tools/bench_presets.py [same options]
 
 For each benchmark scene and each preset of addon/presets.py (Preview, Production, Reference), the scene is opened
 in bpy, the preset picked in scene.kajiya, and its RenderSettings (scene.kajiya.to_core) rendered by the core on
@@ -17,54 +16,43 @@ Two studies of adaptive sampling, at Production's threshold and cap with clampin
 - stopping-rule bias on the Cornell box at 1/4 resolution: the mean over K seeds of adaptive renders against the
   same mean of uniform renders (image-mean ratio with its standard error).
 
-Writes presets.md (docs/benchmarks/, or out/bench_quick/ with --quick) and, for a full run, the figures the presets'
+Writes presets.md and presets.png (relMSE against render time of each preset, one panel per scene) into
+docs/benchmarks/ (or out/bench_quick/ with --quick) and, for a full run, the figures the presets'
 tooltips quote: addon/preset_figures.json. --quick renders every scene at 1/4 resolution (its reference averaged
 over 4 x 4 blocks: the box filter makes that exact) and never touches the committed files.
 """
 import argparse
 import json
 import math
-import pathlib
-import sys
 import time
 
 import numpy as np
+from engine_core.vec import LUMINANCE
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-import bench_common as bc  # noqa: E402
+from . import common as bc
+from . import plots
 
 SCENES = ("cornell_box", "spheres")
 PRESET_KEYS = ("PREVIEW", "PRODUCTION", "REFERENCE")
 FIGURES = bc.REPO / "addon" / "preset_figures.json"
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
 def reference(name, down):
-    """(mean, var) (H, W, 3) of the scene's reference, averaged over down x down blocks."""
-    try:
-        ref = bc.load_reference(name)
-        mean, var, source = ref.mean, ref.var, f"docs/benchmarks/refs/{name}.exr"
-    except FileNotFoundError:
-        sys.path.insert(0, str(bc.REPO / "tests"))
-        import OpenEXR
+    """(mean, var) (H, W, 3) of the scene's reference, averaged over down x down blocks, and its file."""
+    path = bc.reference_path(name)
+    if not path.exists():
         path = bc.REPO / "tests" / "refs" / f"{name}_cycles.exr"
-        with OpenEXR.File(str(path)) as f:
-            ch = f.channels()
-            mean = np.asarray(ch["RGB"].pixels, np.float64)
-            var = np.asarray(ch["stderr"].pixels, np.float64) ** 2
-        source = f"tests/refs/{name}_cycles.exr"
+    ref = bc.read_reference(path)
+    mean, var = ref.mean, ref.var
     h, w = mean.shape[0] // down * down, mean.shape[1] // down * down      # the render's size: floor division
     mean, var = bc.downscale(mean[:h, :w], var[:h, :w], down)
-    return mean, var, source
+    return mean, var, str(path.relative_to(bc.REPO))
 
 
 def open_and_export(name, down):
-    import bpy
-    from kajiya.addon.export import export_scene
     b_scene, sidecar = bc.open_scene(name)
     r = b_scene.render
-    w, h = r.resolution_x // down, r.resolution_y // down
-    scene, camera, _ = export_scene(bpy.context.evaluated_depsgraph_get(), w, h)
+    scene, camera, _ = bc.export(b_scene, r.resolution_x // down, r.resolution_y // down)
     return b_scene, sidecar, scene, camera
 
 
@@ -184,7 +172,7 @@ def report(args, presets, sources, budget, bias, seconds, down):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(prog="bench presets", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="1/4 resolution, results in out/bench_quick/")
     ap.add_argument("--scenes", default=",".join(SCENES))
     ap.add_argument("--threads", type=int, default=2)
@@ -202,7 +190,11 @@ def main(argv=None):
     out = bc.out_dir(args.quick) / "presets.md"
     out.write_text(text)
     print(text)
-    print(f"wrote {out}")
+    from kajiya.addon import presets as addon_presets
+    plots.error_time_figure(out.with_suffix(".png"), [
+        {"scene": name, "preset": addon_presets.LABELS[key], "seconds": m["seconds"], "rel_mse": m["relmse"]}
+        for key in PRESET_KEYS for name, m in presets[key].items()], "presets, relMSE against time")
+    print(f"wrote {out} and {out.with_suffix('.png')}")
     if not args.quick:
         figures = {key: {name: {f: round(m[f], 6) for f in ("seconds", "relmse", "spp_mean", "mean_ratio")}
                          for name, m in presets[key].items()} for key in PRESET_KEYS}
@@ -210,7 +202,3 @@ def main(argv=None):
                                        "presets": figures}, indent=1) + "\n")
         print(f"wrote {FIGURES} (the presets' tooltips)")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

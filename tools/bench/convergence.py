@@ -2,7 +2,7 @@
 
     ./kajiya bench convergence [--quick] [--scenes a,b] [--budgets 1,2.5,5,10,20] [--ladder-seconds 16]
 
-For each scene, both engines render at matched settings (bench_common: box filter 1 px, no denoising, adaptive
+For each scene, both engines render at matched settings (common.py, references.CYCLES_MATCHED: box filter 1 px, no denoising, adaptive
 sampling or clamping, the sidecar's bounce limits and light sampling mode), 2 threads each, alternating engine by
 engine so that a change in the machine's load hits both:
 
@@ -13,14 +13,15 @@ engine so that a change in the machine's load hits both:
 
 Each image is compared with the scene's converged reference (tools/make_bench_refs.py): RMSE (radiance units) and
 relMSE = mean((x - r)^2 / (r^2 + 0.01)) over pixels and channels, both with the reference's own noise subtracted
-(bench_common). Reported: error against wall time and against spp; the equal-time RMSE ratio Kajiya / Cycles at each
+(common.py). Reported: error against wall time and against spp; the equal-time RMSE ratio Kajiya / Cycles at each
 budget (the headline: Cornell box 256 x 256 at 10 s); the time to reach relMSE 1e-2 and 1e-3 (log-log interpolation
 between the measured points that bracket the target, else the log-log fit of all points, marked 'fit'); the
 convergence slope d log RMSE / d log spp (least squares over the ladder; -0.5 for independent samples, steeper for
 stratified ones at low spp); samples per second. The exact scenes (furnace, closed box) are checked at a few spp:
 their error is float round-off.
 
-Writes convergence.md (tables), convergence.png (relMSE vs wall time and RMSE vs spp, log-log, both engines) and
+Writes convergence.md (tables), convergence.png (relMSE vs wall time and RMSE vs spp, log-log, both engines),
+strip_<scene>.png (Kajiya | Cycles | difference at the largest equal time budget, else the last common spp rung) and
 convergence.json (every measured point) into docs/benchmarks/, or out/bench_quick/ with --quick.
 """
 import argparse
@@ -32,9 +33,8 @@ import time
 
 import numpy as np
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-import bench_common as bc  # noqa: E402
-import plot_png  # noqa: E402
+from . import common as bc
+from . import plots
 
 SCENES = ["cornell_box", "spheres", "light_area_rect"]
 EXACT = ["furnace", "closed_box"]
@@ -44,7 +44,6 @@ QUICK = {"scenes": ["cornell_box", "light_area_rect"], "exact": ["furnace"], "bu
 HEADLINE = ("cornell_box", 10.0)
 TARGETS = (1e-2, 1e-3)
 ENGINES = ("Kajiya", "Cycles")
-COLORS = {"Kajiya": (31, 119, 180), "Cycles": (230, 110, 0)}
 UNBOUNDED_SPP = 1 << 24
 
 
@@ -52,7 +51,7 @@ UNBOUNDED_SPP = 1 << 24
 class Point:
     """One measured render. series 'spp' (fixed samples) or 'time' (time budget); spp = samples per pixel (Kajiya
     under a time limit: mean over pixels; Cycles under a time limit: estimated as render_s x the ladder's spp/s,
-    see spp_estimated); wall_s, render_s in seconds (bench_common.Run); errors against the reference."""
+    see spp_estimated); wall_s, render_s in seconds (common.Run); errors against the reference."""
     scene: str
     engine: str
     series: str
@@ -86,30 +85,31 @@ def _log(p):
 
 
 def measure_scene(name, ref, budgets, ladder_seconds, max_spp, ladder=None, threads=2):
-    """Every render of one scene, both engines alternating. ``ladder``: fixed spp list (no time stop) or None."""
+    """Every render of one scene, both engines alternating. ``ladder``: fixed spp list (no time stop) or None.
+    Returns (points, {engine: image}), the images those of the last time budget (else the last ladder rung)."""
     b_scene, _ = bc.open_scene(name)
     core = bc.export(b_scene)                    # the core scene is plain arrays: reused for every Kajiya render
     pixels = core[1].width * core[1].height
     if ref.mean.shape[:2] != (core[1].height, core[1].width):
         raise ValueError(f"{name}: reference {ref.mean.shape[:2]} against a {core[1].height}x{core[1].width} render")
-    points = []
+    points, images = [], {}
+
+    def record(run, series, seed, budget):
+        images[run.engine] = run.image
+        points.append(_point(name, series, seed, budget, run, ref, pixels))
+        _log(points[-1])
+        return points[-1]
 
     def kajiya(series, seed, budget, **kw):
-        run = bc.render_kajiya(name, reuse=core, seed=seed, threads=threads, **kw)
-        points.append(_point(name, series, seed, budget, run, ref, pixels))
-        _log(points[-1])
-        return points[-1]
+        return record(bc.render_kajiya(name, reuse=core, seed=seed, threads=threads, **kw), series, seed, budget)
 
     def cycles(series, seed, budget, **kw):
-        run = bc.render_cycles(name, seed=seed, reopen=False, threads=threads, **kw)
-        points.append(_point(name, series, seed, budget, run, ref, pixels))
-        _log(points[-1])
-        return points[-1]
+        return record(bc.render_cycles(name, seed=seed, reopen=False, threads=threads, **kw), series, seed, budget)
 
     render = {"Kajiya": lambda spp, seed: kajiya("spp", seed, 0.0, samples=spp),
               "Cycles": lambda spp, seed: cycles("spp", seed, 0.0, samples=spp)}
     rungs = ladder or [2 ** i for i in range(int(np.log2(max_spp)) + 1)]
-    alive = set(ENGINES)
+    alive, strip = set(ENGINES), None
     for i, spp in enumerate(rungs):
         for engine in ENGINES:
             if engine not in alive:
@@ -117,6 +117,8 @@ def measure_scene(name, ref, budgets, ladder_seconds, max_spp, ladder=None, thre
             p = render[engine](spp, 1 + i)
             if ladder is None and 2.0 * p.wall_s > ladder_seconds:     # the next rung would take twice as long
                 alive.discard(engine)
+        if strip is None and len(alive) < len(ENGINES):      # the strip compares both engines at the same rung
+            strip = dict(images)
         if not alive:
             break
     for j, budget in enumerate(budgets):
@@ -127,7 +129,7 @@ def measure_scene(name, ref, budgets, ladder_seconds, max_spp, ladder=None, thre
     for p in points:
         if p.engine == "Cycles" and p.series == "time":
             p.spp, p.spp_estimated = (p.render_s * rate["spp_per_s"] if rate else None), True
-    return points
+    return points, (images if budgets or strip is None else strip)
 
 
 def _rate(points, engine):
@@ -188,12 +190,12 @@ def write_markdown(path, points, exact_points, summaries, refs, argv, quick, sec
     eq = equal_time_rows(points)
     head_scene, head_budget = HEADLINE
     lines = ["# Error against time: Kajiya and Cycles\n",
-             f"Written by `tools/bench_convergence.py` (do not edit by hand): `./kajiya bench convergence"
+             f"Written by `tools/bench/convergence.py` (do not edit by hand): `./kajiya bench convergence"
              f"{' ' + ' '.join(argv) if argv else ''}`{' (**quick smoke run**)' if quick else ''}, "
              f"{seconds / 60:.1f} min. Machine: {machine}. Both engines on the CPU with 2 threads, "
              "in one process, alternating render by render.\n",
              "Metrics over all pixels and channels against the converged reference, with the reference's own "
-             "variance subtracted (`tools/bench_common.py`): RMSE in radiance units, relMSE = mean((x − r)² / "
+             "variance subtracted (`tools/bench/common.py`): RMSE in radiance units, relMSE = mean((x − r)² / "
              "(r² + 0.01)). Time = measured wall seconds of each render (Kajiya: export + render; Cycles: the whole "
              "`bpy.ops.render.render` call). A Cycles reference counts any difference between the two engines' "
              "converged images as Kajiya's error; the analytic ones judge both.\n"]
@@ -266,40 +268,6 @@ def write_markdown(path, points, exact_points, summaries, refs, argv, quick, sec
     path.write_text("\n".join(lines))
 
 
-def write_plot(path, points, refs):
-    """Two rows of panels, one column per scene: relMSE vs wall time; RMSE vs spp with an spp^-1/2 guide."""
-    top, bottom = [], []
-    for scene in dict.fromkeys(p.scene for p in points):
-        series_t, series_n = [], []
-        for engine in ENGINES:
-            color = COLORS[engine]
-            for kind, dashed, marker, label in (("time", False, "o", "time limit"), ("spp", True, "s", "spp ladder")):
-                pts = sorted((p for p in points if p.scene == scene and p.engine == engine and p.series == kind),
-                             key=lambda p: p.spp if kind == "spp" else p.budget_s)
-                if pts:
-                    series_t.append(plot_png.Series([p.wall_s for p in pts], [p.rel_mse for p in pts],
-                                                    f"{engine} ({label})", color, dashed, marker))
-            ladder = sorted((p for p in points if p.scene == scene and p.engine == engine and p.series == "spp"),
-                            key=lambda p: p.spp)
-            if ladder:
-                series_n.append(plot_png.Series([p.spp for p in ladder], [p.rmse for p in ladder], engine, color,
-                                                False, "o" if engine == "Kajiya" else "s"))
-        size = refs[scene]["size"]
-        img, _ = plot_png.loglog_plot(series_t, title=f"{scene} {size}", xlabel="wall time per render (s)",
-                                      ylabel="relMSE (reference noise removed)", width=520, height=390)
-        top.append(img)
-        guides = []
-        ladder = [p for p in points if p.scene == scene and p.series == "spp" and p.rmse > 0]
-        if ladder:
-            first = min(ladder, key=lambda p: (p.spp, p.engine))
-            n = np.array([1.0, max(p.spp for p in ladder)])
-            guides = [plot_png.Series(n, first.rmse * (n / first.spp) ** -0.5, "spp^-1/2", None, True, "", 1)]
-        img, _ = plot_png.loglog_plot(series_n, title=f"{scene}: RMSE vs spp", xlabel="samples per pixel",
-                                      ylabel="RMSE (reference noise removed)", width=520, height=390, guides=guides)
-        bottom.append(img)
-    plot_png.write_png(path, plot_png.tile(top + bottom, cols=len(top)))
-
-
 def _reference(name, quick, ref_dir):
     """The scene's reference and where it came from; makes it when missing (quick ones under --quick)."""
     dirs = [pathlib.Path(ref_dir)] if ref_dir else [bc.REFS] + ([bc.QUICK_OUT / "refs"] if quick else [])
@@ -350,23 +318,23 @@ def main(argv=None):
         refs[name] = {"size": f"{w}×{h}", "kind": ref.kind, "comment": ref.comment}
         print(f"{name}: {w}x{h}, {ref.kind} reference", flush=True)
         if name in exact:
-            exact_points += measure_scene(name, ref, [], 0.0, 0, ladder=[1, 4, 16], threads=args.threads)
+            exact_points += measure_scene(name, ref, [], 0.0, 0, ladder=[1, 4, 16], threads=args.threads)[0]
             continue
-        pts = measure_scene(name, ref, budgets, ladder_seconds, max_spp, threads=args.threads)
+        pts, images = measure_scene(name, ref, budgets, ladder_seconds, max_spp, threads=args.threads)
+        budget = max(budgets) if budgets else None
+        when = f"{budget:g} s each" if budget else "the last spp rung both reached"
+        plots.image_strip(out / f"strip_{name}.png", images["Kajiya"], images["Cycles"],
+                          f"{name} {w}x{h}: equal time, {when}")
         points += pts
         summaries[name] = {e: summarize(pts, e) for e in ENGINES}
     seconds = time.perf_counter() - start
 
     md, png, js = out / "convergence.md", out / "convergence.png", out / "convergence.json"
     write_markdown(md, points, exact_points, summaries, refs, argv, args.quick, seconds, machine)
-    write_plot(png, points, refs)
+    plots.convergence_figure(png, points, refs, ENGINES)
     js.write_text(json.dumps({"machine": machine, "argv": argv, "seconds": seconds, "refs": refs,
                               "points": [dataclasses.asdict(p) for p in points + exact_points],
                               "summaries": summaries}, indent=1, default=float) + "\n")
     print(md.read_text())
     print(f"wrote {md}, {png} and {js} in {seconds:.0f} s")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,12 +1,13 @@
-"""Shared helpers of the benchmark parts (tools/bench_*.py): scenes, matched renders, references and error metrics.
+"""Shared helpers of the benchmark parts (tools/bench/*.py): scenes, matched renders, references and error metrics.
 
 Everything that needs Blender imports bpy inside the function, so the metrics and the reference reader load in a
 plain Python (the unit tests in tests/tools/ use them without bpy).
 
 Conventions: images are (H, W, 3) float64 linear radiance (Rec.709 scene-linear, W m^-2 sr^-1 in Blender's units),
 row 0 = top of the picture, for Kajiya's film.mean() and for Cycles' EXR alike. Times are wall-clock seconds from
-time.perf_counter(). A reference is a per-pixel mean plus the variance of that mean (0 where it is analytic); pixels
-that have no exact value (the furnace's silhouette) are NaN and left out of every metric.
+time.perf_counter(). A reference (tools/references.py) is a per-pixel mean and its standard error, whose square the
+metrics subtract as the reference's own variance (0 where it is analytic); pixels that have no exact value (the
+furnace's silhouette) are NaN and left out of every metric.
 
 Metrics (over the finite pixels of the reference and all three channels):
 
@@ -20,70 +21,52 @@ for relMSE the remaining relative bias is of order 4 v / (r^2 + 0.01): at most 4
 standard error is under 1 %.
 """
 import dataclasses
-import json
 import os
 import pathlib
 import platform
 import re
-import sys
 import tempfile
 import time
 
 import numpy as np
 
-TOOLS = pathlib.Path(__file__).resolve().parent
+TOOLS = pathlib.Path(__file__).resolve().parents[1]
 REPO = TOOLS.parent
 SCENES = REPO / "blend_scenes"
 BENCH_DOCS = REPO / "docs" / "benchmarks"
 REFS = BENCH_DOCS / "refs"
 QUICK_OUT = REPO / "out" / "bench_quick"         # --quick runs write here, never over the committed docs
 REL_EPS = 0.01                                    # relMSE's denominator offset (TESTING.md section E)
-sys.path.insert(0, str(TOOLS))
+import addon_loader  # noqa: E402  (the one open-and-export helper)
+from addon_loader import load_sidecar  # noqa: E402
+from references import CYCLES_MATCHED, read_exr, read_reference  # the one reference format (bench/__init__: path)
 
-# Cycles as a plain path tracer: box filter 1 px, no denoising, no adaptive sampling, no clamping, no guiding
-# (tests/kajiya_testing.CYCLES_MATCHED); the scene's sidecar adds its bounce limits and light sampling mode.
-CYCLES_MATCHED = {
-    "device": "CPU", "pixel_filter_type": "BOX", "filter_width": 1.0, "use_denoising": False,
-    "use_adaptive_sampling": False, "sample_clamp_direct": 0.0, "sample_clamp_indirect": 0.0,
-    "light_sampling_threshold": 0.0, "blur_glossy": 0.0, "use_guiding": False, "sampling_pattern": "TABULATED_SOBOL",
-    "use_animated_seed": False,
-}
-SIDECAR_NOT_CYCLES = {"seeds", "max_bounces_series", "samples", "seed", "time_limit"}
+SIDECAR_NOT_CYCLES = {"seeds", "max_bounces_series", "samples", "seed", "time_limit", "noise_floor_seed",
+                      "noise_floor_samples"}
 
 
 # --- scenes -------------------------------------------------------------------------------------------------------
 
-def load_sidecar(name):
-    """blend_scenes/<name>.json as a dict."""
-    with open(SCENES / f"{name}.json") as fh:
-        return json.load(fh)
-
-
 def register_addon():
     """Load this repository as the ``kajiya`` extension in this process's bpy (idempotent); returns the module."""
-    import addon_loader
     return addon_loader.register("kajiya")
 
 
 def open_scene(name):
     """Open blend_scenes/<name>.blend in bpy; returns (bpy scene, sidecar dict)."""
-    import bpy
-    register_addon()
-    bpy.ops.wm.open_mainfile(filepath=str(SCENES / f"{name}.blend"))
-    return bpy.context.scene, load_sidecar(name)
+    return addon_loader.open_scene(name)
 
 
-def export(b_scene=None):
-    """Export the open scene to the core: (core Scene, core Camera, export seconds) at the render size
-    (resolution x percentage)."""
-    import bpy
-    from kajiya.addon.export import export_scene
-    b_scene = b_scene or bpy.context.scene
-    r = b_scene.render
-    w, h = int(r.resolution_x * r.resolution_percentage / 100), int(r.resolution_y * r.resolution_percentage / 100)
-    t0 = time.perf_counter()
-    scene, camera, _ = export_scene(bpy.context.evaluated_depsgraph_get(), w, h)
-    return scene, camera, time.perf_counter() - t0
+def export(b_scene=None, width=None, height=None):
+    """Export the open scene to the core: (core Scene, core Camera, export seconds) at ``width`` x ``height``, by
+    default the render size (resolution x percentage)."""
+    return addon_loader.export_open_scene(width, height, b_scene)
+
+
+def open_and_export(name, width=None, height=None):
+    """Open blend_scenes/<name>.blend and export it: (core Scene, core Camera, export seconds, bpy scene)."""
+    b_scene, _ = open_scene(name)
+    return (*export(b_scene, width, height), b_scene)
 
 
 def matched_settings(sidecar, **overrides):
@@ -179,12 +162,37 @@ def render_cycles(name, samples=16, seed=0, time_limit=0.0, threads=2, reopen=Tr
         wall = time.perf_counter() - t0
         if not path.exists():
             raise RuntimeError(f"Cycles wrote no image for {name}")
-        image, header = read_exr_rgb(path)
+        image, header = read_exr(path)
+        image = image[..., :3]
     render_s = _cycles_seconds(header, "render_time")
     spp = None if time_limit > 0 else int(samples)
     pixels = image.shape[0] * image.shape[1]
     return Run("Cycles", image, wall, render_s if render_s is not None else wall, spp,
                pixels * spp if spp else 0, header)
+
+
+def cycles_seed_mean(name, seeds, samples, threads=2):
+    """Cycles renders of the open scene ``name``, one per seed of ``seeds``, at ``samples`` spp each (the
+    converged references): (per-pixel mean (H, W, 3), standard error of that mean over the seeds (ddof 1), each
+    render's image mean per channel (K, 3), each render's wall seconds). Welford's running sums: one image held."""
+    mean = m2 = None
+    image_means, seconds = [], []
+    for k, seed in enumerate(seeds, 1):
+        run = render_cycles(name, samples=samples, seed=seed, threads=threads, reopen=False)
+        if not np.all(np.isfinite(run.image)):
+            raise RuntimeError(f"{name} seed {seed}: non-finite pixels")
+        if mean is None:
+            mean, m2 = np.zeros_like(run.image), np.zeros_like(run.image)
+        delta = run.image - mean
+        mean += delta / k
+        m2 += delta * (run.image - mean)
+        image_means.append(run.image.mean(axis=(0, 1)))
+        seconds.append(round(run.wall_s, 2))
+        print(f"  {name} seed {seed}: {samples} spp in {run.wall_s:.1f} s, image mean {image_means[-1].round(4)}",
+              flush=True)
+    k = len(seeds)
+    stderr = np.sqrt(m2 / (k - 1) / k) if k > 1 else np.zeros_like(mean)
+    return mean, stderr, np.array(image_means), seconds
 
 
 def _cycles_seconds(header, key):
@@ -201,59 +209,14 @@ def _cycles_seconds(header, key):
 
 # --- EXR and references -------------------------------------------------------------------------------------------
 
-def read_exr_rgb(path):
-    """(image (H, W, 3) float64 top row first, header dict) of an EXR's first part (RGB or RGBA layouts)."""
-    import OpenEXR
-    with OpenEXR.File(str(path)) as f:
-        header = dict(f.header())
-        ch = f.channels()
-        for key in ("RGBA", "RGB"):
-            if key in ch:
-                return np.asarray(ch[key].pixels, np.float64)[..., :3], header
-        return np.stack([np.asarray(ch[c].pixels, np.float64) for c in "RGB"], axis=-1), header
-
-
-@dataclasses.dataclass
-class Reference:
-    """A converged image to measure against: mean (H, W, 3) float64 (NaN = pixel left out), var (H, W, 3) the
-    variance of that mean (0 when analytic), kind 'cycles' or 'analytic', and the header's comment."""
-    name: str
-    mean: np.ndarray
-    var: np.ndarray
-    kind: str
-    comment: str = ""
-
-
 def reference_path(name, ref_dir=None):
     return pathlib.Path(ref_dir or REFS) / f"{name}.exr"
 
 
-def write_reference(path, mean, var, kind, comment, software="tools/make_bench_refs.py"):
-    """Write a reference EXR: R, G, B = mean (float32; NaN marks pixels without a reference value), var.R/G/B =
-    per-pixel variance of the mean (half precision: a relative error of 5e-4, far below the estimate's own)."""
-    import OpenEXR
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage,
-              "comment": comment, "software": software, "kajiya.reference_kind": kind}
-    channels = {c: np.ascontiguousarray(mean[..., i], np.float32) for i, c in enumerate("RGB")}
-    channels.update({f"var.{c}": np.ascontiguousarray(var[..., i], np.float16) for i, c in enumerate("RGB")})
-    OpenEXR.File(header, channels).write(str(path))
-
-
 def load_reference(name, ref_dir=None):
-    """The converged reference of blend_scenes/<name> from docs/benchmarks/refs/<name>.exr (see
-    tools/make_bench_refs.py). Raises FileNotFoundError when it has not been made."""
-    import OpenEXR
-    path = reference_path(name, ref_dir)
-    if not path.exists():
-        raise FileNotFoundError(f"{path} is missing: run ./kajiya python tools/make_bench_refs.py {name}")
-    with OpenEXR.File(str(path), separate_channels=True) as f:
-        header, ch = dict(f.header()), f.channels()     # copies: the file's header is cleared on close
-        mean = np.stack([np.asarray(ch[c].pixels, np.float64) for c in "RGB"], axis=-1)
-        var = np.stack([np.asarray(ch[f"var.{c}"].pixels, np.float64) for c in "RGB"], axis=-1)
-    return Reference(name, mean, var, str(header.get("kajiya.reference_kind", "cycles")),
-                     str(header.get("comment", "")))
+    """The converged reference of blend_scenes/<name>: <ref_dir or docs/benchmarks/refs>/<name>.exr, a
+    references.Reference (made by tools/make_bench_refs.py). Raises FileNotFoundError when it has not been made."""
+    return read_reference(reference_path(name, ref_dir))
 
 
 # --- metrics ------------------------------------------------------------------------------------------------------

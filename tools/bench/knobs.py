@@ -1,7 +1,6 @@
 """What each knob buys: bias² and variance per setting on the Cornell box, K seeds each, against a reference.
 
     ./kajiya bench knobs [--quick] [--size 128] [--spp 16] [--seeds 8] [--threads 2]
-    (= ./kajiya python tools/bench_knobs.py ...)
 
 Writes docs/benchmarks/knobs.md (``--quick``: out/bench_quick/knobs.md, a smoke run). Knobs, one at a time from the
 default (RenderSettings' defaults with the reference's max bounces): max_bounces, estimator, sample clamp (direct and
@@ -26,11 +25,7 @@ import time
 
 import numpy as np
 
-TOOLS = pathlib.Path(__file__).resolve().parent
-REPO = TOOLS.parent
-if str(TOOLS) not in sys.path:
-    sys.path.insert(0, str(TOOLS))
-from bench_common import REL_EPS, downscale  # noqa: E402  (shared with the other parts)
+from .common import REL_EPS, REPO, downscale, open_and_export, read_reference
 
 PKG = "kajiya"
 REFERENCES = (REPO / "docs" / "benchmarks" / "refs" / "cornell_box.exr",   # converged, made by the benchmark
@@ -113,63 +108,22 @@ def fmt_level(level):
 
 
 # ------------------------------------------------------------------------------------------------ reference
-def _pixels(channels, key):
-    p = np.asarray(channels[key].pixels, np.float64)
-    return p[..., :3] if p.ndim == 3 else p
-
-
-def _noise_channel(channels):
-    """(H, W, 3) variance of the reference estimate from a 'var*' or 'stderr*' channel group, or None."""
-    for key in channels:
-        low = key.lower()
-        if low.startswith(("var", "variance")):
-            return _pixels(channels, key)
-        if any(s in low for s in ("stderr", "std_error", "stderror", "sigma")):
-            return _pixels(channels, key) ** 2
-    return None
-
-
 def load_reference(path=None):
-    """(mean (H, W, 3), variance of that mean (H, W, 3), description). The first of REFERENCES that exists, unless
-    ``path``; the variance comes from a stderr/var channel of the file or a sibling file '<stem>*var*.exr' /
-    '<stem>*std*.exr', else it is taken as 0 (and the description says so)."""
-    import OpenEXR
+    """(mean (H, W, 3), variance of that mean (H, W, 3), description): ``path``, else the first of REFERENCES
+    that exists (tools/references.py's format)."""
     path = pathlib.Path(path) if path else next((p for p in REFERENCES if p.exists()), None)
     if path is None or not path.exists():
         raise FileNotFoundError(f"no reference among {[str(p) for p in REFERENCES]}")
-    with OpenEXR.File(str(path)) as f:
-        ch = f.channels()
-        key = next(k for k in ("RGB", "RGBA") if k in ch) if any(k in ch for k in ("RGB", "RGBA")) else None
-        mean = _pixels(ch, key) if key else np.stack([_pixels(ch, c) for c in "RGB"], axis=-1)
-        var = _noise_channel(ch)
-    source = "its stderr/var channels"
-    if var is None:
-        for pattern in (f"{path.stem}*var*.exr", f"{path.stem}*std*.exr"):
-            sib = sorted(p for p in path.parent.glob(pattern) if p != path)
-            if sib:
-                with OpenEXR.File(str(sib[0])) as f:
-                    ch = f.channels()
-                    p = _pixels(ch, next(iter(ch)))
-                var = p if "var" in sib[0].name else p ** 2
-                source = sib[0].name
-                break
-    if var is None:
-        var, source = np.zeros_like(mean), "none found: taken as 0"
-    if var.ndim == 2:
-        var = np.repeat(var[..., None], 3, axis=2)
-    return mean, var, f"`{path.relative_to(REPO)}` ({mean.shape[1]}x{mean.shape[0]}; its variance: {source})"
+    ref = read_reference(path)
+    return ref.mean, ref.var, (f"`{path.relative_to(REPO)}` ({ref.mean.shape[1]}x{ref.mean.shape[0]}; its variance: "
+                               "its stderr channels squared)")
 
 
 # ------------------------------------------------------------------------------------------------- renders
 def export_cornell(size):
     """Cornell box exported by the add-on at size x size; returns (scene, camera, the file's max bounces)."""
-    import addon_loader
-    import bpy
-    addon_loader.register(PKG)
-    from kajiya.addon.export import export_scene
-    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / "cornell_box.blend"))
-    scene, camera, _ = export_scene(bpy.context.evaluated_depsgraph_get(), size, size)
-    return scene, camera, int(bpy.context.scene.cycles.max_bounces)
+    scene, camera, _, b_scene = open_and_export("cornell_box", size, size)
+    return scene, camera, int(b_scene.cycles.max_bounces)
 
 
 def measure(args):
@@ -280,7 +234,7 @@ def knobs_markdown(rows, ref_text, default, args, elapsed):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="bench_knobs", description=__doc__,
+    ap = argparse.ArgumentParser(prog="bench knobs", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="64x64, 4 spp, 3 seeds, written to out/bench_quick/")
     ap.add_argument("--size", type=int, default=128, help="must divide the reference's resolution (256)")
@@ -304,7 +258,3 @@ def main(argv=None):
     print(text)
     print(f"wrote {out}")
     return rows
-
-
-if __name__ == "__main__":
-    main()
