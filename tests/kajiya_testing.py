@@ -51,10 +51,8 @@ def render_cycles(scene, path, samples, seed=0, max_bounces=None):
 
 def open_with_kajiya(name, samples=2):
     """Open blend_scenes/<name>.blend with Kajiya selected at ``samples`` spp; returns the scene."""
-    import bpy
-    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / f"{name}.blend"))
-    scene = bpy.context.scene
-    scene.render.engine = 'KAJIYA'
+    import addon_loader
+    scene, _ = addon_loader.open_scene(name, engine='KAJIYA')
     scene.kajiya.samples = samples
     return scene
 

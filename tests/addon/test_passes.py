@@ -4,7 +4,7 @@ import bpy
 import numpy as np
 import pytest
 
-from kajiya_testing import REPO
+from kajiya_testing import REPO, open_with_kajiya
 from references import read_reference
 
 ALL_PASSES = ["Depth", "Position", "Normal", "UV", "Object Index", "Material Index", "Emission", "Environment",
@@ -22,11 +22,8 @@ def _enable_all(view_layer):
 
 
 def _cornell(percentage=25, samples=8):
-    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / "cornell_box.blend"))
-    scene = bpy.context.scene
-    scene.render.engine = 'KAJIYA'
+    scene = open_with_kajiya("cornell_box", samples)
     scene.render.resolution_percentage = percentage
-    scene.kajiya.samples = samples
     return scene
 
 

@@ -6,7 +6,8 @@ import bpy
 import numpy as np
 import pytest
 
-from kajiya_testing import REPO, read_exr, render_to_exr
+import addon_loader
+from kajiya_testing import REPO, open_with_kajiya, read_exr, render_to_exr
 from references import read_reference
 
 
@@ -37,10 +38,7 @@ def cornell_reference():
 @pytest.fixture(scope="module")
 def cornell_kajiya(kajiya, tmp_path_factory):
     """Kajiya's Cornell box at 256x256, 64 spp, through bpy.ops.render.render (the artist's F12)."""
-    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / "cornell_box.blend"))
-    scene = bpy.context.scene
-    scene.render.engine = 'KAJIYA'
-    scene.kajiya.samples = 64
+    scene = open_with_kajiya("cornell_box", samples=64)
     scene.kajiya.max_bounces = scene.cycles.max_bounces       # the reference's bounce limit
     return render_to_exr(scene, tmp_path_factory.mktemp("cornell") / "cornell.exr")
 
@@ -81,12 +79,10 @@ def test_cornell_box_per_pixel_against_cycles(kajiya, cornell_reference):
     a 64-sample variance is not yet normal there; single pixels pass at 99.71 %, 2x2 blocks at 99.93 %. The
     scene is exported through bpy and rendered by the core, which exposes the per-pixel variance.
     """
-    from kajiya.addon.export import export_scene
     from kajiya.engine_core import RenderSettings, render
 
-    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / "cornell_box.blend"))
-    b_scene = bpy.context.scene
-    scene, camera, _ = export_scene(bpy.context.evaluated_depsgraph_get(), 256, 256)
+    b_scene, _ = addon_loader.open_scene("cornell_box")
+    scene, camera, _ = addon_loader.export_open_scene(256, 256)
     film, _ = render(scene, camera, RenderSettings(samples=64, max_bounces=b_scene.cycles.max_bounces, seed=11))
     ref, ref_se = cornell_reference
     kaj, var = _blocks(film.mean()), (_blocks(film.std_error() ** 2) + _blocks(ref_se ** 2)) / 4.0

@@ -1,11 +1,10 @@
 """Mirror, glass and GGX-metal spheres under an area light (blend_scenes/spheres.blend) against Cycles: absolute
 radiance (image mean within 2 %) and noise (relMSE at 64 spp at most 1.5x Cycles' at 64 spp), both measured
 against the converged Cycles reference (tests/refs/spheres_cycles.exr, 4 seeds x 1024 spp)."""
-import bpy
 import numpy as np
 import pytest
 
-from kajiya_testing import REPO, render_cycles, render_to_exr
+from kajiya_testing import REPO, open_with_kajiya, render_cycles, render_to_exr
 from references import read_reference
 
 SEEDS = 4
@@ -27,10 +26,8 @@ def renders(kajiya, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("spheres")
     out = {"kajiya": [], "cycles": []}
     for seed in range(SEEDS):
-        bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / "spheres.blend"))
-        scene = bpy.context.scene
-        scene.render.engine = 'KAJIYA'
-        scene.kajiya.samples, scene.kajiya.seed = 64, seed
+        scene = open_with_kajiya("spheres", samples=64)
+        scene.kajiya.seed = seed
         out["kajiya"].append(render_to_exr(scene, tmp / f"k{seed}.exr")[..., :3])
         out["cycles"].append(render_cycles(scene, tmp / f"c{seed}.exr", 64, seed=100 + seed,
                                            max_bounces=scene.kajiya.max_bounces)[..., :3])

@@ -4,15 +4,15 @@ import bpy
 import numpy as np
 import pytest
 
+import addon_loader
 from kajiya_testing import REPO, open_with_kajiya
 from references import read_reference
 
 
 def _calibration(name, size, batches):
-    from kajiya.addon.export import export_scene
     from kajiya.engine_core import RenderSettings, render
-    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / f"{name}.blend"))
-    scene, camera, _ = export_scene(bpy.context.evaluated_depsgraph_get(), *size)
+    addon_loader.open_scene(name)
+    scene, camera, _ = addon_loader.export_open_scene(*size)
     reference = read_reference(REPO / "tests" / "refs" / f"{name}_cycles.exr")
     ref, ref_se = reference.mean, reference.stderr
     film, _ = render(scene, camera, RenderSettings(samples=64, max_bounces=bpy.context.scene.kajiya.max_bounces,

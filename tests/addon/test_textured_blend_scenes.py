@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 import pytest
 
-from kajiya_testing import REPO, render_to_exr
+from kajiya_testing import REPO, open_with_kajiya, render_to_exr
 from references import read_reference
 
 pytestmark = pytest.mark.usefixtures("kajiya")
@@ -46,10 +46,8 @@ def reference(name):
 
 def render_kajiya(name, tmp_path, tag, unlink=()):
     """Open blend_scenes/<name>.blend, optionally unlink (material, Principled input) pairs, render with Kajiya."""
-    bpy.ops.wm.open_mainfile(filepath=str(REPO / "blend_scenes" / f"{name}.blend"))
-    scene = bpy.context.scene
-    scene.render.engine = 'KAJIYA'
-    scene.kajiya.samples, scene.kajiya.seed = SPP, SEED
+    scene = open_with_kajiya(name, samples=SPP)
+    scene.kajiya.seed = SEED
     for material, socket in unlink:
         tree = bpy.data.materials[material].node_tree
         bsdf = next(n for n in tree.nodes if n.type == 'BSDF_PRINCIPLED')
