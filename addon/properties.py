@@ -13,6 +13,12 @@ def _edited(self, context):
     presets.edited(self, context)
 
 
+def _clamp(kind, limits):
+    """Cycles' sample clamp of one kind of contribution (Clamp Direct / Indirect): a limit, 0 = off."""
+    return FloatProperty(name=f"Clamp {kind}", default=0.0, min=0.0, update=_edited,
+                         description=f"As Cycles: limit {limits}")
+
+
 class KajiyaRenderSettings(bpy.types.PropertyGroup):
     preset: EnumProperty(
         name="Preset", items=presets.ITEMS, get=presets.get_preset, set=presets.set_preset,
@@ -53,14 +59,10 @@ class KajiyaRenderSettings(bpy.types.PropertyGroup):
         name="Halt at Image Noise", default=0.0, min=0.0, max=1.0, precision=4, step=0.1,
         description="Stop when the image's estimated relative error (RMS standard error over mean radiance) falls "
                     "below this (0 = off). After a short pilot the status bar predicts the time to reach it")
-    sample_clamp_direct: FloatProperty(
-        name="Clamp Direct", default=0.0, min=0.0, update=_edited,
-        description="As Cycles: limit the brightest channel of each direct-light contribution (0 = off). Less "
-                    "noise from bright lights, darker than the truth (biased)")
-    sample_clamp_indirect: FloatProperty(
-        name="Clamp Indirect", default=0.0, min=0.0, update=_edited,
-        description="As Cycles: limit each indirect-light contribution (0 = off). Removes fireflies at the cost of "
-                    "bias, measured in tests/core/test_clamp.py")
+    sample_clamp_direct: _clamp("Direct", "the brightest channel of each direct-light contribution (0 = off). Less "
+                                          "noise from bright lights, darker than the truth (biased)")
+    sample_clamp_indirect: _clamp("Indirect", "each indirect-light contribution (0 = off). Removes fireflies at the "
+                                              "cost of bias, measured in tests/core/test_clamp.py")
     light_samples: IntProperty(
         name="Light Samples", default=1, min=1, max=64, update=_edited,
         description="Shadow rays toward emitters at every path vertex (splitting): less noise from lights, "
