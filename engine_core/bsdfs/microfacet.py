@@ -18,12 +18,6 @@ ALPHA_DELTA = 1e-4     # below this alpha a lobe is treated as a delta distribut
 _TINY = 1e-300         # keeps 0/0 out of guarded divisions; never reached by a physical configuration
 
 
-def alpha_from_roughness(roughness):
-    """Blender's mapping alpha = roughness², roughness clipped to [0, 1]; (N,)."""
-    r = np.clip(np.asarray(roughness, np.float64), 0.0, 1.0)
-    return r * r
-
-
 def is_smooth(alpha):
     """True where the lobe is a delta (alpha < ALPHA_DELTA); (N,) bool."""
     return np.asarray(alpha, np.float64) < ALPHA_DELTA
