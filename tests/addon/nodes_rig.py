@@ -48,3 +48,29 @@ def image(name, pixels, colorspace="sRGB", alpha_mode='STRAIGHT', is_float=False
     img.pixels.foreach_set(np.ascontiguousarray(pixels, np.float32).ravel())
     img.pack()
     return img
+
+
+def sine_height(tree, coord):
+    """The bump tests' height 0.04 sin(14 x) + 0.03 sin(9 y + 1) of the vector socket ``coord`` (UV or a position,
+    meters) as Math nodes in ``tree``; returns its output socket."""
+    sep = tree.nodes.new("ShaderNodeSeparateXYZ")
+    tree.links.new(coord, sep.inputs[0])
+
+    def wave(axis, k, phase, amplitude):
+        mul = tree.nodes.new("ShaderNodeMath")
+        mul.operation, mul.use_clamp = 'MULTIPLY_ADD', False
+        tree.links.new(sep.outputs[axis], mul.inputs[0])
+        mul.inputs[1].default_value, mul.inputs[2].default_value = k, phase
+        sine = tree.nodes.new("ShaderNodeMath")
+        sine.operation = 'SINE'
+        tree.links.new(mul.outputs[0], sine.inputs[0])
+        scale = tree.nodes.new("ShaderNodeMath")
+        scale.operation = 'MULTIPLY'
+        tree.links.new(sine.outputs[0], scale.inputs[0])
+        scale.inputs[1].default_value = amplitude
+        return scale.outputs[0]
+    add = tree.nodes.new("ShaderNodeMath")
+    add.operation = 'ADD'
+    tree.links.new(wave(0, 14.0, 0.0, 0.04), add.inputs[0])
+    tree.links.new(wave(1, 9.0, 1.0, 0.03), add.inputs[1])
+    return add.outputs[0]

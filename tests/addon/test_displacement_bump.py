@@ -22,6 +22,7 @@ import bpy
 import numpy as np
 import pytest
 
+import nodes_rig as R
 from kajiya_testing import background_world, empty_scene, ortho_camera, rel_mse, render_cycles, render_to_exr
 
 pytestmark = pytest.mark.usefixtures("kajiya")
@@ -46,27 +47,7 @@ CASES = {
 
 def _height(tree):
     """0.04 sin(14 x) + 0.03 sin(9 y + 1) of world Position (m): the output socket."""
-    sep = tree.nodes.new("ShaderNodeSeparateXYZ")
-    tree.links.new(tree.nodes.new("ShaderNodeNewGeometry").outputs["Position"], sep.inputs[0])
-
-    def wave(axis, k, phase, amplitude):
-        mul = tree.nodes.new("ShaderNodeMath")
-        mul.operation = 'MULTIPLY_ADD'
-        tree.links.new(sep.outputs[axis], mul.inputs[0])
-        mul.inputs[1].default_value, mul.inputs[2].default_value = k, phase
-        sine = tree.nodes.new("ShaderNodeMath")
-        sine.operation = 'SINE'
-        tree.links.new(mul.outputs[0], sine.inputs[0])
-        scale = tree.nodes.new("ShaderNodeMath")
-        scale.operation = 'MULTIPLY'
-        tree.links.new(sine.outputs[0], scale.inputs[0])
-        scale.inputs[1].default_value = amplitude
-        return scale.outputs[0]
-    add = tree.nodes.new("ShaderNodeMath")
-    add.operation = 'ADD'
-    tree.links.new(wave(0, 14.0, 0.0, 0.04), add.inputs[0])
-    tree.links.new(wave(1, 9.0, 1.0, 0.03), add.inputs[1])
-    return add.outputs[0]
+    return R.sine_height(tree, tree.nodes.new("ShaderNodeNewGeometry").outputs["Position"])
 
 
 def _material(name, shader, node, space, scale, midlevel):

@@ -261,30 +261,11 @@ def _bump_scene(source, invert=False):
         coord = tree.nodes.new("ShaderNodeTexCoord").outputs["UV"]
     else:
         coord = tree.nodes.new("ShaderNodeNewGeometry").outputs["Position"]
-    sep = tree.nodes.new("ShaderNodeSeparateXYZ")
-    tree.links.new(coord, sep.inputs[0])
-
-    def wave(axis, k, phase, amplitude):
-        mul = tree.nodes.new("ShaderNodeMath")
-        mul.operation, mul.use_clamp = 'MULTIPLY_ADD', False
-        tree.links.new(sep.outputs[axis], mul.inputs[0])
-        mul.inputs[1].default_value, mul.inputs[2].default_value = k, phase
-        sine = tree.nodes.new("ShaderNodeMath")
-        sine.operation = 'SINE'
-        tree.links.new(mul.outputs[0], sine.inputs[0])
-        scale = tree.nodes.new("ShaderNodeMath")
-        scale.operation = 'MULTIPLY'
-        tree.links.new(sine.outputs[0], scale.inputs[0])
-        scale.inputs[1].default_value = amplitude
-        return scale.outputs[0]
-    add = tree.nodes.new("ShaderNodeMath")
-    add.operation = 'ADD'
-    tree.links.new(wave(0, 14.0, 0.0, 0.04), add.inputs[0])
-    tree.links.new(wave(1, 9.0, 1.0, 0.03), add.inputs[1])
+    height = R.sine_height(tree, coord)
     bump = tree.nodes.new("ShaderNodeBump")
     bump.inputs["Strength"].default_value, bump.inputs["Distance"].default_value = 0.9, 1.0
     bump.invert = invert
-    tree.links.new(add.outputs[0], bump.inputs["Height"])
+    tree.links.new(height, bump.inputs["Height"])
     tree.links.new(bump.outputs["Normal"], diffuse.inputs["Normal"])
     return sc
 
