@@ -129,7 +129,7 @@ class PreparedScene:
     @cached_property
     def uses_footprint(self):
         """Whether a shader program reads the rays' footprints (a Bump node): only then are ray cones traced."""
-        return any(p is not None and "bump" in p.ops for p in self.materials.programs or [])
+        return any(p is not None and "bump" in p.all_ops for p in self.materials.programs or [])
 
     @cached_property
     def uses_light_path(self):

@@ -62,6 +62,18 @@ def rel_mse(x, ref):
     return float(np.mean((x - ref) ** 2 / (ref ** 2 + 0.01)))
 
 
+def floor_figures(kajiya, cycles, reference):
+    """TESTING.md F's figures: Kajiya's image mean over the reference's, relMSE(Kajiya, ref) and Cycles' own
+    relMSE at equal samples (the noise floor)."""
+    return {"mean": float(kajiya.mean() / reference.mean()), "rel_mse": rel_mse(kajiya, reference),
+            "floor": rel_mse(cycles, reference)}
+
+
+def at_noise_floor(f, mean_tol=0.01, eps=1e-4):
+    """The rule on floor_figures: mean within ``mean_tol`` and relMSE within 2x the floor + ``eps``."""
+    return abs(f["mean"] - 1.0) < mean_tol and f["rel_mse"] <= 2.0 * f["floor"] + eps
+
+
 def empty_scene(width, height=None, view_transform='Standard'):
     """An empty scene (the home file's empty state) at ``width`` x ``height`` (square by default) px, 100 %."""
     import bpy

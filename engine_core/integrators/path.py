@@ -274,6 +274,7 @@ def _scatter(wave, path, si, hits, bsdf, depth, dim):
         path.width = si.footprint
     if path.ray is not None:
         path.ray = ray_state.scattered(path.ray, s.lobe, s.is_delta, s.wi, si.ng)
+    path.o = path.d = None                   # the rays just traced: replaced below, not worth compacting
     path = path.take(alive)
     wi = take(s.wi, alive)
     path.o = geometry.spawn_origin(take(si.p, alive), take(si.offset, alive), take(si.ng, alive), wi)

@@ -7,11 +7,9 @@ three arrangements: the coat's normal bent by a Bump of a sine pattern (the base
 Normal input), and both bent by different bumps. Passes when relMSE against a 1024-spp Cycles render is within 2x
 Cycles' own at 64 spp (+1e-4) and the mean within 1 %. Negative controls: the coat on the base's normal fails.
 """
-import bpy
-import numpy as np
 import pytest
 
-from kajiya_testing import lit_sphere_scene, noise_floor_renders, rel_mse
+from kajiya_testing import at_noise_floor, floor_figures, lit_sphere_scene, noise_floor_renders
 
 pytestmark = pytest.mark.usefixtures("kajiya")
 
@@ -49,13 +47,7 @@ def _scene(arrangement):
     return sc, tree, bsdf
 
 
-def _figures(kajiya, cycles, reference):
-    return {"mean": float(kajiya.mean() / reference.mean()), "rel_mse": rel_mse(kajiya, reference),
-            "floor": rel_mse(cycles, reference)}
-
-
-def _passes(f):
-    return abs(f["mean"] - 1.0) < 0.01 and f["rel_mse"] <= 2.0 * f["floor"] + 1e-4
+_figures, _passes = floor_figures, at_noise_floor
 
 
 @pytest.fixture(scope="module")

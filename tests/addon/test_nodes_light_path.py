@@ -13,11 +13,10 @@ Each passes when Kajiya's relMSE against a 1024-spp Cycles render is within 2x C
 import math
 
 import bpy
-import numpy as np
 import pytest
 
-from kajiya_testing import (background_world, empty_scene, node_tree, ortho_camera, rel_mse, render_cycles,
-                            render_to_exr)
+from kajiya_testing import (at_noise_floor, background_world, empty_scene, floor_figures, node_tree, ortho_camera,
+                            render_cycles, render_to_exr)
 
 pytestmark = pytest.mark.usefixtures("kajiya")
 
@@ -167,13 +166,11 @@ def _kajiya(sc, path):
     return render_to_exr(sc, path)[..., :3]
 
 
-def _figures(kajiya, cycles, reference):
-    return {"mean": float(kajiya.mean() / reference.mean()), "rel_mse": rel_mse(kajiya, reference),
-            "floor": rel_mse(cycles, reference)}
+_figures = floor_figures
 
 
 def _passes(f):
-    return abs(f["mean"] - 1.0) < 0.01 and f["rel_mse"] <= 2.0 * f["floor"] + 1e-5
+    return at_noise_floor(f, eps=1e-5)         # these scenes are nearly noiseless
 
 
 @pytest.fixture(scope="module")
