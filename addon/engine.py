@@ -5,7 +5,7 @@ import traceback
 
 import bpy
 
-from . import output, passes
+from . import backend, output, passes
 from .export import export_scene
 
 _cancel = [False]    # set by request_cancel(); a plain flag: it is set from a signal handler
@@ -76,10 +76,19 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
 
     def _render(self, depsgraph, b_scene, width, height, result, specs):
         try:
-            from ..engine_core import render
+            from ..engine_core import render, resolve_backend
         except ImportError as exc:      # a bundled wheel that this Blender's Python could not take
             raise ImportError(_missing_dependency(exc)) from exc
 
+        # the backend this render will use (the core decides again, and may fall back for a feature the kernels do
+        # not cover): Compiled without kernels is an error now, before the export
+        chosen = b_scene.kajiya.backend
+        try:
+            planned, planned_reason = resolve_backend(chosen)
+        except RuntimeError as exc:
+            self._fail(f"Kajiya: {exc}. Render Properties > Performance > Backend is Compiled; Automatic renders "
+                       "with the NumPy core when the compiled kernels are unavailable")
+            return
         start = time.perf_counter()
         limit = float(b_scene.kajiya.time_limit)
 
@@ -96,6 +105,11 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
         if report.cancelled:
             self._fail(f"Kajiya: the time limit ({limit:g} s) ran out while exporting the scene: nothing rendered")
             return
+        if planned == "COMPILED":       # the kernels compiling at registration (backend.py) overlap the export
+            wait_start = time.perf_counter()
+            if not backend.wait_warm(self._status, self._should_stop):
+                return
+            start += time.perf_counter() - wait_start     # the time limit does not count the one-off compile
         settings = b_scene.kajiya.to_core(b_scene)
         if settings.time_limit > 0:          # what the export left of the limit (Cycles' excludes its sync)
             settings.time_limit = max(settings.time_limit - (time.perf_counter() - start), 1e-3)
@@ -108,6 +122,9 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
         summary = f"{scene.describe()} | {report.n_triangles} triangles"
         if report.warnings:
             summary += f" | {len(report.warnings)} warnings"
+
+        def backend_text(stats):       # "compiled" or "NumPy core": the core's word, else what resolve said
+            return backend.stats_text(stats.backend or (planned if planned == "NUMPY" else ""))
 
         # batch renders print a progress line; their status line (update_stats) has no window to show in, and
         # bpy 4.2 prints each one to stdout, which would be a second line per second
@@ -123,6 +140,8 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
             used, peak = _memory_mb()
             self.update_memory_stats(memory_used=used, memory_peak=peak)
             line = f"Kajiya | {_sample_text(settings, stats)} | {summary}"
+            if backend_text(stats):
+                line += f" | {backend_text(stats)}"
             if settings.noise_threshold > 0 and stats.relative_error > 0:
                 line += (f" | rel. error {100 * stats.relative_error:.2f} % "
                          f"(target {100 * settings.noise_threshold:.2f} %)")
@@ -140,6 +159,14 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
             self._stamp["Kajiya Adaptive"] = (f"threshold {settings.adaptive_threshold:g}, samples {stats.samples_done}"
                                               f"..{stats.samples_max} mean {stats.samples_mean:.1f}")
         line = f"Kajiya | {_sample_text(settings, stats)} | {summary}"
+        if backend_text(stats):
+            line += f" | {backend_text(stats)}"
+        note = stats.backend_note
+        if not stats.backend and planned == "NUMPY" and chosen != "NUMPY":
+            note = f"compiled kernels unavailable: {planned_reason}"
+        message = backend.fallback_message(chosen, stats.backend or planned, note)
+        if message is not None:     # once per session: the stats line says "NumPy core" on every render
+            self.report({'WARNING'}, message)
         for message in geometry_warnings(stats):
             self.report({'WARNING'}, message)
             line += f" | {message}"
@@ -154,7 +181,8 @@ class KajiyaRenderEngine(bpy.types.RenderEngine):
         self.update_stats("", line)
         print(f"Kajiya: {_sample_text(settings, stats)}{' (cancelled)' if stats.cancelled else ''}, "
               f"{stats.paths} paths in {stats.seconds:.2f} s "
-              f"({stats.paths / max(stats.seconds, 1e-9):.0f} paths/s), {summary}", flush=True)
+              f"({stats.paths / max(stats.seconds, 1e-9):.0f} paths/s), {summary}"
+              f"{', ' + backend_text(stats) if backend_text(stats) else ''}", flush=True)
 
     def _status(self, text):
         """A status line: "Kajiya | text" in the application's status bar; "Kajiya: text" on stdout (flushed) in

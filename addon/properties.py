@@ -7,6 +7,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty
 
 from . import presets
+from .backend import ITEMS as BACKEND_ITEMS
 
 
 def _edited(self, context):
@@ -79,6 +80,11 @@ class KajiyaRenderSettings(bpy.types.PropertyGroup):
         items=(('SOBOL_BURLEY', "Sobol-Burley", "Owen-scrambled Sobol: one sample per stratum, less noise"),
                ('INDEPENDENT', "Independent", "Independent random numbers (for comparison)")),
         description="Random number pattern (as Cycles' Pattern)")
+    backend: EnumProperty(
+        name="Backend", default='AUTO', items=BACKEND_ITEMS,
+        description="What shades the paths: compiled kernels, or the NumPy core. Both give the same image up to "
+                    "noise; the compiled kernels are faster and are compiled once per computer (the first render "
+                    "after installing waits for it)")
 
     def to_core(self, b_scene):
         """The core's RenderSettings for this scene (threads from Blender's Performance panel). Batch renders
@@ -95,7 +101,7 @@ class KajiyaRenderSettings(bpy.types.PropertyGroup):
                               noise_threshold=self.noise_threshold, clamp_direct=self.sample_clamp_direct,
                               clamp_indirect=self.sample_clamp_indirect,
                               use_adaptive=self.use_adaptive_sampling, adaptive_threshold=self.adaptive_threshold,
-                              adaptive_min_samples=self.adaptive_min_samples,
+                              adaptive_min_samples=self.adaptive_min_samples, backend=self.backend,
                               workers="AUTO" if bpy.app.background else "THREADS")
 
 

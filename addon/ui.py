@@ -85,6 +85,22 @@ class KAJIYA_RENDER_PT_light_paths(KajiyaButtonsPanel, bpy.types.Panel):
         self.aligned(layout, context.scene.kajiya, "sample_clamp_direct", "sample_clamp_indirect")
 
 
+class KAJIYA_RENDER_PT_performance(KajiyaButtonsPanel, bpy.types.Panel):
+    """Threads (Blender's, as Cycles draws them) and the backend that shades the paths."""
+    bl_label = "Performance"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        layout = self.split_layout()
+        rd = context.scene.render
+        col = layout.column()
+        col.prop(rd, "threads_mode")
+        sub = col.column(align=True)
+        sub.enabled = rd.threads_mode == 'FIXED'
+        sub.prop(rd, "threads")
+        layout.prop(context.scene.kajiya, "backend")
+
+
 class KAJIYA_VIEWLAYER_PT_passes(KajiyaButtonsPanel, bpy.types.Panel):
     bl_label = "Passes"
     bl_context = "view_layer"
@@ -154,7 +170,7 @@ class KAJIYA_DATA_PT_panorama(bpy.types.Panel):
 
 
 classes = (KAJIYA_RENDER_PT_sampling, KAJIYA_RENDER_PT_sampling_adaptive, KAJIYA_RENDER_PT_light_paths,
-           KAJIYA_VIEWLAYER_PT_passes, KAJIYA_DATA_PT_panorama)
+           KAJIYA_RENDER_PT_performance, KAJIYA_VIEWLAYER_PT_passes, KAJIYA_DATA_PT_panorama)
 
 
 def get_panels():

@@ -139,6 +139,8 @@ class Accel:
         self.rays = 0                 # rays traced so far (closest-hit and shadow)
         self.bad_rays = 0             # non-finite rays kept from Embree
         self.seconds = 0.0            # thread-seconds spent inside Embree's run()
+        self.hit_queries = 0          # closest-hit calls, and the rays they carried: the mean wave occupancy
+        self.hit_rays = 0
         self._lock = threading.Lock()
         if self._scene is not None and not every:              # the speculative BVH holds dropped triangles
             self.finish()
@@ -175,6 +177,9 @@ class Accel:
         start = time.perf_counter()
         r = self._scene.run(o, d, dists=far, output=1)
         self._count(n, start)
+        with self._lock:
+            self.hit_queries += 1
+            self.hit_rays += n
         prim = r["primID"].astype(np.int64)
         if ok is not None:
             prim[~ok] = -1

@@ -9,6 +9,9 @@ the film, so the image is the same bit for bit whatever the thread count. Memory
 ``2 * threads`` waves are in flight.
 """
 import dataclasses
+import functools
+import os
+import threading
 import time
 from concurrent.futures import wait, FIRST_COMPLETED
 from dataclasses import dataclass, field
@@ -16,7 +19,7 @@ from functools import cached_property
 
 import numpy as np
 
-from . import adaptive, geometry, workers
+from . import adaptive, geometry, kernels, workers
 from .accel import Accel
 from .adaptive import BARRIER, Wave
 from .camera import camera_rays, camera_sample, ray_cones
@@ -65,6 +68,8 @@ class RenderSettings:
     threads: int = 2           # workers tracing waves at once
     workers: str = "AUTO"      # THREADS, PROCESSES (forked, Linux) or AUTO (processes on Linux): workers.py
     wave_size: int = 1 << 16   # paths per wave
+    backend: str = "AUTO"      # AUTO (compiled kernels when numba loads; $KAJIYA_BACKEND overrides it), COMPILED (an
+                               #   error if numba does not load) or NUMPY: kernels/
     debug: DebugSwitches = field(default_factory=DebugSwitches)
 
 
@@ -88,6 +93,7 @@ class RenderStats:
     converged: bool = False    # stopped because noise_threshold was reached
     bad_rays: int = 0          # non-finite rays kept from Embree (treated as misses / unoccluded)
     embree_seconds: float = 0.0  # thread-seconds inside Embree's run()
+    rays_per_query: float = 0.0  # closest-hit rays per Embree call: how full the waves stay (this process's calls)
     samples_mean: float = 0.0  # mean samples per pixel (differs from samples_done under adaptive sampling)
     samples_max: int = 0       # most samples any pixel has
     adaptive_rounds: int = 0   # adaptive decisions taken after the pilot
@@ -95,6 +101,8 @@ class RenderStats:
     adaptive_capped: int = 0   # pixels above the threshold that reached the cap (``samples``)
     pixels: int = 0            # pixels in the film
     adaptive_converged: bool = False  # adaptive sampling ended because every pixel met its threshold
+    backend: str = ""          # the backend that rendered: COMPILED or NUMPY (kernels/)
+    backend_note: str = ""     # why it is not the compiled one ("compiled kernels unavailable: <reason>"), or ""
 
 
 @dataclass
@@ -112,6 +120,7 @@ class PreparedScene:
     attributes: dict = None            # name -> (T, 3, k) per-corner attributes the shader programs read
     instances: object = None           # scene.Instances the shader programs read (object space, Object Info)
     camera: object = None              # scene.Camera, for Texture Coordinate > Camera and Window
+    kernels: object = None             # kernels.path.Packed: the compiled backend's arrays (None: the NumPy core)
 
     @property
     def emission(self):
@@ -200,11 +209,14 @@ def waves(n_pixels, n_samples, wave_size, max_samples_per_wave=None, first_sampl
             yield block(0, n_pixels, s, min(s + per, n_samples))
 
 
+REFILL_WAVES = 4     # a compiled wave holds this many times RenderSettings.wave_size paths (its live slots)
+
+
 class NonFiniteSample(FloatingPointError):
     """Raised by the NaN firewall in debug mode (RenderSettings.debug.nan) at the first non-finite sample."""
 
 
-def trace_wave(prepared, camera, settings, wave):
+def trace_wave(prepared, camera, settings, wave, stop=None):
     """Trace the samples of ``wave`` (adaptive.Wave: a run of consecutive sample indices per pixel).
 
     Returns a WaveResult of per-pixel sums in the order of wave.pixels: L and L² (float64), valid sample counts,
@@ -218,11 +230,20 @@ def trace_wave(prepared, camera, settings, wave):
     sampler = Sampler(stratified=settings.stratified, stratified_dims=STRATIFIED_DIMS,
                       batches=settings.error_batches)
     keys = sampler.keys(settings.seed, pixel, sample)
-    u_camera = camera_sample(sampler, keys, camera)
-    o, d, t_max, inside = camera_rays(camera, pixel, u_camera, prepared.accel.origin)
-    cones = ray_cones(camera, pixel, u_camera) if prepared.uses_footprint else None
     request = _pass_request(settings, camera, prepared.accel.origin)
-    acc = radiance(prepared, o, d, t_max, keys, settings, request, cones, sampler)
+    started = None
+    if prepared.kernels is not None:                 # the compiled backend (kernels/): its own camera rows
+        compiled, _ = kernels.load()
+        acc, started, inside = compiled.trace(prepared, camera, settings, pixel, keys, sampler, request, stop)
+        if started.all():
+            started = None
+        else:                                        # a stop request ended the refills: those rows never ran
+            _drop_rows(acc, ~started)
+    else:
+        u_camera = camera_sample(sampler, keys, camera)
+        o, d, t_max, inside = camera_rays(camera, pixel, u_camera, prepared.accel.origin)
+        cones = ray_cones(camera, pixel, u_camera) if prepared.uses_footprint else None
+        acc = radiance(prepared, o, d, t_max, keys, settings, request, cones, sampler)
     if inside is not None and not inside.all():      # outside a fisheye's image circle: black and opaque (Cycles)
         _drop_rows(acc, ~inside)
         acc.alpha[~inside] = 1.0
@@ -234,6 +255,7 @@ def trace_wave(prepared, camera, settings, wave):
             raise NonFiniteSample(f"non-finite radiance {acc.L[first]} at pixel {int(pixel[first])}, "
                                   f"sample {int(sample[first])}")
         _drop_rows(acc, ~finite)
+    counted = finite if started is None else finite & started      # the samples each pixel now has
 
     def per_pixel(x):                                                    # (N, C) -> (n_pix, C) run sums
         return np.add.reduceat(x, start, axis=0)
@@ -246,9 +268,10 @@ def trace_wave(prepared, camera, settings, wave):
     slot = np.repeat(np.arange(n_pix), wave.count) * b + (sample % np.uint64(b)).astype(np.int64)  # s in s mod B
     batch_sum = np.stack([np.bincount(slot, acc.L[:, c], n_pix * b) for c in range(3)], axis=1)
     batch_sum = batch_sum.reshape(n_pix, b, 3)
-    batch_count = np.bincount(slot, finite, n_pix * b).astype(np.int64).reshape(n_pix, b)
-    return WaveResult(per_pixel(acc.L), per_pixel(acc.L * acc.L), per_pixel(finite.astype(np.int64)),
-                      passes or None, batch_sum, batch_count, n_bad)
+    batch_count = np.bincount(slot, counted, n_pix * b).astype(np.int64).reshape(n_pix, b)
+    return WaveResult(per_pixel(acc.L), per_pixel(acc.L * acc.L), per_pixel(counted.astype(np.int64)),
+                      passes or None, batch_sum, batch_count, n_bad,
+                      paths=len(pixel) if started is None else int(np.count_nonzero(started)))
 
 
 @dataclass
@@ -261,6 +284,7 @@ class WaveResult:
     batch_count: np.ndarray  # (n_pix, B)
     n_bad: int               # non-finite samples dropped
     counters: tuple = None   # (rays, Embree seconds, bad rays) of a forked worker for this wave (workers.py)
+    paths: int = 0           # camera paths traced (fewer than the wave's when a stop request cut it short)
 
 
 def _drop_rows(acc, bad):
@@ -306,18 +330,23 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
         # a halting rule needs an honest error: two independently scrambled batches (see Film.std_error)
         settings = dataclasses.replace(settings, error_batches=2)
     prepared = prepare(scene, camera, settings.debug.prune)
+    backend, note = _backend(prepared, settings)
     film = Film(camera.width, camera.height, batches=settings.error_batches)
     accel = prepared.accel
     stats = RenderStats(triangles_dropped=accel.n_dropped, triangles_nonfinite=accel.n_nonfinite,
                         triangles_far=accel.n_far, triangles_outliers=accel.n_outliers,
                         far_extent=accel.far_extent, scene_extent=accel.scene_extent,
-                        pixels=camera.width * camera.height)
-    work, planner = _plan(film, settings)
+                        pixels=camera.width * camera.height, backend=backend, backend_note=note or "")
+    # compiled waves refill their slots (kernels/path.py): a wave of a few times the slots keeps them full
+    work, planner = _plan(film, settings, settings.wave_size * (REFILL_WAVES if backend == "COMPILED" else 1))
+    halt = threading.Event()         # set when the render stops: compiled waves stop refilling
     last_report, shown_any = start, False
     checked = None                   # (samples_min, adaptive round) at the last noise check
     pending = []                     # futures in submission order
     forked = [0, 0.0, 0]             # Embree counters reported by forked workers
-    with workers.Pool(settings.workers, max(1, settings.threads), trace_wave, prepared, camera, settings) as pool:
+    kind = "THREADS" if backend == "COMPILED" else settings.workers      # nogil kernels: threads scale
+    with workers.Pool(kind, max(1, settings.threads), functools.partial(trace_wave, stop=halt.is_set), prepared,
+                      camera, settings) as pool:
         exhausted = at_barrier = False
         while True:
             stop = should_stop is not None and should_stop()
@@ -328,6 +357,7 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
                 stats.converged = _check_noise(film, stats, settings, time.perf_counter() - start) or stats.converged
             if stop or out_of_time or stats.converged:
                 stats.cancelled = bool(stop)
+                halt.set()
                 for f, _ in pending:
                     f.cancel()
                 pending = [(f, w) for f, w in pending if not f.cancelled()]
@@ -348,7 +378,7 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
                 f, w = pending.pop(0)
                 r = f.result()
                 film.add(w.pixels, r.L_sum, r.L_sq_sum, r.count, r.passes, r.batch_sum, r.batch_count)
-                stats.paths += w.paths
+                stats.paths += r.paths
                 stats.nan_samples += r.n_bad
                 if r.counters is not None:
                     forked = [a + b for a, b in zip(forked, r.counters)]
@@ -363,22 +393,46 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
         stats.relative_error = film.relative_error()[0]
     stats.rays, stats.embree_seconds = prepared.accel.rays + forked[0], prepared.accel.seconds + forked[1]
     stats.bad_rays = prepared.accel.bad_rays + forked[2]
+    stats.rays_per_query = prepared.accel.hit_rays / max(prepared.accel.hit_queries, 1)
     stats.seconds = time.perf_counter() - start
     if on_progress is not None:
         on_progress(film, _fraction(stats, settings, planner), stats)
     return film, stats
 
 
-def _plan(film, settings):
+def _backend(prepared, settings):
+    """(backend, note): COMPILED with the kernels' arrays packed into ``prepared``, or NUMPY and why (kernels/).
+    A scene feature the compiled stages do not model renders on the NumPy core, whatever was asked."""
+    requested = settings.backend
+    if requested == "AUTO":          # a studio's or the test suite's choice for every render of the process
+        requested = os.environ.get("KAJIYA_BACKEND", "AUTO").upper()
+    backend, note = kernels.resolve(requested)
+    if backend == "COMPILED":
+        compiled, _ = kernels.load()
+        missing = compiled.unsupported(prepared, settings)
+        if missing:
+            kernels.RENDERS["NUMPY"] += 1
+            return "NUMPY", f"compiled kernels do not cover {missing}; rendering with the NumPy core"
+        prepared.kernels = compiled.pack(prepared)
+        kernels.RENDERS["COMPILED"] += 1
+        return backend, None
+    if requested == "NUMPY":
+        kernels.RENDERS["NUMPY chosen"] += 1
+        return backend, None
+    kernels.RENDERS["NUMPY"] += 1
+    return backend, f"compiled kernels unavailable: {note}; rendering with the NumPy core"
+
+
+def _plan(film, settings, wave_size):
     """(generator of Waves and BARRIERs, adaptive.Planner or None): uniform sampling, or adaptive rounds."""
     n_pixels = film.width * film.height
     # a halting rule looks at the film after every couple of samples, so small images get thin waves
     thin = 2 if settings.noise_threshold > 0 else None
     if not settings.use_adaptive:
-        return waves(n_pixels, settings.samples, settings.wave_size, thin), None
+        return waves(n_pixels, settings.samples, wave_size, thin), None
     planner = adaptive.Planner(film, settings.samples, settings.adaptive_threshold, settings.adaptive_min_samples,
-                               settings.adaptive_radius, settings.wave_size)
-    return planner.waves(waves(n_pixels, planner.n0, settings.wave_size, thin)), planner
+                               settings.adaptive_radius, wave_size)
+    return planner.waves(waves(n_pixels, planner.n0, wave_size, thin)), planner
 
 
 def _fraction(stats, settings, planner):

@@ -1,9 +1,14 @@
 """Shared fixtures. Core tests use plain NumPy scenes; add-on tests run through the bpy module in this process
 (one bpy per process), with the repository loaded as the extension by tools/addon_loader.py."""
+import os
 import pathlib
 import sys
 
-import numpy as np
+# Compiled kernels (engine_core/kernels/) are cached in the venv, shared by every test process and its subprocesses
+# (they inherit the variable), and set before anything imports numba, which reads it once. A value already set wins.
+os.environ.setdefault("NUMBA_CACHE_DIR", str(pathlib.Path(sys.prefix) / "numba-cache"))
+
+import numpy as np  # noqa: E402
 import pytest
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
@@ -49,3 +54,33 @@ def pytest_unconfigure(config):
     if "bpy" in sys.modules and _exit_status is not None:
         import addon_loader
         addon_loader.exit_process(_exit_status)
+
+
+# --- Backends -----------------------------------------------------------------------------------------------------
+@pytest.fixture(params=["NUMPY", "COMPILED"])
+def backend(request, monkeypatch):
+    """Run a test on both backends: the NumPy core and the compiled kernels (engine_core/kernels/), through
+    $KAJIYA_BACKEND, which every RenderSettings(backend="AUTO") and the add-on's AUTO follow. A COMPILED run whose
+    renders all fell back to NumPy (a scene feature the kernels do not model) fails: it would test nothing new.
+    Renders that ask for NUMPY themselves (negative controls that patch the NumPy core) are not fallbacks."""
+    if request.param == "COMPILED":
+        pytest.importorskip("numba")
+    monkeypatch.setenv("KAJIYA_BACKEND", request.param)
+    before = _renders()
+    yield request.param
+    after = _renders()
+    ran = {k: after[k] - before[k] for k in after}
+    if request.param == "COMPILED" and ran["NUMPY"] and not ran["COMPILED"]:
+        pytest.fail(f"the COMPILED run rendered on the NumPy core only ({ran['NUMPY']} renders)")
+
+
+def _renders():
+    """Renders per backend so far, over every copy of the core in this process (engine_core for the core tests,
+    kajiya.engine_core for the add-on's)."""
+    import engine_core.kernels  # noqa: F401  (the core tests' copy, so that one is always counted)
+    total = {"NUMPY": 0, "COMPILED": 0, "NUMPY chosen": 0}
+    for name, module in list(sys.modules.items()):
+        if name.endswith("engine_core.kernels") and hasattr(module, "RENDERS"):
+            for k in total:
+                total[k] += module.RENDERS[k]
+    return total

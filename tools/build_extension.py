@@ -3,12 +3,15 @@
 
 Steps, each stopping the build with a non-zero exit and a message on failure:
 
-1. Download the bundled wheels (embreex, OpenEXR) unmodified from PyPI into ``<repo>/wheels/`` with
-   ``pip download --only-binary=:all: --no-deps``, once per platform and Python: CPython 3.11 (Blender 4.2 to 5.0)
-   and 3.13 (5.1 and later). One zip carries both; Blender's installer keeps only the wheels whose Python and
-   platform tags match the running Blender (its validator does not look at the Python tag, so only an install
-   proves a zip loads: tests/addon/test_extension_package.py installs it). A wheel already there is not fetched again;
-   ``--offline`` never touches the network. numpy is not bundled: Blender ships it.
+1. Download the bundled wheels (embreex, OpenEXR, and numba with llvmlite for the compiled backend) unmodified
+   from PyPI into ``<repo>/wheels/`` with ``pip download --only-binary=:all: --no-deps``, once per platform and
+   Python: CPython 3.11 (Blender 4.2 to 5.0) and 3.13 (5.1 and later). One zip carries both; Blender's installer
+   keeps only the wheels whose Python and platform tags match the running Blender (its validator does not look at
+   the Python tag, so only an install proves a zip loads: tests/addon/test_extension_package.py installs it). A
+   wheel already there is not fetched again; ``--offline`` never touches the network. numpy is not bundled: Blender
+   ships it (numba 0.68.1 requires only llvmlite 0.50.x and numpy 1.22-2.5, which covers the numpy of every Blender
+   line from 4.2 to 5.3). pip finds macosx_12_0_arm64 wheels for numba and llvmlite, win_amd64 and
+   manylinux_2_27/2_28 x86_64 ones.
 2. Check that the manifest's ``wheels = [...]`` and ``wheels/`` hold exactly the same files.
 3. Validate the source tree with Blender's own ``blender_ext.py validate`` (from the bpy wheel, plain Python).
 4. ``blender_ext.py build --split-platforms`` (one zip per manifest platform, each with only its wheels; ``--no-split``
@@ -30,7 +33,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 WHEELS_DIR = REPO / "wheels"
 PYTHON_VERSIONS = ("3.11", "3.13")  # Blender 4.2-5.0 embed 3.11; 5.1-5.3 embed 3.13
-PACKAGES = {"embreex": "4.4.0.post1", "openexr": "3.5.3"}  # normalised wheel name -> pinned version
+# normalised wheel name -> pinned version (numba and llvmlite: the versions of locks/blender-*.lock)
+PACKAGES = {"embreex": "4.4.0.post1", "openexr": "3.5.3", "numba": "0.68.1", "llvmlite": "0.50.0"}
 # Blender platform -> the platform tag pip is asked for (pip also accepts older compatible tags).
 PLATFORMS = {
     "linux-x64": "manylinux_2_28_x86_64",

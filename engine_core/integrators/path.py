@@ -49,6 +49,11 @@ DIM_SPLIT_BASE = 1 << 20     # extra light samples (light_samples > 1) draw from
 _FAR = np.float32(3.0e38)
 
 
+def check_estimator(estimator):
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"unknown estimator {estimator!r}: expected one of {ESTIMATORS}")
+
+
 def power_heuristic(pdf_a, pdf_b):
     """MIS weight of strategy a against b (Veach's power heuristic, beta = 2); 0 where both pdfs are 0."""
     a2, b2 = pdf_a * pdf_a, pdf_b * pdf_b
@@ -145,8 +150,7 @@ class _Wave:
     accumulator."""
 
     def __init__(self, scene, settings, acc, sampler):
-        if settings.estimator not in ESTIMATORS:
-            raise ValueError(f"unknown estimator {settings.estimator!r}: expected one of {ESTIMATORS}")
+        check_estimator(settings.estimator)
         self.scene, self.settings, self.acc = scene, settings, acc
         self.sampler = sampler or Sampler(stratified_dims=STRATIFIED_DIMS)
         self.max_bounces = 0 if settings.estimator == "DIRECT" else settings.max_bounces
@@ -315,7 +319,8 @@ def _record_first_hit(scene, acc, rows, si, hits, bsdf, Le):
     acc.set("Depth", rows, dot(position - request.eye, np.broadcast_to(request.forward, position.shape)))
     acc.set("Normal", rows, bsdf.n)
     acc.set("Denoising Normal", rows, bsdf.n)
-    acc.set("Emission", rows, Le)
+    if "Emission" in acc.aov:                 # added: a Blender light the camera ray crossed first is in it too
+        acc.aov["Emission"][rows] += Le
     if acc.wants("Object Index") and scene.object_index is not None:
         acc.set("Object Index", rows, scene.object_index[si.prim])
     if acc.wants("Material Index"):

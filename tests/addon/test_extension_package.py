@@ -62,8 +62,11 @@ def test_manifest_wheels_cover_every_platform(manifest):
             tag = f"-cp{python.replace('.', '')}-"
             packages = sorted(n.split("-")[0].lower() for n in names
                               if build_extension.blender_platform(n) == platform and tag in n)
-            assert packages == ["embreex", "openexr"], (platform, python, names)
-    assert len(names) == 2 * len(pythons) * len(manifest["platforms"])
+            assert packages == ["embreex", "llvmlite", "numba", "openexr"], (platform, python, names)
+    assert len(names) == 4 * len(pythons) * len(manifest["platforms"])
+    # numba's own requirements are llvmlite and numpy (Blender's): the pins must agree with numba's
+    versions = {n.split("-")[0].lower(): n.split("-")[1] for n in names}
+    assert versions["numba"] == build_extension.PACKAGES["numba"] and versions["llvmlite"].startswith("0.50.")
 
 
 def test_validator_accepts_source_tree():
@@ -140,17 +143,27 @@ except Exception as ex:
     out["scene_engine"] = repr(ex)
 out["site"] = bpy.utils.user_resource(
     "EXTENSIONS", path=".local/lib/python{}.{}/site-packages".format(*sys.version_info[:2]))
-for name in ("embreex", "OpenEXR"):
+for name in ("embreex", "OpenEXR", "numba", "llvmlite"):
     try:
         out[name] = __import__(name).__file__
     except Exception as ex:
         out[name] = "ImportError: " + repr(ex)
+backend = sys.modules.get(module + ".addon.backend")
+if backend is not None and backend._WARM["thread"] is not None:
+    backend._WARM["thread"].join(120)
+    out["warm_reason"], out["warm_error"] = backend._WARM["reason"], backend._WARM["error"]
+kernels = sys.modules.get(module + ".engine_core.kernels")
+out["kernel_cache"] = kernels and kernels._STATE.get("cache_base")    # what the add-on handed set_cache_dir
+if phase == "reuse":    # the bundled LLVM compiles and runs next to bpy's (a function of its own, not cached)
+    import numba
+    out["njit"] = numba.njit(lambda x: 2 * x + 1)(20)
 blend = os.environ.get("KAJIYA_TEST_BLEND")
 if phase == "reuse" and blend:      # render with the installed extension, as `blender -b scene.blend -E KAJIYA`
     bpy.ops.wm.open_mainfile(filepath=blend)
     scene = bpy.context.scene
     scene.render.engine = "KAJIYA"
     scene.kajiya.samples = 2
+    scene.kajiya.backend = os.environ.get("KAJIYA_TEST_BACKEND", "AUTO")
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.filepath = os.environ["KAJIYA_TEST_OUT"]
     scene.render.use_file_extension = False
@@ -163,10 +176,14 @@ print("RESULT:" + json.dumps(out))
 """
 
 
-def _run_bpy(phase, arg, user_resources, **extra_env):
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(user_resources), **extra_env)
+def _run_bpy(phase, arg, user_resources, timeout=180, **extra_env):
+    # KAJIYA_DISABLE_NUMBA=1 unless asked otherwise: the installed sources are new to numba's cache, so compiling the
+    # kernels from them (at registration, in the background) would cost every run a cold compile; the bundled numba
+    # is still imported and compiles a function of its own below, and test_installed_zip_renders_compiled (slow)
+    # renders with the installed kernels
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(user_resources), **{"KAJIYA_DISABLE_NUMBA": "1", **extra_env})
     proc = subprocess.run([sys.executable, "-c", _BPY_SCRIPT, phase, str(arg)], env=env,
-                          capture_output=True, text=True, timeout=180)
+                          capture_output=True, text=True, timeout=timeout)
     log = f"--- stdout\n{proc.stdout}\n--- stderr\n{proc.stderr}"
     assert proc.returncode == 0, log
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT:")]
@@ -187,6 +204,11 @@ def test_headless_install_registers_engine_with_bundled_wheels(built_zips, tmp_p
     assert "KAJIYA" in result["engines"], log
     assert result["scene_engine"] == "KAJIYA", log
     assert not result["embreex"].startswith("ImportError"), log
+    assert (site / "numba").is_dir() and (site / "llvmlite").is_dir(), f"numba/llvmlite not under {site}\n{log}"
+    assert result["warm_error"] is None, log
+    # the kernel cache is the extension's user folder (BLENDER_USER_RESOURCES/extensions/.user/<repo>/<id>/)
+    assert result["kernel_cache"] == str(user_resources / "extensions" / ".user" / "user_default" / "kajiya"
+                                         / "kernels"), log
 
     # A second process, as after a Blender restart, with the bundled wheels ahead of the venv's: it also renders
     # the furnace with the installed extension (sphere 0.8, world 1.0).
@@ -195,9 +217,32 @@ def test_headless_install_registers_engine_with_bundled_wheels(built_zips, tmp_p
                            KAJIYA_TEST_OUT=str(tmp_path / "installed_render.exr"))
     assert result["enabled"] and "KAJIYA" in result["engines"] and result["scene_engine"] == "KAJIYA", log
     assert abs(result["render_min"] - 0.8) < 1e-4 and result["render_max"] == 1.0, log
-    for name in ("embreex", "OpenEXR"):
+    assert result["njit"] == 41, log
+    for name in ("embreex", "OpenEXR", "numba", "llvmlite"):
         assert Path(result[name]).is_relative_to(site), f"{name} came from {result[name]}, not {site}\n{log}"
     # the wheel Blender kept is the one for the running Python (the zip carries cp311 and cp313)
     py_tag = "cpython-{}{}".format(*sys.version_info[:2])
     assert [p for p in site.rglob("*.so") if py_tag in p.name], f"no {py_tag} extension module under {site}"
     assert not [p for p in site.rglob("*.so") if "cpython-3" in p.name and py_tag not in p.name]
+
+
+@skip_build
+@pytest.mark.bpy
+@pytest.mark.slow
+def test_installed_zip_renders_compiled(built_zips, tmp_path):
+    """The installed extension's own numba compiles its kernels (a cold cache in its user folder) and renders the
+    furnace with Backend = Compiled (an error if they do not load)."""
+    user_resources = tmp_path / "blender_user"
+    user_resources.mkdir()
+    result, log = _run_bpy("install", built_zips["linux-x64"], user_resources)
+    assert result["install"] == ["FINISHED"], log
+    site = Path(result["site"])
+    result, log = _run_bpy("reuse", site, user_resources, timeout=900, KAJIYA_DISABLE_NUMBA="",
+                           KAJIYA_TEST_BACKEND="COMPILED",
+                           KAJIYA_TEST_BLEND=str(REPO / "blend_scenes" / "furnace.blend"),
+                           KAJIYA_TEST_OUT=str(tmp_path / "installed_compiled.exr"))
+    assert result["warm_reason"] is None, log
+    assert abs(result["render_min"] - 0.8) < 1e-4 and result["render_max"] == 1.0, log
+    assert ", compiled" in log, log
+    cache = user_resources / "extensions" / ".user" / "user_default" / "kajiya" / "kernels"
+    assert any(cache.rglob("*.nbi")), f"no numba index under {cache}"

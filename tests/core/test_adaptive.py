@@ -13,6 +13,8 @@ render_module = importlib.import_module("engine_core.render")      # the module 
 
 from analytic_scenes import closed_box_scene, floor_and_light_scene, furnace_scene, look_at_camera, veach_scene
 
+pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
+
 
 def _box():
     return closed_box_scene(0.7, 0.3), look_at_camera(eye=(0.2, -0.3, 0.1), target=(0, 1, 0), half_width=0.9,
@@ -60,9 +62,9 @@ def test_each_pixel_takes_consecutive_sample_indices(monkeypatch):
     runs = []
     real = render_module.trace_wave
 
-    def spy(data, camera, settings, wave):
+    def spy(data, camera, settings, wave, **kw):
         runs.append((wave.pixels.copy(), wave.first.copy(), wave.count.copy()))
-        return real(data, camera, settings, wave)
+        return real(data, camera, settings, wave, **kw)
     monkeypatch.setattr(render_module, "trace_wave", spy)
     scene, camera = _box()
     film, stats = render(scene, camera, _adaptive(seed=1, workers="THREADS"))   # the spy records in this process

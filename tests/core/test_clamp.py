@@ -1,10 +1,13 @@
 """Sample clamping (Cycles-style, per contribution): off by default (bit-identical), and when on a measured trade:
 less variance, a mean biased low."""
 import numpy as np
+import pytest
 
 from engine_core import RenderSettings, render
 
 from analytic_scenes import floor_and_light_scene, look_at_camera
+
+pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
 
 
 def _render(**kw):

@@ -16,6 +16,8 @@ from engine_core.sampling.sampler import DIM_LENS, Sampler
 
 from analytic_scenes import closed_box_scene, look_at_camera
 
+pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
+
 APERTURES = [(0, 0.0, 1.0), (0, 0.0, 1.6), (3, 0.2, 1.0), (5, 0.4, 1.0), (6, 0.0, 1.0), (5, -1.0, 0.7)]
 
 

@@ -7,6 +7,8 @@ from engine_core.integrators import path as path_integrator
 
 from analytic_scenes import closed_box_scene, floor_and_light_scene, furnace_scene, look_at_camera
 
+pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
+
 FURNACE_CAMERA = dict(eye=(0, -4, 0), target=(0, 0, 0), half_width=0.3, size=(32, 32))
 
 
@@ -97,7 +99,8 @@ def test_russian_roulette_without_compensation_is_biased(monkeypatch):
         return u < np.minimum(path_integrator.max_rgb(beta), 1.0), beta
     monkeypatch.setattr(path_integrator, "russian_roulette", uncompensated)
     camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(16, 16))
-    film, _ = _render(closed_box_scene(0.9, 0.1), camera, samples=64, max_bounces=400, use_nee=False, rr_depth=1)
+    film, _ = _render(closed_box_scene(0.9, 0.1), camera, samples=64, max_bounces=400, use_nee=False, rr_depth=1,
+                      backend="NUMPY")                   # the patch is the NumPy core's (kernels: test_backends)
     samples = film.count.sum()
     mean = film.sum.sum(axis=0) / samples
     var = film.sum_sq.sum(axis=0) / samples - mean ** 2

@@ -1,4 +1,5 @@
 """Waves are capped: peak memory beyond the film does not grow with resolution."""
+import importlib
 import tracemalloc
 
 import numpy as np
@@ -9,6 +10,7 @@ from analytic_scenes import floor_and_light_scene, look_at_camera
 
 
 def _peak_beyond_film(size):
+    """Traced peak memory of a render beyond its film, on the backend the test fixture chose."""
     camera = look_at_camera(eye=(0, -1.5, 1.2), target=(0, 0, 0), half_width=0.5, size=size)
     scene = floor_and_light_scene()
     settings = RenderSettings(samples=1, wave_size=1 << 12, threads=2, workers="THREADS")  # one address space
@@ -21,11 +23,14 @@ def _peak_beyond_film(size):
     return peak - film_bytes, film_bytes
 
 
-def test_peak_memory_flat_in_resolution():
-    small, _ = _peak_beyond_film((64, 64))            # 4096 pixels: one wave
-    large, film = _peak_beyond_film((512, 512))       # 262144 pixels: 64 waves of 4096 paths
+def test_peak_memory_flat_in_resolution(backend):
+    # a wave is 4096 paths on the NumPy core, REFILL_WAVES x 4096 (its slots refilled) on the compiled backend
+    wave = 4096 * (importlib.import_module("engine_core.render").REFILL_WAVES if backend == "COMPILED" else 1)
+    side = int(np.sqrt(wave))
+    small, _ = _peak_beyond_film((side, side))        # one wave
+    large, film = _peak_beyond_film((512, 512))       # 262144 pixels: many waves
     assert film > 10 * 2 ** 20
     # measured: the large render's working set beyond its film stays within a few MB of the small one's
     assert large < 2.0 * small + 4 * 2 ** 20, (small, large)
-    per_path = small / 4096
+    per_path = small / wave
     assert per_path < 16 * 1024, per_path             # bytes per path in flight, all waves in flight included

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 import importlib
+import importlib.util
 
 render_module = importlib.import_module("engine_core.render")   # the package exports a function of that name
 # (the injection counters live in this process: the renders below trace on threads, workers="THREADS")
@@ -29,9 +30,17 @@ def _poisoned_generate_rays(every=7):
     return generate, injected
 
 
+def _patch_camera_rays(monkeypatch, generate):
+    """Both backends' camera rays: the NumPy core's in render.py, the compiled one's refills in kernels/path.py."""
+    monkeypatch.setattr(render_module, "camera_rays", generate)
+    if importlib.util.find_spec("numba") is not None:
+        monkeypatch.setattr(importlib.import_module("engine_core.kernels.path"), "camera_rays", generate)
+
+
+@pytest.mark.usefixtures("backend")
 def test_bad_samples_are_counted_exactly_and_dropped(monkeypatch):
     generate, injected = _poisoned_generate_rays()
-    monkeypatch.setattr(render_module, "camera_rays", generate)
+    _patch_camera_rays(monkeypatch, generate)
     camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(16, 16))
     film, stats = render(closed_box_scene(), camera, RenderSettings(samples=8, use_nee=False, rr_depth=1 << 30,
                                                                     max_bounces=2, workers="THREADS"))
@@ -45,9 +54,10 @@ def test_bad_samples_are_counted_exactly_and_dropped(monkeypatch):
     assert stats.bad_rays == 0                                    # none reached Embree
 
 
+@pytest.mark.usefixtures("backend")
 def test_debug_setting_raises_at_the_first_bad_sample(monkeypatch):
     generate, _ = _poisoned_generate_rays()
-    monkeypatch.setattr(render_module, "camera_rays", generate)
+    _patch_camera_rays(monkeypatch, generate)
     camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), size=(8, 8))
     with pytest.raises(NonFiniteSample, match=r"at pixel \d+, sample \d+") as info:
         render(closed_box_scene(), camera, RenderSettings(samples=2, debug=DebugSwitches(nan=True), threads=1))
@@ -82,6 +92,7 @@ def test_one_bsdf_sample_in_ten_thousand_poisoned_is_counted_exactly(monkeypatch
         injected.append(int(bad.sum()))
         return wi, weight, pdf, delta
     monkeypatch.setattr(path_module.principled, "sample", poisoned)
+    monkeypatch.setenv("KAJIYA_BACKEND", "NUMPY")           # the patch is the NumPy core's
     camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(32, 32))
     film, stats = render(closed_box_scene(), camera, RenderSettings(samples=64, max_bounces=6, workers="THREADS"))
     assert sum(injected) > 10

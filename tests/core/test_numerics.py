@@ -7,6 +7,8 @@ from engine_core.accel import Accel
 
 from analytic_scenes import closed_box_scene, look_at_camera, uv_sphere
 
+pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
+
 
 def test_watertight_at_edges_and_vertices_of_a_perturbed_closed_sphere():
     """Rays from inside aimed exactly at vertices and edge midpoints of a closed mesh all hit it (robust mode)."""

@@ -16,6 +16,8 @@ from engine_core.lights.world import build_world
 
 from analytic_scenes import closed_box_scene, look_at_camera
 
+pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
+
 
 def _pano(kind, width=64, height=32, m=None, **kw):
     return Camera(world_from_camera=np.eye(4) if m is None else m, frame=(0.0, 1.0, 0.0, 1.0), width=width,

@@ -7,6 +7,8 @@ from engine_core.integrators.passes import AOV_CHANNELS, BACKGROUND_DEPTH, bounc
 
 from analytic_scenes import closed_box_scene, floor_and_light_scene, furnace_scene, look_at_camera
 
+pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
+
 
 @pytest.mark.parametrize("k", [1, 3, 5])
 def test_bounce_passes_sum_to_combined(k):

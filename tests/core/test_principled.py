@@ -9,6 +9,8 @@ from engine_core.sampling import rng
 
 from analytic_scenes import furnace_scene, look_at_camera, mixed_material
 
+pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
+
 FURNACE_CAMERA = dict(eye=(0, -4, 0), target=(0, 0, 0), half_width=0.3, size=(24, 24))
 
 

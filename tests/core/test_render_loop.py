@@ -10,6 +10,8 @@ from engine_core.film import Film
 
 from analytic_scenes import closed_box_scene, furnace_scene, look_at_camera
 
+pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
+
 
 def _cornellish():
     """A closed box lit by its own emission, seen from inside: every pixel noisy under NEE + MIS."""

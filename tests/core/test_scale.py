@@ -6,6 +6,8 @@ from engine_core import Camera, Materials, RenderSettings, Scene, render
 
 from analytic_scenes import cube, floor_and_light_scene, look_at_camera
 
+pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
+
 SCALES = [1e-4, 1e-2, 1.0, 1e2, 1e4, 1e6]
 
 
@@ -70,5 +72,6 @@ def test_gap_test_detects_rays_spawned_beyond_the_wall(monkeypatch):
         side = -np.sign(np.sum(ng * w, axis=1))[:, None]           # away from the side the ray leaves on
         return (p + side * 1e-2 * np.abs(p).max(axis=1)[:, None] * ng).astype(np.float32)
     monkeypatch.setattr(geometry, "spawn_origin", wrong_side)
+    monkeypatch.setenv("KAJIYA_BACKEND", "NUMPY")           # the patch is the NumPy core's
     with pytest.raises(AssertionError):
         test_no_light_through_a_gap_of_a_thousandth(1.0)

@@ -1,0 +1,202 @@
+"""The compiled backend's wave loop: Embree queries between the compiled stages (stages.py), with path regeneration.
+
+A wave here is a run of camera paths (rows of the Accumulator, as the NumPy core's) larger than the paths traced
+at once: ``capacity`` slots hold live paths of any depth, and each bounce refills the slots that paths left with
+the next rows' camera rays (path regeneration, as wavefront renderers do), so the queries stay large until the
+wave's last paths. A path's radiance depends only on its keys, never on the slot it ran in or on what shared its
+bounce, so the image is the NumPy core's estimator, bit for bit the same whatever the capacity or thread count.
+
+Per bounce: intersect (Embree, GIL released) -> shade (compiled, nogil) -> occluded (Embree) -> shadows
+(compiled) -> refill (NumPy camera rays for the next rows). A stop request (time limit, cancel) ends the refills;
+the paths in flight finish, and ``started`` tells the caller which rows were traced.
+"""
+from collections import namedtuple
+
+import numpy as np
+
+from ..bsdfs import principled
+from ..camera import camera_rays, camera_sample
+from ..integrators.path import check_estimator
+from ..integrators.passes import AOV_CHANNELS, Accumulator
+from ..vec import finite_rows
+from . import bsdf, lights, stages
+
+WARM = False          # set once warm() has compiled (or loaded) every kernel in this process
+
+Config = namedtuple("Config", "n_light strategy_light clamp_direct clamp_indirect transparent has_emitters hittable "
+                              "max_bounces whitted use_nee stratified_dims lobe_choice rr_depth origin eye forward")
+Geometry = namedtuple("Geometry", "vertices normals corner_normals smooth tri_idx material_idx emission emissive "
+                                  "object_index pass_index uvs")
+Paths = namedtuple("Paths", "row depth o d t_max beta pdf_prev delta_prev final mis_t eta_scale "
+                            "pixel_key index path_key")
+Shadows = namedtuple("Shadows", "vertex casts o d t_max contrib")
+Outputs = namedtuple("Outputs", "L terms alpha environment emission_aov first first_cols first_hit")
+Packed = namedtuple("Packed", "geometry materials lights")
+
+
+def unsupported(prepared, settings):
+    """What a scene or render asks for that the compiled stages do not model, as one line, or None."""
+    if prepared.materials.programs is not None and any(p is not None for p in prepared.materials.programs):
+        return "shader node programs (textures)"
+    if principled.TRANSPARENT in prepared.active_lobes:
+        return "transparent surfaces"
+    reason = lights.unsupported(prepared.lights)
+    if reason:
+        return reason
+    return None
+
+
+def pack(prepared):
+    """The arrays the compiled stages read (numba-friendly: contiguous, fixed dtypes), once per prepared scene."""
+    accel = prepared.accel
+    smooth = prepared.corner_normals is not None
+    corner = np.ascontiguousarray(prepared.corner_normals if smooth else np.zeros((1, 3, 3)), np.float64)
+    emission = np.ascontiguousarray(prepared.emission, np.float64)
+    geo = Geometry(vertices=np.ascontiguousarray(accel.vertices, np.float32),
+                   normals=np.ascontiguousarray(accel.normals, np.float64), corner_normals=corner, smooth=smooth,
+                   tri_idx=np.ascontiguousarray(accel.tri_idx, np.int64),
+                   material_idx=np.ascontiguousarray(prepared.material_idx, np.int64), emission=emission,
+                   emissive=np.ascontiguousarray(emission.max(axis=1) > 0.0) if len(emission) else np.zeros(0, bool),
+                   object_index=np.zeros(0) if prepared.object_index is None else
+                   np.ascontiguousarray(prepared.object_index, np.float64),
+                   pass_index=np.ascontiguousarray(prepared.materials.pass_index, np.float64),
+                   uvs=np.zeros((1, 3, 2)) if prepared.uvs is None else np.ascontiguousarray(prepared.uvs, np.float64))
+    mt = bsdf.pack_materials(prepared.materials, prepared.active_lobes, prepared.lambertian)
+    return Packed(geo, mt, lights.pack_lights(prepared.lights, accel))
+
+
+def config(prepared, settings, sampler, request):
+    check_estimator(settings.estimator)
+    table = prepared.lights
+    use_nee = settings.use_nee and not (settings.debug.prune and table.empty)
+    return Config(n_light=max(1, settings.light_samples) if settings.use_nee else 0,
+                  strategy_light=settings.debug.strategy == "LIGHT",
+                  clamp_direct=float(settings.clamp_direct), clamp_indirect=float(settings.clamp_indirect),
+                  transparent=bool(settings.transparent), has_emitters=bool(table.has_emitters),
+                  hittable=bool(table.hittable),
+                  max_bounces=0 if settings.estimator == "DIRECT" else int(settings.max_bounces),
+                  whitted=settings.estimator == "WHITTED", use_nee=bool(use_nee),
+                  stratified_dims=int(sampler.stratified_dims),
+                  lobe_choice=prepared.active_lobes != (principled.DIFFUSE,), rr_depth=int(settings.rr_depth),
+                  origin=_tuple3(prepared.accel.origin), eye=_tuple3(request.eye), forward=_tuple3(request.forward))
+
+
+def _tuple3(v):
+    return tuple(float(x) for x in np.asarray(v, np.float64).reshape(3))
+
+
+def _paths(n):
+    return Paths(row=np.zeros(n, np.int64), depth=np.zeros(n, np.int64), o=np.zeros((n, 3), np.float32),
+                 d=np.zeros((n, 3), np.float32), t_max=np.zeros(n, np.float32), beta=np.zeros((n, 3)),
+                 pdf_prev=np.zeros(n), delta_prev=np.zeros(n, bool), final=np.zeros(n, bool), mis_t=np.zeros(n),
+                 eta_scale=np.zeros(n), pixel_key=np.zeros(n, np.uint32), index=np.zeros(n, np.uint32),
+                 path_key=np.zeros(n, np.uint32))
+
+
+def _shadows(n):
+    return Shadows(vertex=np.zeros(n, np.int64), casts=np.zeros(n, bool), o=np.zeros((n, 3), np.float32),
+                   d=np.zeros((n, 3), np.float32), t_max=np.zeros(n, np.float32), contrib=np.zeros((n, 3)))
+
+
+def _outputs(acc, n):
+    """The Accumulator's arrays as the stages write them; the first-hit passes as column views of one matrix."""
+    empty = np.zeros((0, 3))
+    terms = acc.terms if acc.terms is not None else np.zeros((n, 0, 3))
+    names = [name for name in stages.FIRST_HIT if name in acc.aov]
+    cols, width = np.full(len(stages.FIRST_HIT), -1, np.int64), 0
+    for name in names:
+        cols[stages.FIRST_HIT.index(name)] = width
+        width += AOV_CHANNELS[name]
+    first = np.zeros((n, width))
+    for name in names:
+        c = cols[stages.FIRST_HIT.index(name)]
+        first[:, c:c + AOV_CHANNELS[name]] = acc.aov[name]      # initial values (Depth: the background's)
+        acc.aov[name] = first[:, c:c + AOV_CHANNELS[name]]
+    return Outputs(L=acc.L, terms=terms, alpha=acc.alpha, environment=acc.aov.get("Environment", empty),
+                   emission_aov=acc.aov.get("Emission", empty), first=first, first_cols=cols,
+                   first_hit=bool(names) or "Emission" in acc.aov)
+
+
+class _CameraRows:
+    """The wave's camera paths, handed out in row order: keys, film (and lens) samples, rays."""
+
+    def __init__(self, camera, pixel, keys, sampler, origin, L):
+        self.camera, self.pixel, self.keys, self.sampler, self.origin, self.L = camera, pixel, keys, sampler, origin, L
+        self.next = 0
+        self.inside = np.ones(len(pixel), bool)
+
+    def fill(self, slots, start, count):
+        """Write camera paths for the next ``count`` rows into slots[start:]; returns the slots written: a
+        non-finite camera ray poisons its sample at once (the NaN firewall) and never reaches Embree."""
+        a, b = self.next, self.next + count
+        rows = slice(a, b)
+        keys = self.keys.take(rows)
+        u_camera = camera_sample(self.sampler, keys, self.camera)
+        o, d, t_max, inside = camera_rays(self.camera, self.pixel[rows], u_camera, self.origin)
+        if inside is not None:
+            self.inside[rows] = inside
+        self.next = b
+        row = np.arange(a, b)
+        ok = finite_rows(o, d)
+        if ok is not None:
+            self.L[row[~ok]] = np.nan
+            row, keys, o, d = row[ok], keys.take(ok), o[ok], d[ok]
+            t_max = None if t_max is None or np.ndim(t_max) == 0 else t_max[ok]
+            count = len(row)
+        s = slice(start, start + count)
+        slots.row[s] = row
+        slots.depth[s] = 0
+        slots.o[s], slots.d[s] = o, d
+        slots.t_max[s] = 3.0e38 if t_max is None else np.minimum(t_max, 3.0e38)
+        slots.beta[s] = 1.0
+        slots.pdf_prev[s] = 0.0
+        slots.delta_prev[s] = True
+        slots.final[s] = False
+        slots.mis_t[s] = 0.0
+        slots.eta_scale[s] = 1.0
+        slots.pixel_key[s], slots.index[s], slots.path_key[s] = keys.pixel_key, keys.index, keys.path_key
+        return count
+
+
+def trace(prepared, camera, settings, pixel, keys, sampler, request, stop=None):
+    """The paths of camera rays for ``pixel`` (N,) with SampleKeys ``keys``: (Accumulator, started (N,) bool,
+    inside (N,) bool); the same outputs as integrators.path.radiance for the rows started. ``stop()`` True ends
+    the refills (the paths in flight finish)."""
+    n = len(pixel)
+    acc = Accumulator(n, request)
+    out = _outputs(acc, n)
+    packed = prepared.kernels
+    cfg = config(prepared, settings, sampler, request)
+    capacity = max(1, min(n, int(settings.wave_size)))
+    cur, nxt = _paths(capacity), _paths(capacity)
+    shadow = _shadows(capacity * max(1, cfg.n_light))
+    rec = np.zeros(bsdf.REC_SIZE)
+    rows = _CameraRows(camera, pixel, keys, sampler, prepared.accel.origin, acc.L)
+    live = rows.fill(cur, 0, capacity)
+    accel = prepared.accel
+    while live > 0 or (rows.next < n and not (stop is not None and stop())):
+        if live == 0:                                     # every slot's camera ray was non-finite: refill
+            live = rows.fill(cur, 0, min(capacity, n - rows.next))
+            continue
+        hits = accel.intersect(cur.o[:live], cur.d[:live], cur.t_max[:live])
+        n_next, n_shadow = stages.shade(cfg, packed.geometry, packed.materials, packed.lights, cur, live,
+                                        hits.prim, hits.t, hits.u, hits.v, out, nxt, shadow, rec)
+        if n_shadow:
+            occluded = accel.occluded(shadow.o[:n_shadow], shadow.d[:n_shadow], shadow.t_max[:n_shadow])
+            stages.shadows(cfg, cur, shadow, n_shadow, occluded, out)
+        cur, nxt = nxt, cur
+        live = n_next
+        free = min(capacity - live, n - rows.next)
+        if free > 0 and not (stop is not None and stop()):
+            live += rows.fill(cur, live, free)
+    started = np.zeros(n, bool)
+    started[:rows.next] = True
+    return acc, started, rows.inside
+
+
+def warm():
+    """Compile (or load from the cache) every kernel, by rendering a tiny scene of each kind the stages branch on."""
+    global WARM
+    from .warmup import render_tiny
+    render_tiny()
+    WARM = True

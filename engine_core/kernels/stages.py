@@ -1,0 +1,316 @@
+"""The path estimator's stages between two Embree queries, compiled: one loop over a wave's live paths each.
+
+The same estimator as integrators/path.py, vertex by vertex (its docstring states the seed's equation and the names):
+
+    shade      after the closest-hit query: light the rays crossed and the world they escaped to (the BSDF
+               strategy, MIS-weighted), the hit's emission (MIS-weighted), the BSDF at the hit, next-event
+               estimation's light points and shadow rays (pending their visibility), omega_{i+1} from the BSDF,
+               beta *= f |cos| / p, Russian roulette; the surviving paths are written compacted, with their next rays
+    shadows    after the occlusion query: the light strategy's estimate f |cos| Li V w / p of each vertex, added
+               to its path's radiance under Neumann term depth + 1
+
+Each path carries its own depth (path regeneration mixes depths in one wave), so the sample dimensions and the
+bounce limit are per row. Contributions are added to L in the NumPy core's order (crossed lights, world, suns,
+emission, then next-event estimation), so the two backends sum the same terms in the same order.
+"""
+import math
+
+import numpy as np
+
+from . import bsdf, lights, vec3
+from . import geometry as kg
+from . import sampler as ks
+from .jit import kernel, step
+
+# the integrator's sample-dimension layout (integrators/path.py)
+from ..integrators.path import (DIM_BOUNCE, DIMS_PER_BOUNCE, DIM_BSDF, DIM_RR, DIM_LIGHT_SELECT, DIM_LIGHT_POINT,
+                                DIM_LOBE, DIM_SPLIT_BASE)
+
+_FAR = 3.0e38
+TRANSPARENT = 4     # principled.TRANSPARENT
+
+
+@step
+def power_heuristic(pdf_a, pdf_b):
+    """Veach's power heuristic (beta = 2); 0 where both pdfs are 0 (path.power_heuristic)."""
+    a2, b2 = pdf_a * pdf_a, pdf_b * pdf_b
+    total = a2 + b2
+    return a2 / total if total > 0.0 else 0.0
+
+
+@step
+def bsdf_weight(cfg, pdf_prev, delta_prev, pdf_light):
+    """path._MIS.bsdf_weight: emission the BSDF strategy found, against n_light light samples."""
+    if cfg.strategy_light:
+        return 1.0 if (delta_prev or not pdf_light > 0.0) else 0.0
+    if delta_prev:
+        return 1.0
+    return power_heuristic(pdf_prev, cfg.n_light * pdf_light)
+
+
+@step
+def light_weight(cfg, pdf_light, pdf_bsdf, is_delta):
+    """path._MIS.light_weight: one of n_light light samples against the BSDF sample; delta lights weigh 1."""
+    if cfg.strategy_light or is_delta:
+        return 1.0
+    return power_heuristic(cfg.n_light * pdf_light, pdf_bsdf)
+
+
+@step
+def add(out, row, value, term, cfg):
+    """L[row] += value under Neumann term ``term``, clamped as Cycles clamps (path._Wave.add)."""
+    limit = 0.0 if term == 0 else (cfg.clamp_direct if term == 1 else cfg.clamp_indirect)
+    if limit > 0.0:
+        peak = max(value[0], max(value[1], value[2]))
+        value = vec3.scale(value, min(1.0, limit / max(peak, 1e-300)))
+    out.L[row, 0] += value[0]
+    out.L[row, 1] += value[1]
+    out.L[row, 2] += value[2]
+    k = out.terms.shape[1]
+    if k > 0:
+        j = min(term, k - 1)
+        out.terms[row, j, 0] += value[0]
+        out.terms[row, j, 1] += value[1]
+        out.terms[row, j, 2] += value[2]
+
+
+@step
+def consistent_side(wi, ng, ns):
+    """path.consistent_side: wi strictly on one side of both the geometric and the shading normal."""
+    a = vec3.dot(wi, ng)
+    return a * vec3.dot(wi, ns) > 0.0
+
+
+@step
+def _escaped(cfg, la, out, cur, i, row, depth, d):
+    """The world and the suns a ray that left the scene sees (path._gather_escaped)."""
+    beta = vec3.row(cur.beta, i)
+    mis = cfg.n_light > 0
+    Le, pdf = lights.world_escaped(la, d)
+    if mis:
+        Le = vec3.scale(Le, bsdf_weight(cfg, cur.pdf_prev[i], cur.delta_prev[i], pdf))
+    transparent_film = depth == 0 and cfg.transparent
+    if depth == 0 and out.environment.shape[0] > 0:
+        vec3.store(out.environment, row, Le)
+    if not transparent_film:
+        add(out, row, vec3.mul(beta, Le), depth, cfg)
+    if transparent_film:
+        out.alpha[row] = 0.0
+    for k in range(lights.n_suns(la)):
+        Le, pdf = lights.sun_escaped(la, k, d)
+        if mis:
+            Le = vec3.scale(Le, bsdf_weight(cfg, cur.pdf_prev[i], cur.delta_prev[i], pdf))
+        add(out, row, vec3.mul(beta, Le), depth, cfg)
+
+
+@step
+def _crossed(cfg, la, out, cur, i, row, depth, o, d, t_surface):
+    """The Blender light the ray crosses first before its hit (path._gather_light_hits)."""
+    k, Le = lights.first_crossed(la, o, d, t_surface, depth == 0)
+    if k < 0:
+        return
+    if cfg.n_light > 0 and depth > 0:
+        origin = vec3.sub(o, vec3.scale(d, cur.mis_t[i]))            # the last vertex that scattered
+        pdf = lights.light_crossed_pdf(la, k, origin, d)
+        Le = vec3.scale(Le, bsdf_weight(cfg, cur.pdf_prev[i], cur.delta_prev[i], pdf))
+    add(out, row, vec3.mul(vec3.row(cur.beta, i), Le), depth, cfg)
+    if depth == 0 and out.emission_aov.shape[0] > 0:
+        for c in range(3):
+            out.emission_aov[row, c] += Le[c]
+
+
+@step
+def _emission(cfg, geo, la, out, cur, i, row, depth, m, prim, t, ng, wo, b1, b2):
+    """Emission the BSDF strategy found on the hit surface (path._gather_emission)."""
+    Le = vec3.row(geo.emission, m)
+    if cfg.n_light > 0 and cfg.has_emitters:
+        dist = np.float64(t) + cur.mis_t[i]
+        pdf = lights.emitter_pdf(la, prim, dist * dist, ng, wo, b1, b2)
+        Le = vec3.scale(Le, bsdf_weight(cfg, cur.pdf_prev[i], cur.delta_prev[i], pdf))
+    add(out, row, vec3.mul(vec3.row(cur.beta, i), Le), depth, cfg)
+
+
+# first-hit passes in out.first, columns per name (passes.AOV_CHANNELS; -1: not requested): Position, Depth, Normal,
+# Denoising Normal, Object Index, Material Index, UV, Diffuse / Glossy / Transmission Color, Denoising Albedo
+FIRST_HIT = ("Position", "Depth", "Normal", "Denoising Normal", "Object Index", "Material Index", "UV",
+             "Diffuse Color", "Glossy Color", "Transmission Color", "Denoising Albedo")
+
+
+@step
+def _put(first, row, col, value):
+    if col >= 0:
+        for c in range(len(value)):
+            first[row, col + c] = value[c]
+
+
+@step
+def _record_first_hit(cfg, geo, out, rec, row, m, prim, tri, p, b1, b2):
+    """The camera ray's own surface: data passes, emission seen directly, lobe colours (path._record_first_hit)."""
+    col = out.first_cols
+    first = out.first
+    _put(first, row, col[0], vec3.add(p, cfg.origin))
+    _put(first, row, col[1], (vec3.dot(vec3.sub(p, cfg.eye), cfg.forward),))
+    n = bsdf.shading_normal(rec)
+    _put(first, row, col[2], n)
+    _put(first, row, col[3], n)
+    if col[4] >= 0 and geo.object_index.shape[0] > 0:
+        _put(first, row, col[4], (geo.object_index[tri],))
+    _put(first, row, col[5], (geo.pass_index[m],))
+    if col[6] >= 0:                                   # (0, 0, 1) on meshes without a UV map
+        st = (0.0, 0.0)
+        if geo.uvs.shape[0] > 1:
+            u, v = np.float64(b1), np.float64(b2)
+            w = 1.0 - u - v
+            uv = geo.uvs[tri]
+            st = (w * uv[0, 0] + u * uv[1, 0] + v * uv[2, 0], w * uv[0, 1] + u * uv[1, 1] + v * uv[2, 1])
+        _put(first, row, col[6], (st[0], st[1], 1.0))
+    if col[7] >= 0 or col[8] >= 0 or col[9] >= 0 or col[10] >= 0:
+        diffuse, glossy, transmission = bsdf.lobe_colors(rec)
+        _put(first, row, col[7], diffuse)
+        _put(first, row, col[8], glossy)
+        _put(first, row, col[9], transmission)
+        a = vec3.add(vec3.add(diffuse, glossy), transmission)
+        _put(first, row, col[10], (min(max(a[0], 0.0), 1.0), min(max(a[1], 0.0), 1.0), min(max(a[2], 0.0), 1.0)))
+    if out.emission_aov.shape[0] > 0:
+        Le = vec3.row(geo.emission, m)
+        for c in range(3):
+            out.emission_aov[row, c] += Le[c]
+
+
+@step
+def _next_event(cfg, mt, la, rec, i, keys, dim, p, offset, ng, shadow, n_shadow):
+    """Next-event estimation's light samples at vertex i (path.direct_light): each valid one becomes a shadow ray
+    with its pending contribution f |cos| Li w / pdf; returns the new shadow-ray count."""
+    n = bsdf.shading_normal(rec)
+    side = bsdf.side_normal(rec)
+    pk, idx, path_key = keys
+    for j in range(cfg.n_light):
+        base = dim if j == 0 else DIM_SPLIT_BASE + DIMS_PER_BOUNCE * (dim * 64 + j)
+        u_select = ks.get1d(pk, idx, path_key, cfg.stratified_dims, base + DIM_LIGHT_SELECT)
+        u0, u1 = ks.get2d(pk, idx, path_key, cfg.stratified_dims, base + DIM_LIGHT_POINT)
+        wi, dist, target, Li, pdf, is_delta, source = lights.sample(la, p, u_select, u0, u1)
+        if not (consistent_side(wi, ng, side) and pdf > 0.0 and vec3.max3(Li) > 0.0):
+            continue
+        f, pdf_bsdf = bsdf.evaluate(mt, rec, wi)
+        cos_x = abs(vec3.dot(n, wi))
+        w = light_weight(cfg, pdf, pdf_bsdf, is_delta)
+        o = kg.spawn_origin(p, offset, ng, wi)
+        if math.isfinite(target[0]):              # an emissive triangle: the segment to its offset point
+            seg = vec3.sub(target, (np.float64(o[0]), np.float64(o[1]), np.float64(o[2])))
+            seg_len = vec3.length(seg)
+            d = (seg[0] / seg_len, seg[1] / seg_len, seg[2] / seg_len) if seg_len > 0.0 else seg
+            t_max = min(seg_len, _FAR)
+        else:
+            d = wi
+            t_max = min(dist * (1.0 - 1e-6), _FAR)
+        k = n_shadow
+        shadow.vertex[k] = i
+        shadow.casts[k] = lights.casts_shadow(la, source)
+        shadow.o[k, 0], shadow.o[k, 1], shadow.o[k, 2] = o
+        shadow.d[k, 0], shadow.d[k, 1], shadow.d[k, 2] = np.float32(d[0]), np.float32(d[1]), np.float32(d[2])
+        shadow.t_max[k] = np.float32(t_max)
+        vec3.store(shadow.contrib, k, vec3.mul(vec3.scale(f, cos_x * w / pdf), Li))
+        n_shadow += 1
+    return n_shadow
+
+
+@kernel
+def shade(cfg, geo, mt, la, cur, n_live, hit_prim, hit_t, hit_u, hit_v, out, nxt, shadow, rec):
+    """One bounce of every live path (the NumPy core's stages from 'escaped' to 'scatter'); returns
+    (paths alive, shadow rays). ``cur`` holds the live paths and the rays just traced (hit_*: Embree's answers),
+    ``nxt`` receives the survivors compacted with their next rays, ``shadow`` the shadow rays of each vertex, in
+    vertex order."""
+    n_next = 0
+    n_shadow = 0
+    for i in range(n_live):
+        row = cur.row[i]
+        depth = cur.depth[i]
+        o = (np.float64(cur.o[i, 0]), np.float64(cur.o[i, 1]), np.float64(cur.o[i, 2]))
+        d = (np.float64(cur.d[i, 0]), np.float64(cur.d[i, 1]), np.float64(cur.d[i, 2]))
+        if not (kg.is_finite3(o) and kg.is_finite3(d)):       # the NaN firewall on rays
+            out.L[row, 0] = np.nan
+            continue
+        prim = hit_prim[i]
+        if cfg.hittable:
+            _crossed(cfg, la, out, cur, i, row, depth, o, d, np.float64(hit_t[i]) if prim >= 0 else np.inf)
+        if prim < 0:
+            _escaped(cfg, la, out, cur, i, row, depth, d)
+            continue
+        wo = vec3.neg(d)
+        p, p_error, ng, ns, front = kg.surface(geo.vertices, geo.normals, geo.corner_normals, geo.smooth, prim,
+                                               hit_u[i], hit_v[i], wo)
+        m = geo.material_idx[geo.tri_idx[prim]]
+        if geo.emissive[m]:
+            _emission(cfg, geo, la, out, cur, i, row, depth, m, prim, hit_t[i], ng, wo, hit_u[i], hit_v[i])
+        if depth == cfg.max_bounces + 1 or (cfg.whitted and cur.final[i]):
+            continue
+        bsdf.setup(mt, m, ns, ng, wo, front, geo.smooth, rec)
+        if depth == 0 and out.first_hit:
+            _record_first_hit(cfg, geo, out, rec, row, m, prim, geo.tri_idx[prim], p, hit_u[i], hit_v[i])
+        dim = DIM_BOUNCE + DIMS_PER_BOUNCE * depth
+        keys = (cur.pixel_key[i], cur.index[i], cur.path_key[i])
+        offset = kg.spawn_offset(p, p_error, ng)
+        if cfg.use_nee and bsdf.has_rough(rec):
+            n_shadow = _next_event(cfg, mt, la, rec, i, keys, dim, p, offset, ng, shadow, n_shadow)
+        if _scatter(cfg, mt, rec, cur, i, nxt, n_next, keys, dim, depth, p, offset, ng, hit_t[i], out, row):
+            n_next += 1
+    return n_next, n_shadow
+
+
+@step
+def _scatter(cfg, mt, rec, cur, i, nxt, j, keys, dim, depth, p, offset, ng, t_hit, out, row):
+    """Sample omega_{i+1}, beta *= f |cos| / pdf, roulette; writes a survivor to nxt[j] (path._scatter)."""
+    pk, idx, path_key = keys
+    u_lobe = ks.get1d(pk, idx, path_key, cfg.stratified_dims, dim + DIM_LOBE) if cfg.lobe_choice else 0.0
+    u0, u1 = ks.get2d(pk, idx, path_key, cfg.stratified_dims, dim + DIM_BSDF)
+    wi, weight, pdf, is_delta, lobe = bsdf.sample(mt, rec, u_lobe, u0, u1)
+    beta = vec3.mul(vec3.row(cur.beta, i), weight)
+    if not kg.is_finite3(beta):                   # a non-finite BSDF sample poisons its camera sample
+        out.L[row, 0] = np.nan
+        beta = (0.0, 0.0, 0.0)
+    eta_scale = cur.eta_scale[i] * bsdf.eta_scale(rec, wi)
+    mis_t = 0.0
+    if lobe == TRANSPARENT:                       # a transparent crossing is not a scattering for MIS
+        mis_t = cur.mis_t[i] + np.float64(t_hit)
+        pdf, is_delta = cur.pdf_prev[i], cur.delta_prev[i]
+    alive = vec3.max3(beta) > 0.0 and consistent_side(wi, ng, bsdf.side_normal(rec))
+    if depth + 1 >= cfg.rr_depth:                 # Russian roulette: survive with q, beta / q
+        u_rr = ks.get1d(pk, idx, path_key, cfg.stratified_dims, dim + DIM_RR)
+        q = min(math.sqrt(max(vec3.max3(beta) * eta_scale, 0.0)), 1.0)
+        if u_rr < q:
+            beta = (beta[0] / q, beta[1] / q, beta[2] / q)
+        else:
+            alive = False
+    if not alive:
+        return False
+    nxt.row[j] = row
+    nxt.depth[j] = depth + 1
+    vec3.store(nxt.beta, j, beta)
+    nxt.pdf_prev[j] = pdf
+    nxt.delta_prev[j] = is_delta
+    nxt.final[j] = cur.final[i] or not is_delta
+    nxt.mis_t[j] = mis_t
+    nxt.eta_scale[j] = eta_scale
+    nxt.pixel_key[j], nxt.index[j], nxt.path_key[j] = pk, idx, path_key
+    o = kg.spawn_origin(p, offset, ng, wi)
+    nxt.o[j, 0], nxt.o[j, 1], nxt.o[j, 2] = o
+    nxt.d[j, 0], nxt.d[j, 1], nxt.d[j, 2] = np.float32(wi[0]), np.float32(wi[1]), np.float32(wi[2])
+    nxt.t_max[j] = np.float32(_FAR)
+    return True
+
+
+@kernel
+def shadows(cfg, cur, shadow, n_shadow, occluded, out):
+    """Add each vertex's next-event estimate beta (1/M) sum_j f |cos| Li V w / p under term depth + 1
+    (path.direct_light; V = 0 where a shadow-casting light's ray is occluded). A vertex's rays are consecutive."""
+    k = 0
+    while k < n_shadow:
+        i = shadow.vertex[k]
+        total = (0.0, 0.0, 0.0)
+        while k < n_shadow and shadow.vertex[k] == i:
+            if not (shadow.casts[k] and occluded[k]):
+                total = vec3.add(total, vec3.row(shadow.contrib, k))
+            k += 1
+        n = np.float64(cfg.n_light)
+        direct = (total[0] / n, total[1] / n, total[2] / n)
+        add(out, cur.row[i], vec3.mul(vec3.row(cur.beta, i), direct), cur.depth[i] + 1, cfg)

@@ -1,0 +1,97 @@
+"""The compiled backend's own per-row pieces against their NumPy twins: the sampler bit for bit, hit geometry and
+spawned origins to the last bit (the same float64 operations in the same order; the interpolated shading normal
+to an ulp, since NumPy's einsum orders its sum of squares its own way)."""
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+from engine_core import geometry
+from engine_core.accel import Accel
+from engine_core.kernels import geometry as kg
+from engine_core.kernels import sampler as ks
+from engine_core.kernels.jit import loop
+from engine_core.records import Hits
+from engine_core.sampling.sampler import DIM_LENS, Sampler
+
+from analytic_scenes import uv_sphere
+
+
+@loop
+def _draw(pixel_key, index, path_key, stratified_dims, dim):
+    n = len(pixel_key)
+    u, u0, u1 = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        u[i] = ks.get1d(pixel_key[i], index[i], path_key[i], stratified_dims, dim)
+        u0[i], u1[i] = ks.get2d(pixel_key[i], index[i], path_key[i], stratified_dims, dim)
+    return u, u0, u1
+
+
+@pytest.mark.parametrize("stratified, batches", [(True, 1), (True, 2), (False, 1)])
+def test_sampler_matches_numpy_bit_for_bit(stratified, batches):
+    sampler = Sampler(stratified=stratified, stratified_dims=23, batches=batches)
+    rng = np.random.default_rng(3)
+    keys = sampler.keys(12345, rng.integers(0, 1 << 22, 4000), rng.integers(0, 1 << 40, 4000))
+    for dim in (0, 1, 2, 9, 21, 22, 23, 60, DIM_LENS, (1 << 20) + 7):
+        u, u0, u1 = _draw(keys.pixel_key, keys.index, keys.path_key, sampler.stratified_dims, dim)
+        ref1, ref2 = sampler.get1d(keys, dim), sampler.get2d(keys, dim)
+        np.testing.assert_array_equal(u, ref1.astype(np.float64), err_msg=f"1d dim {dim}")
+        np.testing.assert_array_equal(np.stack([u0, u1], 1), ref2.astype(np.float64), err_msg=f"2d dim {dim}")
+        assert u.max() < 1.0 and u0.max() < 1.0
+
+
+def test_sampler_control_differs():
+    """The comparison above can fail: another dimension's values are not these."""
+    sampler = Sampler(stratified_dims=23)
+    keys = sampler.keys(1, np.arange(1000), np.zeros(1000))
+    u, _, _ = _draw(keys.pixel_key, keys.index, keys.path_key, 23, 4)
+    assert not np.array_equal(u, sampler.get1d(keys, 5).astype(np.float64))
+
+
+@loop
+def _surfaces(vertices, normals, corner, smooth, prim, b1, b2, wo, w):
+    n = len(prim)
+    p, err, ng, ns, o = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    front = np.empty(n, np.bool_)
+    for i in range(n):
+        wo_i = (wo[i, 0], wo[i, 1], wo[i, 2])
+        a, b, c, d, f = kg.surface(vertices, normals, corner, smooth, prim[i], b1[i], b2[i], wo_i)
+        for k in range(3):
+            p[i, k], err[i, k], ng[i, k], ns[i, k] = a[k], b[k], c[k], d[k]
+        front[i] = f
+        q = kg.offset_origin(a, b, c, (w[i, 0], w[i, 1], w[i, 2]))
+        o[i, 0], o[i, 1], o[i, 2] = q
+    return p, err, ng, ns, front, o
+
+
+@pytest.mark.parametrize("smooth", [False, True])
+@pytest.mark.parametrize("scale", [1e-4, 1.0, 1e5])
+def test_surface_interaction_matches_numpy(smooth, scale):
+    v, t = uv_sphere(radius=scale, center=(0.3 * scale, -2 * scale, 5 * scale))
+    accel = Accel(v, t, origin=np.zeros(3))
+    accel.finish()
+    rng = np.random.default_rng(7)
+    n = 3000
+    prim = rng.integers(0, len(accel.tri_idx), n)
+    b = rng.random((n, 2)).astype(np.float32)
+    b = np.where(b.sum(1, keepdims=True) > 1, 1 - b, b).astype(np.float32)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    d = d.astype(np.float32)
+    w = rng.normal(size=(n, 3))
+    corner = None
+    if smooth:
+        corner = np.asarray(v[t][accel.tri_idx] - np.array([0.3, -2, 5]) * scale, np.float64)
+        corner /= np.linalg.norm(corner, axis=2, keepdims=True)
+    hits = Hits(t=np.ones(n, np.float32), prim=prim, u=b[:, 0], v=b[:, 1])
+    si = geometry.surface_interaction(accel, hits, d, np.zeros(len(t), np.int64), corner)
+    ref_o = geometry.offset_origin(si.p, si.p_error, si.ng, w)
+    wo = -d.astype(np.float64)
+    got = _surfaces(np.ascontiguousarray(accel.vertices, np.float32), np.ascontiguousarray(accel.normals, np.float64),
+                    corner if smooth else np.zeros((1, 3, 3)), smooth, prim, b[:, 0], b[:, 1], wo, w)
+    for name, a, ref in zip(("p", "p_error", "ng", "ns", "front", "origin"), got,
+                            (si.p, si.p_error, si.ng, si.ns, si.front, ref_o)):
+        if name == "ns":       # NumPy's einsum sums |n|^2 in its own order: the unit normal may differ by an ulp
+            np.testing.assert_allclose(a, ref, rtol=0, atol=4e-16, err_msg=name)
+        else:
+            np.testing.assert_array_equal(a, np.asarray(ref, a.dtype), err_msg=name)
