@@ -18,6 +18,13 @@ from .sampling.warps import sample_concentric_disk
 from .vec import dot, normalize
 
 
+
+def rotate(v, m):
+    """(N, 3) rows v turned by the 3x3 block of the 4x4 matrix m (v @ m[:3, :3].T), in einsum's own loop: a
+    matrix product would call BLAS, whose thread pool then spins on every core the render's workers need."""
+    return np.einsum("ij,kj->ik", v, m[:3, :3])
+
+
 def camera_rays(camera, pixel, u_film, origin):
     """generate_rays' (o, d, t_max) and ``inside``: (N,) bool, False for the samples a panoramic camera gives zero
     weight (outside a fisheye's or mirror ball's image circle: Cycles renders them black), or None (all count)."""
@@ -57,14 +64,14 @@ def generate_rays(camera, pixel, u_film, origin):
                                                           camera.aperture_rotation, camera.aperture_ratio)
         return _thin_lens_rays(camera, x, y, p_lens, m, origin)
     if camera.orthographic:
-        start = np.stack([x, y, np.zeros_like(x)], axis=-1) @ m[:3, :3].T + (m[:3, 3] - np.asarray(origin))
+        start = rotate(np.stack([x, y, np.zeros_like(x)], axis=-1), m) + (m[:3, 3] - np.asarray(origin))
         d = np.broadcast_to(normalize(-m[:3, 2][None, :]), start.shape)
         t_max = np.full(len(x), min(camera.clip_end - camera.clip_start, 3.0e38))
         o = start + d * camera.clip_start
         return o.astype(np.float32), np.ascontiguousarray(d, np.float32), t_max.astype(np.float32)
     local = np.stack([x, y, -np.ones_like(x)], axis=-1)
     cos_axis = 1.0 / np.sqrt(dot(local, local))            # cosine between the ray and the view axis
-    d = (local @ m[:3, :3].T) * cos_axis[:, None]
+    d = rotate(local, m) * cos_axis[:, None]
     d = normalize(d)
     t_min = camera.clip_start / cos_axis
     t_max = np.minimum(camera.clip_end / cos_axis - t_min, 3.0e38)
@@ -121,16 +128,16 @@ def _thin_lens_rays(camera, x, y, p_lens, m, origin):
     if camera.orthographic:
         d_cam = normalize(np.stack([-p_lens[:, 0], -p_lens[:, 1], np.full(n, -f)], axis=-1))
         start = np.stack([x, y, np.zeros(n)], axis=-1) + lens
-        d = normalize(d_cam @ m[:3, :3].T)
-        o = start @ m[:3, :3].T + base + d * (camera.clip_start / -d_cam[:, 2])[:, None]
+        d = normalize(rotate(d_cam, m))
+        o = rotate(start, m) + base + d * (camera.clip_start / -d_cam[:, 2])[:, None]
         t_max = np.full(n, min(camera.clip_end - camera.clip_start, 3.0e38))
         return o.astype(np.float32), d.astype(np.float32), t_max.astype(np.float32)
     local = np.stack([x, y, -np.ones(n)], axis=-1)
     cos_axis = 1.0 / np.sqrt(dot(local, local))            # cosine between the pinhole ray and the view axis
-    d = normalize((local * f - lens) @ m[:3, :3].T)
+    d = normalize(rotate(local * f - lens, m))
     t_min = camera.clip_start / cos_axis
     t_max = np.minimum(camera.clip_end / cos_axis - t_min, 3.0e38)
-    o = base + lens @ m[:3, :3].T + d * t_min[:, None]
+    o = base + rotate(lens, m) + d * t_min[:, None]
     return o.astype(np.float32), d.astype(np.float32), t_max.astype(np.float32)
 
 
@@ -230,8 +237,8 @@ def _panorama_rays(camera, u, v, u_film, origin):
         p_cam = U * lens[:, 0:1] + V * lens[:, 1:2]
         f = max(float(camera.focus_distance), 1e-5)
         d_cam = normalize(d_cam * f - p_cam)
-    d = normalize(d_cam @ m[:3, :3].T)
-    o = (m[:3, 3] - np.asarray(origin, np.float64)) + p_cam @ m[:3, :3].T + d * camera.clip_start
+    d = normalize(rotate(d_cam, m))
+    o = (m[:3, 3] - np.asarray(origin, np.float64)) + rotate(p_cam, m) + d * camera.clip_start
     t_max = np.where(inside, min(camera.clip_end - camera.clip_start, 3.0e38), 0.0)
     return o.astype(np.float32), d.astype(np.float32), t_max.astype(np.float32), inside
 

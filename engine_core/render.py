@@ -210,6 +210,8 @@ def waves(n_pixels, n_samples, wave_size, max_samples_per_wave=None, first_sampl
 
 
 REFILL_WAVES = 4     # a compiled wave holds this many times RenderSettings.wave_size paths (its live slots)
+MIN_WAVES = 8        # waves a render is cut into at least (small images: fewer samples per wave), for the workers
+MIN_WAVE_PATHS = 1024
 
 
 class NonFiniteSample(FloatingPointError):
@@ -337,8 +339,7 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
                         triangles_far=accel.n_far, triangles_outliers=accel.n_outliers,
                         far_extent=accel.far_extent, scene_extent=accel.scene_extent,
                         pixels=camera.width * camera.height, backend=backend, backend_note=note or "")
-    # compiled waves refill their slots (kernels/path.py): a wave of a few times the slots keeps them full
-    work, planner = _plan(film, settings, settings.wave_size * (REFILL_WAVES if backend == "COMPILED" else 1))
+    work, planner = _plan(film, settings, _wave_paths(settings, camera, backend))
     halt = threading.Event()         # set when the render stops: compiled waves stop refilling
     last_report, shown_any = start, False
     checked = None                   # (samples_min, adaptive round) at the last noise check
@@ -398,6 +399,15 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     if on_progress is not None:
         on_progress(film, _fraction(stats, settings, planner), stats)
     return film, stats
+
+
+def _wave_paths(settings, camera, backend):
+    """Paths per wave: wave_size (compiled: REFILL_WAVES times it, its slots refilled from the rest: kernels/path.py),
+    but small enough that a render has MIN_WAVES waves to share among its workers. Not the thread count: the
+    waves, and so the image bit for bit, are the same on any number of threads."""
+    target = settings.wave_size * (REFILL_WAVES if backend == "COMPILED" else 1)
+    total = camera.width * camera.height * max(settings.samples, 1)
+    return max(min(target, -(-total // MIN_WAVES)), MIN_WAVE_PATHS)
 
 
 def _backend(prepared, settings):
