@@ -84,3 +84,19 @@ def _renders():
             for k in total:
                 total[k] += module.RENDERS[k]
     return total
+
+
+@pytest.fixture(scope="module", params=["NUMPY", "COMPILED"])
+def backend_module(request):
+    """``backend`` for a module whose renders are module-scoped fixtures: its tests run once per backend, the
+    fixtures rendered anew for each (they take this fixture, so they render after it has set the backend)."""
+    if request.param == "COMPILED":
+        pytest.importorskip("numba")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("KAJIYA_BACKEND", request.param)
+        before = _renders()
+        yield request.param
+        after = _renders()
+    ran = {k: after[k] - before[k] for k in after}
+    if request.param == "COMPILED" and ran["NUMPY"] and not ran["COMPILED"]:
+        pytest.fail(f"the COMPILED run rendered on the NumPy core only ({ran['NUMPY']} renders)")

@@ -6,12 +6,21 @@ rows in nogil machine code, so a wave makes two or three compiled calls per boun
 passes over memory. Tests hold every per-row function here to its NumPy twin on the same inputs and the same
 random numbers (tests/core/test_kernels_*.py).
 
+    jit.py        the decorators: ``kernel`` (nopython, nogil, cached, no reference counting), ``step`` (inlined)
     vec3.py       3-vectors as tuples of float64 (no allocation per row)
     sampler.py    the counter-based sampler (rng.py, sobol.py) per row, bit for bit
     geometry.py   hit points, normals, spawned origins (geometry.py) per row
-    bsdf.py       the Principled BSDF (bsdfs/principled.py): setup, sample, evaluate per row
-    lights.py     the light table (lights/selection.py): light samples, pdfs, escaped and crossed light per row
-    path.py       the wave loop: Embree queries between fused compiled stages, with path regeneration
+    bsdf.py       the Principled BSDF (bsdfs/principled.py): sample, evaluate; bsdf_layers.py its setup per vertex,
+                  bsdf_record.py the per-row record and the material matrix, bsdf_microfacet.py, bsdf_dielectric.py
+                  the lobes, bsdf_tables.py the Multiscatter GGX and sheen tables
+    lights.py     the light table (lights/selection.py): light samples, pdfs, escaped and crossed light per row;
+                  lights_layout.py its matrix of Blender lights, lights_mesh/point/area/sun/world.py one per kind
+    stages.py     the estimator's stages between two Embree queries, fused into two compiled loops
+    path.py       the wave loop: Embree queries between the stages, with path regeneration; what it does not model
+    warmup.py     a tiny scene that compiles every kernel ahead of the first render
+
+Scenes the kernels do not model render on the NumPy core, and the render says which feature (path.unsupported):
+shader-node programs (textures, normal and bump maps), transparent shadows, textured emitters.
 
 Nothing here is imported until a render asks for the compiled backend (``load``): importing numba costs about half
 a second, and a Blender without a numba wheel for its Python or numpy must still render, with the NumPy core.

@@ -7,11 +7,11 @@ dimensions below it draw Owen-scrambled Sobol points, the rest the independent h
 import numpy as np
 
 from ..sampling.sampler import DIM_LENS
-from ..sampling.sobol import _sobol_dim1_matrix
+from ..sampling.sobol import _V1_TABLES
 from .jit import kernel
 
 _M32 = 0xFFFFFFFF
-_V1 = _sobol_dim1_matrix().astype(np.uint64)      # the generator columns of Sobol's second dimension
+_V1 = _V1_TABLES.astype(np.uint64)      # (4, 256): XOR of the generator columns each byte selects (sobol.py)
 _U24 = 1.0 / (1 << 24)
 
 
@@ -60,11 +60,10 @@ def _owen(x, seed):
 
 @kernel
 def _sobol_dim1(index):
-    acc = np.uint64(0)
-    for bit in range(32):
-        if (np.uint64(index) >> np.uint64(bit)) & np.uint64(1):
-            acc ^= _V1[bit]
-    return acc
+    """sobol.sobol_dim1: Sobol's second dimension of a 32-bit index, a table lookup per byte."""
+    i = np.uint64(index)
+    return (_V1[0, i & np.uint64(0xFF)] ^ _V1[1, (i >> np.uint64(8)) & np.uint64(0xFF)]
+            ^ _V1[2, (i >> np.uint64(16)) & np.uint64(0xFF)] ^ _V1[3, (i >> np.uint64(24)) & np.uint64(0xFF)])
 
 
 @kernel

@@ -15,6 +15,8 @@ from mathutils import Vector
 
 from kajiya_testing import background_world, empty_scene, rel_mse, render_cycles, render_to_exr, shader_material
 
+pytestmark = pytest.mark.usefixtures("backend_module")   # every render here on both backends (conftest.py)
+
 W, H = 96, 64
 N, N_REF = 32, 512            # spp of the compared renders and of the Cycles reference
 EPS = 1e-4
@@ -82,7 +84,7 @@ def _downsample(img, k=4):
 
 
 @pytest.fixture(scope="module", params=list(CASES))
-def renders(kajiya, request, tmp_path_factory):
+def renders(backend_module, kajiya, request, tmp_path_factory):
     """(name, Cycles reference, Cycles at N spp, Kajiya at N spp, a core renderer of the exported scene)."""
     from kajiya.addon.export import export_scene
     from kajiya.engine_core import render

@@ -8,6 +8,8 @@ import pytest
 from kajiya_testing import REPO, render_to_exr
 from references import read_reference
 
+pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
+
 SCENES = ["light_point", "light_point_soft", "light_spot", "light_sun", "light_area_rect", "light_area_disk",
           "light_area_spread"]
 

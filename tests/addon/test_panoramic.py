@@ -18,6 +18,8 @@ import pytest
 
 from kajiya_testing import background_world, empty_scene, rel_mse, render_cycles, render_to_exr, shader_material
 
+pytestmark = pytest.mark.usefixtures("backend_module")   # every render here on both backends (conftest.py)
+
 N, N_REF = 32, 512            # spp of the compared renders and of the Cycles reference
 EPS = 1e-4
 CASES = {
@@ -89,7 +91,7 @@ def _available(name):
 
 
 @pytest.fixture(scope="module", params=[c for c in CASES if _available(c)])
-def renders(kajiya, request, tmp_path_factory):
+def renders(backend_module, kajiya, request, tmp_path_factory):
     """(name, Cycles reference, Cycles at N spp, Kajiya at N spp, a core renderer of the exported scene)."""
     from kajiya.addon.export import export_scene
     from kajiya.engine_core import render

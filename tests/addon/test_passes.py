@@ -7,6 +7,8 @@ import pytest
 from kajiya_testing import REPO, open_with_kajiya
 from references import read_reference
 
+pytestmark = pytest.mark.usefixtures("backend_module")   # every render here on both backends (conftest.py)
+
 ALL_PASSES = ["Depth", "Position", "Normal", "UV", "Object Index", "Material Index", "Emission", "Environment",
               "Diffuse Color", "Glossy Color", "Transmission Color", "Denoising Normal", "Denoising Albedo",
               "Bounce 0", "Bounce 1", "Bounce 2", "Bounce 3+", "Std Error", "Sample Count"]
@@ -55,7 +57,7 @@ def _read_multilayer(path):
 
 
 @pytest.fixture(scope="module")
-def multilayer(kajiya, tmp_path_factory):
+def multilayer(backend_module, kajiya, tmp_path_factory):
     scene = _cornell(percentage=25, samples=8)
     _enable_all(scene.view_layers[0])
     bpy.data.objects["TallBox"].pass_index = 7

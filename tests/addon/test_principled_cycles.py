@@ -11,6 +11,8 @@ import pytest
 
 from kajiya_testing import lit_sphere_scene, render_cycles, render_to_exr
 
+pytestmark = pytest.mark.usefixtures("backend_module")   # every render here on both backends (conftest.py)
+
 ROUGHNESS = (0.0, 0.25, 0.5, 0.75, 1.0)
 RES = 40
 
@@ -61,7 +63,7 @@ def _report(rows):
 
 
 @pytest.fixture(scope="module")
-def furnace(kajiya, tmp_path_factory):
+def furnace(backend_module, kajiya, tmp_path_factory):
     scene, mat = _scene(furnace=True)
     cases = [(r, 0.0, lv) for lv in (0.0, 0.5, 1.0) for r in ROUGHNESS] + [(r, 1.0, 0.5) for r in ROUGHNESS]
     return _compare(scene, mat, cases, tmp_path_factory.mktemp("furnace"), cycles_spp=64)

@@ -12,6 +12,8 @@ import pytest
 
 from kajiya_testing import lit_sphere_scene, noise_floor_renders, rel_mse
 
+pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
+
 RES = 40
 BASE = (0.1, 0.2, 0.5)
 

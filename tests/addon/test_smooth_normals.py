@@ -24,6 +24,8 @@ from mathutils import Vector
 
 from kajiya_testing import node_tree, render_cycles, render_to_exr
 
+pytestmark = pytest.mark.usefixtures("backend_module")   # every render here on both backends (conftest.py)
+
 RES = 48
 KAJIYA_SPP, CYCLES_SPP = 256, 512
 BOUNCES = 8
@@ -122,7 +124,7 @@ def _spread(kajiya_images, cycles_images, rows):
 
 
 @pytest.fixture(scope="module")
-def renders(kajiya, tmp_path_factory):
+def renders(backend_module, kajiya, tmp_path_factory):
     """Per winding: (scene rows, Kajiya mean image and per seed, Cycles mean image and per seed)."""
     out = {}
     for winding in ("against", "along"):
@@ -143,7 +145,7 @@ def test_smooth_crease_matches_cycles(renders, winding):
 
 
 @pytest.fixture(scope="module")
-def principled_renders(kajiya, tmp_path_factory):
+def principled_renders(backend_module, kajiya, tmp_path_factory):
     out = {}
     for winding in ("against", "along"):
         scene = _scene(winding, principled=True)
@@ -177,6 +179,7 @@ def test_negative_control_bent_lambertian_normal_is_caught(renders, tmp_path, mo
     """The old treatment puts the excess back: the same check fails by far."""
     from kajiya.engine_core.integrators import shading
     monkeypatch.setattr(shading, "prepare_bsdf", _old_treatment)
+    monkeypatch.setenv("KAJIYA_BACKEND", "NUMPY")       # the patch is the NumPy core's
     rows, _, _, cycles, _ = renders["against"]
     scene = _scene("against")
     scene.render.engine, scene.kajiya.samples, scene.kajiya.seed = 'KAJIYA', KAJIYA_SPP, SEEDS[0]
@@ -184,7 +187,7 @@ def test_negative_control_bent_lambertian_normal_is_caught(renders, tmp_path, mo
     assert mean - 1.0 > 5 * MEAN_TOL and band - 1.0 > 5 * BAND_TOL, (mean, band)
 
 
-def test_flat_crease_matches_cycles_and_is_unchanged(kajiya, tmp_path, monkeypatch):
+def test_flat_crease_matches_cycles_and_is_unchanged(kajiya, tmp_path, monkeypatch, backend_module):
     """Flat shading (one seed each: its noise is below the smooth pair's): Kajiya agrees with Cycles, and its image
     is the old treatment's bit for bit."""
     from kajiya.engine_core.integrators import shading
@@ -193,6 +196,7 @@ def test_flat_crease_matches_cycles_and_is_unchanged(kajiya, tmp_path, monkeypat
     cycles, _ = _cycles(scene, tmp_path, SEEDS[:1])
     mean, band = _ratios(kajiya, cycles, _crease_rows(scene))
     assert abs(mean - 1.0) < MEAN_TOL and abs(band - 1.0) < BAND_TOL, (mean, band)
-    monkeypatch.setattr(shading, "prepare_bsdf", _old_treatment)
-    scene.render.engine = 'KAJIYA'
-    assert np.array_equal(render_to_exr(scene, tmp_path / "old.exr")[..., :3], kajiya)
+    if backend_module == "NUMPY":         # the old treatment is the NumPy core's (its patch below)
+        monkeypatch.setattr(shading, "prepare_bsdf", _old_treatment)
+        scene.render.engine = 'KAJIYA'
+        assert np.array_equal(render_to_exr(scene, tmp_path / "old.exr")[..., :3], kajiya)

@@ -7,6 +7,8 @@ import pytest
 from kajiya_testing import REPO, open_with_kajiya, render_cycles, render_to_exr
 from references import read_reference
 
+pytestmark = pytest.mark.usefixtures("backend_module")   # every render here on both backends (conftest.py)
+
 SEEDS = 4
 
 
@@ -22,7 +24,7 @@ def rel_mse(image, ref, ref_se):
 
 
 @pytest.fixture(scope="module")
-def renders(kajiya, tmp_path_factory):
+def renders(backend_module, kajiya, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("spheres")
     out = {"kajiya": [], "cycles": []}
     for seed in range(SEEDS):

@@ -8,6 +8,8 @@ import addon_loader
 from kajiya_testing import REPO, open_with_kajiya
 from references import read_reference
 
+pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
+
 
 def _calibration(name, size, batches):
     from kajiya.engine_core import RenderSettings, render

@@ -1,8 +1,11 @@
 """The world through bpy against Cycles: an Environment Texture's mapping, radiance and lighting."""
 import bpy
 import numpy as np
+import pytest
 
 from kajiya_testing import empty_scene, environment_world, render_cycles, render_to_exr, shader_material
+
+pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
 
 
 def _env_scene(with_sphere):

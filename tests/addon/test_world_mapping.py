@@ -8,8 +8,11 @@ pdf integrates to 1 and equals the sampled pdf (a non-uniform scale exercises th
 """
 import bpy
 import numpy as np
+import pytest
 
 from kajiya_testing import empty_scene, environment_world, rel_mse, render_cycles, render_to_exr, shader_material
+
+pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
 
 
 def _scene(rotated=True):

@@ -13,7 +13,7 @@ render_module = importlib.import_module("engine_core.render")      # the module 
 
 from analytic_scenes import closed_box_scene, floor_and_light_scene, furnace_scene, look_at_camera, veach_scene
 
-pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
+pytestmark = pytest.mark.usefixtures("backend_module")   # every render here on both backends (conftest.py)
 
 
 def _box():
@@ -153,7 +153,7 @@ BIAS_K = 32
 
 
 @pytest.fixture(scope="module")
-def skewed():
+def skewed(backend_module):
     camera = look_at_camera(eye=(0, -1.5, 0.9), target=(0, 0, 0), half_width=0.5, size=(24, 24))
     scene = floor_and_light_scene(radiance=2.5, light_half=0.2, height=0.5)
     ref, _ = render(scene, camera, RenderSettings(samples=1024, seed=1000))

@@ -6,7 +6,7 @@ from engine_core import Camera, Materials, RenderSettings, Scene, render
 
 from analytic_scenes import cube, floor_and_light_scene, look_at_camera
 
-pytestmark = pytest.mark.usefixtures("backend")   # every render here on both backends (conftest.py)
+pytestmark = pytest.mark.usefixtures("backend_module")   # every render here on both backends (conftest.py)
 
 SCALES = [1e-4, 1e-2, 1.0, 1e2, 1e4, 1e6]
 
@@ -26,7 +26,7 @@ def _lit_floor(s, offset):
 
 
 @pytest.fixture(scope="module")
-def reference_floor():
+def reference_floor(backend_module):
     camera = look_at_camera(eye=(0, -1.6, 1.4), target=(0, 0, 0), half_width=0.6, size=(32, 32))
     film, _ = render(_lit_floor(1.0, 0.0), camera, RenderSettings(samples=8, seed=1))
     return camera, film.mean()

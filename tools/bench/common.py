@@ -359,3 +359,33 @@ def out_dir(quick):
     d = QUICK_OUT if quick else BENCH_DOCS
     d.mkdir(parents=True, exist_ok=True)
     return d
+
+
+# --- backends -----------------------------------------------------------------------------------------------------
+
+BACKENDS = ("COMPILED", "NUMPY")                  # RenderSettings.backend values a part compares (AUTO resolves to one)
+
+
+def add_backend_arg(ap):
+    """The parts' ``--backend`` option: a comma-separated list of COMPILED and NUMPY (default both, side by side)."""
+    ap.add_argument("--backend", default=",".join(BACKENDS),
+                    help=f"Kajiya backends to measure, comma-separated (default {','.join(BACKENDS)})")
+
+
+def parse_backends(text):
+    """('COMPILED', 'NUMPY', ...) from ``--backend``'s text, validated, order kept, duplicates dropped."""
+    names = tuple(dict.fromkeys(b.strip().upper() for b in str(text).split(",") if b.strip()))
+    unknown = [b for b in names if b not in BACKENDS]
+    if unknown or not names:
+        raise SystemExit(f"--backend: expected a comma-separated list of {', '.join(BACKENDS)}, got {text!r}")
+    return names
+
+
+def default_backend():
+    """The backend a render with RenderSettings' default (AUTO) gets in this process, and why when not compiled:
+    one phrase for the head of a part that renders on the default backend only (knobs, presets)."""
+    from kajiya.engine_core import kernels
+    backend = os.environ.get("KAJIYA_BACKEND", "AUTO").upper()
+    chosen, note = kernels.resolve(backend if backend in kernels.BACKENDS else "AUTO")
+    return f"Kajiya backend {chosen} (RenderSettings.backend AUTO" + (f"; {note})" if note and chosen != "COMPILED"
+                                                                       else ")")

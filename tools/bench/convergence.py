@@ -1,8 +1,10 @@
 """Error against time and samples: Kajiya and Cycles on the same scenes, same process, same run.
 
     ./kajiya bench convergence [--quick] [--scenes a,b] [--budgets 1,2.5,5,10,20] [--ladder-seconds 16]
+                               [--backend COMPILED,NUMPY]
 
-For each scene, both engines render at matched settings (common.py, references.CYCLES_MATCHED: box filter 1 px, no denoising, adaptive
+For each scene, Kajiya on each backend of --backend (default both: "Kajiya COMPILED", "Kajiya NUMPY") and Cycles
+render at matched settings (common.py, references.CYCLES_MATCHED: box filter 1 px, no denoising, adaptive
 sampling or clamping, the sidecar's bounce limits and light sampling mode), 2 threads each, alternating engine by
 engine so that a change in the machine's load hits both:
 
@@ -43,8 +45,17 @@ QUICK = {"scenes": ["cornell_box", "light_area_rect"], "exact": ["furnace"], "bu
          "ladder_seconds": 3.0, "max_spp": 64}
 HEADLINE = ("cornell_box", 10.0)
 TARGETS = (1e-2, 1e-3)
-ENGINES = ("Kajiya", "Cycles")
+ENGINES = ("Kajiya", "Cycles")      # the default engines of plots and summaries; a run's: engines(backends)
 UNBOUNDED_SPP = 1 << 24
+
+
+def engines(backends):
+    """The engine labels of a run: 'Kajiya <backend>' per backend, then 'Cycles'."""
+    return tuple(f"Kajiya {b}" for b in backends) + ("Cycles",)
+
+
+def kajiya_engines(names):
+    return [e for e in names if e.startswith("Kajiya")]
 
 
 @dataclasses.dataclass
@@ -84,8 +95,8 @@ def _log(p):
           f"  RMSE {p.rmse:.4g}  relMSE {p.rel_mse:.4g}", flush=True)
 
 
-def measure_scene(name, ref, budgets, ladder_seconds, max_spp, ladder=None, threads=2):
-    """Every render of one scene, both engines alternating. ``ladder``: fixed spp list (no time stop) or None.
+def measure_scene(name, ref, budgets, ladder_seconds, max_spp, ladder=None, threads=2, backends=("COMPILED",)):
+    """Every render of one scene, the engines (Kajiya per backend, Cycles) alternating. ``ladder``: fixed spp list (no time stop) or None.
     Returns (points, {engine: image}), the images those of the last time budget (else the last ladder rung)."""
     b_scene, _ = bc.open_scene(name)
     core = bc.export(b_scene)                    # the core scene is plain arrays: reused for every Kajiya render
@@ -94,35 +105,42 @@ def measure_scene(name, ref, budgets, ladder_seconds, max_spp, ladder=None, thre
         raise ValueError(f"{name}: reference {ref.mean.shape[:2]} against a {core[1].height}x{core[1].width} render")
     points, images = [], {}
 
-    def record(run, series, seed, budget):
-        images[run.engine] = run.image
+    def record(run, series, seed, budget, label):
+        images[label] = run.image
         points.append(_point(name, series, seed, budget, run, ref, pixels))
+        points[-1].engine = label
         _log(points[-1])
         return points[-1]
 
-    def kajiya(series, seed, budget, **kw):
-        return record(bc.render_kajiya(name, reuse=core, seed=seed, threads=threads, **kw), series, seed, budget)
+    def kajiya(backend, series, seed, budget, **kw):
+        run = bc.render_kajiya(name, reuse=core, seed=seed, threads=threads, backend=backend, **kw)
+        if run.stats.backend != backend:
+            raise RuntimeError(f"{name}: asked for {backend}, rendered {run.stats.backend} ({run.stats.backend_note})")
+        return record(run, series, seed, budget, f"Kajiya {backend}")
 
     def cycles(series, seed, budget, **kw):
-        return record(bc.render_cycles(name, seed=seed, reopen=False, threads=threads, **kw), series, seed, budget)
+        return record(bc.render_cycles(name, seed=seed, reopen=False, threads=threads, **kw), series, seed, budget,
+                      "Cycles")
 
-    render = {"Kajiya": lambda spp, seed: kajiya("spp", seed, 0.0, samples=spp),
-              "Cycles": lambda spp, seed: cycles("spp", seed, 0.0, samples=spp)}
+    names = engines(backends)
+    render = {f"Kajiya {b}": (lambda spp, seed, b=b: kajiya(b, "spp", seed, 0.0, samples=spp)) for b in backends}
+    render["Cycles"] = lambda spp, seed: cycles("spp", seed, 0.0, samples=spp)
     rungs = ladder or [2 ** i for i in range(int(np.log2(max_spp)) + 1)]
-    alive, strip = set(ENGINES), None
+    alive, strip = set(names), None
     for i, spp in enumerate(rungs):
-        for engine in ENGINES:
+        for engine in names:
             if engine not in alive:
                 continue
             p = render[engine](spp, 1 + i)
             if ladder is None and 2.0 * p.wall_s > ladder_seconds:     # the next rung would take twice as long
                 alive.discard(engine)
-        if strip is None and len(alive) < len(ENGINES):      # the strip compares both engines at the same rung
+        if strip is None and len(alive) < len(names):      # the strip compares both engines at the same rung
             strip = dict(images)
         if not alive:
             break
     for j, budget in enumerate(budgets):
-        kajiya("time", 100 + j, budget, samples=UNBOUNDED_SPP, time_limit=budget)
+        for b in backends:
+            kajiya(b, "time", 100 + j, budget, samples=UNBOUNDED_SPP, time_limit=budget)
         cycles("time", 100 + j, budget, time_limit=budget)
     # Cycles does not report the samples of a time-limited render: estimate them from its ladder's rate
     rate = _rate(points, "Cycles")
@@ -163,13 +181,13 @@ def summarize(points, engine):
 
 
 def equal_time_rows(points):
-    """(scene, budget, Kajiya Point, Cycles Point) for each budget measured by both engines."""
+    """(scene, budget, {engine: Point}) for each budget measured by Cycles and at least one Kajiya backend."""
     rows = []
     for scene in dict.fromkeys(p.scene for p in points):
         for budget in sorted({p.budget_s for p in points if p.scene == scene and p.series == "time"}):
-            pair = {p.engine: p for p in points if p.scene == scene and p.series == "time" and p.budget_s == budget}
-            if len(pair) == 2:
-                rows.append((scene, budget, pair["Kajiya"], pair["Cycles"]))
+            group = {p.engine: p for p in points if p.scene == scene and p.series == "time" and p.budget_s == budget}
+            if "Cycles" in group and kajiya_engines(group):
+                rows.append((scene, budget, group))
     return rows
 
 
@@ -186,14 +204,16 @@ def _target_cell(how_t):
     return f"{t:.3g} s" + (" (fit)" if how == "fit" else "")
 
 
-def write_markdown(path, points, exact_points, summaries, refs, argv, quick, seconds, machine):
+def write_markdown(path, points, exact_points, summaries, refs, argv, quick, seconds, machine, names=ENGINES):
     eq = equal_time_rows(points)
     head_scene, head_budget = HEADLINE
+    ks = kajiya_engines(names)
     lines = ["# Error against time: Kajiya and Cycles\n",
              f"Written by `tools/bench/convergence.py` (do not edit by hand): `./kajiya bench convergence"
              f"{' ' + ' '.join(argv) if argv else ''}`{' (**quick smoke run**)' if quick else ''}, "
-             f"{seconds / 60:.1f} min. Machine: {machine}. Both engines on the CPU with 2 threads, "
-             "in one process, alternating render by render.\n",
+             f"{seconds / 60:.1f} min. Machine: {machine}; load average at the end "
+             f"{__import__('os').getloadavg()[0]:.2f}. Engines: {', '.join(names)}, on the CPU with 2 threads "
+             "each, in one process, alternating render by render.\n",
              "Metrics over all pixels and channels against the converged reference, with the reference's own "
              "variance subtracted (`tools/bench/common.py`): RMSE in radiance units, relMSE = mean((x − r)² / "
              "(r² + 0.01)). Time = measured wall seconds of each render (Kajiya: export + render; Cycles: the whole "
@@ -203,9 +223,10 @@ def write_markdown(path, points, exact_points, summaries, refs, argv, quick, sec
         rows = [r for r in eq if r[0] == scene]
         best = min(rows, key=lambda r: abs(r[1] - head_budget))
         note = "" if best[1] == head_budget else f" (no {head_budget:g} s budget in this run)"
-        k, c = best[2], best[3]
-        text = (f"{scene} {refs[scene]['size']} at {best[1]:g} s{note}: RMSE Kajiya / Cycles = "
-                f"{_ratio(k.rmse, c.rmse):.3f} (relMSE ratio {_ratio(k.rel_mse, c.rel_mse):.3f})")
+        group, c = best[2], best[2]["Cycles"]
+        ratios = "; ".join(f"{e}: {_ratio(group[e].rmse, c.rmse):.3f} (relMSE ratio "
+                           f"{_ratio(group[e].rel_mse, c.rel_mse):.3f})" for e in ks if e in group)
+        text = f"{scene} {refs[scene]['size']} at {best[1]:g} s{note}: RMSE Kajiya / Cycles, {ratios}"
         lines.append(f"**Headline: {text}.**\n" if scene == head_scene else f"- Equal time, {text}.")
     lines.append("")
     lines.append("References (`tools/make_bench_refs.py`, `docs/benchmarks/refs/`):\n")
@@ -213,16 +234,33 @@ def write_markdown(path, points, exact_points, summaries, refs, argv, quick, sec
     lines.append("\n![error against time](convergence.png)\n")
 
     lines.append("## Equal time\n")
-    lines.append("Budget = the time limit given to both engines. Ratio at equal wall time rescales the RMSE ratio "
+    lines.append("Budget = the time limit given to every engine. 'at equal wall' rescales the RMSE ratio "
                  "by √(Kajiya wall / Cycles wall), i.e. assumes RMSE ∝ t^−½. Cycles' spp under a time limit is "
                  "estimated (≈) from its render time and its ladder's rate; Kajiya's is the mean over pixels.\n")
-    rows = [[s, f"{b:g}", f"{k.wall_s:.2f}", bc.fmt(k.spp), bc.fmt(k.rmse), bc.fmt(k.rel_mse),
-             f"{c.wall_s:.2f}", "≈" + bc.fmt(c.spp) if c.spp else "—", bc.fmt(c.rmse), bc.fmt(c.rel_mse),
-             f"**{_ratio(k.rmse, c.rmse):.3f}**", f"{_ratio(k.rmse, c.rmse) * np.sqrt(k.wall_s / c.wall_s):.3f}",
-             f"{_ratio(k.rel_mse, c.rel_mse):.3f}"] for s, b, k, c in eq]
-    lines.append(bc.md_table(["scene", "budget s", "Kajiya wall s", "Kajiya spp", "Kajiya RMSE", "Kajiya relMSE",
-                              "Cycles wall s", "Cycles spp", "Cycles RMSE", "Cycles relMSE", "RMSE ratio K/C",
-                              "at equal wall", "relMSE ratio"], rows))
+    rows = []
+    for s, b, group in eq:
+        c = group["Cycles"]
+        row = [s, f"{b:g}"]
+        for e in ks:
+            k = group.get(e)
+            row += ([f"{k.wall_s:.2f}", bc.fmt(k.spp), bc.fmt(k.rmse), f"**{_ratio(k.rmse, c.rmse):.3f}**",
+                     f"{_ratio(k.rmse, c.rmse) * np.sqrt(k.wall_s / c.wall_s):.3f}"] if k else ["—"] * 5)
+        row += [f"{c.wall_s:.2f}", "≈" + bc.fmt(c.spp) if c.spp else "—", bc.fmt(c.rmse)]
+        rows.append(row)
+    heads = ["scene", "budget s"]
+    for e in ks:
+        short = e.replace("Kajiya ", "")
+        heads += [f"{short} wall s", f"{short} spp", f"{short} RMSE", f"{short} RMSE ratio K/C",
+                  f"{short} at equal wall"]
+    heads += ["Cycles wall s", "Cycles spp", "Cycles RMSE"]
+    lines.append(bc.md_table(heads, rows))
+    rows = [[s, f"{b:g}"] + [bc.fmt(group[e].rel_mse) if e in group else "—" for e in ks]
+            + [bc.fmt(group["Cycles"].rel_mse)]
+            + [f"{_ratio(group[e].rel_mse, group['Cycles'].rel_mse):.3f}" if e in group else "—" for e in ks]
+            for s, b, group in eq]
+    lines.append("relMSE at the same budgets:\n")
+    lines.append(bc.md_table(["scene", "budget s"] + [f"{e} relMSE" for e in ks] + ["Cycles relMSE"]
+                             + [f"{e.replace('Kajiya ', '')} relMSE ratio K/C" for e in ks], rows))
 
     lines.append("## Per scene and engine\n")
     lines.append("Samples/s from the largest ladder rung (the engine's own render time). Slope = least-squares "
@@ -234,7 +272,7 @@ def write_markdown(path, points, exact_points, summaries, refs, argv, quick, sec
                  "at the largest budget (absolute radiance: 1 within noise).\n")
     rows = []
     for scene, per in summaries.items():
-        for engine in ENGINES:
+        for engine in names:
             s = per[engine]
             rate = s["rate"] or {}
             rows.append([scene, engine, bc.fmt(rate.get("spp_per_s")), bc.fmt(rate.get("paths_per_s")),
@@ -249,13 +287,19 @@ def write_markdown(path, points, exact_points, summaries, refs, argv, quick, sec
     for scene in summaries:
         ladder = {(p.engine, p.spp): p for p in points if p.scene == scene and p.series == "spp"}
         for spp in sorted({k[1] for k in ladder}):
-            k, c = ladder.get(("Kajiya", spp)), ladder.get(("Cycles", spp))
-            rows.append([scene, f"{spp:g}"]
-                        + ([f"{k.wall_s:.2f}", bc.fmt(k.rmse), bc.fmt(k.rel_mse)] if k else ["—"] * 3)
-                        + ([f"{c.wall_s:.2f}", bc.fmt(c.rmse), bc.fmt(c.rel_mse)] if c else ["—"] * 3)
-                        + [f"{_ratio(k.rmse, c.rmse):.3f}" if k and c else "—"])
-    lines.append(bc.md_table(["scene", "spp", "Kajiya wall s", "Kajiya RMSE", "Kajiya relMSE", "Cycles wall s",
-                              "Cycles RMSE", "Cycles relMSE", "RMSE ratio K/C"], rows))
+            c = ladder.get(("Cycles", spp))
+            row = [scene, f"{spp:g}"]
+            for e in ks:
+                k = ladder.get((e, spp))
+                row += ([f"{k.wall_s:.2f}", bc.fmt(k.rmse), f"{_ratio(k.rmse, c.rmse):.3f}" if c else "—"]
+                        if k else ["—"] * 3)
+            row += [f"{c.wall_s:.2f}", bc.fmt(c.rmse)] if c else ["—"] * 2
+            rows.append(row)
+    heads = ["scene", "spp"]
+    for e in ks:
+        short = e.replace("Kajiya ", "")
+        heads += [f"{short} wall s", f"{short} RMSE", f"{short} RMSE ratio K/C"]
+    lines.append(bc.md_table(heads + ["Cycles wall s", "Cycles RMSE"], rows))
 
     if exact_points:
         lines.append("## Exact scenes\n")
@@ -299,7 +343,10 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--refs", help="reference folder (default docs/benchmarks/refs)")
     ap.add_argument("--out", help="output folder (default docs/benchmarks, or out/bench_quick with --quick)")
+    bc.add_backend_arg(ap)
     args = ap.parse_args(argv)
+    backends = bc.parse_backends(args.backend)
+    names = engines(backends)
     q = QUICK if args.quick else {}
     scenes = args.scenes.split(",") if args.scenes else q.get("scenes", SCENES)
     exact = ([s for s in args.exact.split(",") if s] if args.exact is not None else q.get("exact", EXACT))
@@ -318,20 +365,22 @@ def main(argv=None):
         refs[name] = {"size": f"{w}×{h}", "kind": ref.kind, "comment": ref.comment}
         print(f"{name}: {w}x{h}, {ref.kind} reference", flush=True)
         if name in exact:
-            exact_points += measure_scene(name, ref, [], 0.0, 0, ladder=[1, 4, 16], threads=args.threads)[0]
+            exact_points += measure_scene(name, ref, [], 0.0, 0, ladder=[1, 4, 16], threads=args.threads,
+                                          backends=backends)[0]
             continue
-        pts, images = measure_scene(name, ref, budgets, ladder_seconds, max_spp, threads=args.threads)
+        pts, images = measure_scene(name, ref, budgets, ladder_seconds, max_spp, threads=args.threads,
+                                    backends=backends)
         budget = max(budgets) if budgets else None
         when = f"{budget:g} s each" if budget else "the last spp rung both reached"
-        plots.image_strip(out / f"strip_{name}.png", images["Kajiya"], images["Cycles"],
-                          f"{name} {w}x{h}: equal time, {when}")
+        plots.image_strip(out / f"strip_{name}.png", images[names[0]], images["Cycles"],
+                          f"{name} {w}x{h}: {names[0]} | Cycles, equal time, {when}")
         points += pts
-        summaries[name] = {e: summarize(pts, e) for e in ENGINES}
+        summaries[name] = {e: summarize(pts, e) for e in names}
     seconds = time.perf_counter() - start
 
     md, png, js = out / "convergence.md", out / "convergence.png", out / "convergence.json"
-    write_markdown(md, points, exact_points, summaries, refs, argv, args.quick, seconds, machine)
-    plots.convergence_figure(png, points, refs, ENGINES)
+    write_markdown(md, points, exact_points, summaries, refs, argv, args.quick, seconds, machine, names)
+    plots.convergence_figure(png, points, refs, names)
     js.write_text(json.dumps({"machine": machine, "argv": argv, "seconds": seconds, "refs": refs,
                               "points": [dataclasses.asdict(p) for p in points + exact_points],
                               "summaries": summaries}, indent=1, default=float) + "\n")

@@ -1,6 +1,6 @@
 """Engine benchmark: where Kajiya's time and memory go, on the Cornell box of blend_scenes/.
 
-    ./kajiya bench engine [--quick] [--size 256] [--samples 8] [--threads 2] [--parts ...]
+    ./kajiya bench engine [--quick] [--size 256] [--samples 8] [--threads 2] [--parts ...] [--backend COMPILED,NUMPY]
 
 Writes docs/benchmarks/engine.md (``--quick``: out/bench_quick/engine.md, a smoke run) with, from one run:
   1. engine rays/s against raw embreex rays/s on the same rays: every batch the engine sends to Embree is recorded
@@ -13,21 +13,28 @@ Writes docs/benchmarks/engine.md (``--quick``: out/bench_quick/engine.md, a smok
   5. time to first pixel, core and add-on;
   6. export + BVH build of a 1M-triangle mesh, and a profile of the export;
   7. a cProfile of one wave: self time by function and by module.
+Parts 1-3 and 7 run once per backend of ``--backend`` (default both, a column each), with the warm-cache cost of
+the compiled kernels (engine_core.kernels.warm() in a fresh process); 4-6 on the default backend (AUTO).
 Parts 1-3 are here (measure_threads is also the speed part's Kajiya measurement), 4 in engine_memory.py, 5-7 in
 engine_timings.py. Figures are ratios from one run on one machine; absolute seconds depend on its load.
 """
 import argparse
+import contextlib
+import importlib
+import json
 import os
 import pathlib
 import platform
 import re
+import subprocess
 import sys
 import time
+import types
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from .common import REPO, md_table, open_and_export
+from .common import REPO, add_backend_arg, md_table, open_and_export, parse_backends
 
 PKG = "kajiya"          # the name tools/addon_loader.py registers the repository under
 FAR = np.float32(3.0e38)
@@ -215,79 +222,192 @@ def measure_threads(scene, camera, threads, repeats, **settings):
     return {t: min(v, key=lambda r: r[0].seconds) for t, v in runs.items()}
 
 
+@contextlib.contextmanager
+def forced_processes():
+    """Bench-only: every render() inside runs its waves on forked processes, whatever the backend (render.py runs
+    the compiled backend on threads) and whatever workers.fork_is_safe says (Python >= 3.12 in a multi-threaded
+    process: bpy's). The render module's ``workers`` is swapped for a shim whose Pool forks; nothing else changes."""
+    _, render_mod, _ = core()
+    workers = importlib.import_module(f"{PKG}.engine_core.workers")
+
+    class Forked(workers.Pool):
+        def __init__(self, kind, n, *rest):
+            saved = workers.fork_is_safe
+            workers.fork_is_safe = lambda: True
+            try:
+                super().__init__("PROCESSES", n, *rest)
+            finally:
+                workers.fork_is_safe = saved
+
+    render_mod.workers = types.SimpleNamespace(Pool=Forked)
+    try:
+        yield
+    finally:
+        render_mod.workers = workers
+
+
+def worker_kind(backend, threads):
+    """The pool render() uses for ``backend`` with the default workers (AUTO) in this process."""
+    if backend == "COMPILED":
+        return "THREADS"
+    return importlib.import_module(f"{PKG}.engine_core.workers").resolve("AUTO", threads)
+
+
 def bench_throughput(scene, camera, args):
-    """Engine renders on 1 and N threads (best of ``repeats``), one recorded render, and the replay of its rays."""
+    """Per backend: engine renders on 1 and N threads (best of ``repeats``), N forked processes, one recorded
+    render, and the replay of its rays through a bare embreex scene. {backend: results}."""
     ec, _, accel_mod = core()
-    base = dict(samples=args.samples, max_bounces=args.max_bounces, seed=0)
     thread_counts = sorted({1, args.threads})
-    best = measure_threads(scene, camera, args.threads, args.repeats, **base)
-    as_threads = min((timed_render(scene, camera, ec.RenderSettings(threads=args.threads, workers="THREADS",
-                                                                     **base))[1:] for _ in range(args.repeats)),
-                     key=lambda r: r[0].seconds)                       # (stats, utilisation)
-    with RayRecorder(accel_mod.Accel) as rec:          # threads: the recorder sees every query in this process
-        ec.render(scene, camera, ec.RenderSettings(threads=args.threads, workers="THREADS", **base))
-    scene_raw = raw_scene(rec.accels[0].vertices)
-    replay(scene_raw, rec.batches[:4], 1)                               # warm-up
-    raw = {t: min((replay(scene_raw, rec.batches, t) for _ in range(args.repeats)), key=lambda r: r[0])
-           for t in reversed(thread_counts)}
-    kinds = [b[0] for b in rec.batches]
-    return {"best": best, "threads": as_threads, "raw": raw, "rays_recorded": rec.rays, "batches": len(rec.batches),
-            "shadow_batches": kinds.count("OCCLUDED"),
-            "shadow_rays": sum(len(b[1]) for b in rec.batches if b[0] == "OCCLUDED"),
-            "pixels": camera.width * camera.height, "triangles": len(rec.accels[0].vertices)}
+    out, scene_raw = {}, None
+    for backend in args.backends:
+        print(f"  backend {backend}", flush=True)
+        base = dict(samples=args.samples, max_bounces=args.max_bounces, seed=0, backend=backend)
+        best = measure_threads(scene, camera, args.threads, args.repeats, **base)
+        with forced_processes():
+            forked = min((timed_render(scene, camera, ec.RenderSettings(threads=args.threads, workers="PROCESSES",
+                                                                         **base))[1:] for _ in range(args.repeats)),
+                         key=lambda r: r[0].seconds)                   # (stats, utilisation)
+        with RayRecorder(accel_mod.Accel) as rec:      # threads: the recorder sees every query in this process
+            ec.render(scene, camera, ec.RenderSettings(threads=args.threads, workers="THREADS", **base))
+        if scene_raw is None:
+            scene_raw = raw_scene(rec.accels[0].vertices)
+            replay(scene_raw, rec.batches[:4], 1)                       # warm-up
+        raw = {t: min((replay(scene_raw, rec.batches, t) for _ in range(args.repeats)), key=lambda r: r[0])
+               for t in reversed(thread_counts)}
+        kinds = [b[0] for b in rec.batches]
+        out[backend] = {"best": best, "processes": forked, "raw": raw, "rays_recorded": rec.rays,
+                        "batches": len(rec.batches), "shadow_batches": kinds.count("OCCLUDED"),
+                        "shadow_rays": sum(len(b[1]) for b in rec.batches if b[0] == "OCCLUDED"),
+                        "pixels": camera.width * camera.height, "triangles": len(rec.accels[0].vertices),
+                        "kind": worker_kind(backend, args.threads)}
+        del rec
+    return out
 
 
-def throughput_section(r, args):
-    n, one = r["best"][args.threads], r["best"][1]
-    s_n, s_1 = n[0], one[0]
-    raw_n, raw_1 = r["raw"][args.threads], r["raw"][1]
-    rays = r["rays_recorded"]
-    eng = s_n.rays / s_n.seconds
-    raw = rays / raw_n[0]
-    rows = [
-        ("Rays per render (closest hit + shadow), engine count / recorded", f"{s_n.rays} / {rays}"),
+WARM_SCRIPT = """
+import json, sys, time
+sys.path[:0] = {paths!r}
+import addon_loader
+addon_loader.register({pkg!r})
+t0 = time.perf_counter()
+import numba
+t1 = time.perf_counter()
+from {pkg}.engine_core import kernels
+reason = kernels.warm()
+t2 = time.perf_counter()
+print("WARM " + json.dumps({{"numba_import_s": t1 - t0, "warm_s": t2 - t1, "total_s": t2 - t0, "reason": reason}}))
+"""
+
+
+def bench_warm(runs=2):
+    """engine_core.kernels.warm() in ``runs`` fresh processes of this Python (the kernels' cache is warm: this
+    process rendered with them): [{numba_import_s, warm_s, total_s, reason}], one per process."""
+    script = WARM_SCRIPT.format(paths=[str(REPO / "tools"), str(REPO)], pkg=PKG)
+    results = []
+    for _ in range(runs):
+        proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
+        line = next((ln for ln in proc.stdout.splitlines() if ln.startswith("WARM ")), None)
+        if line is None:
+            raise RuntimeError(f"warm-up process failed ({proc.returncode}): {proc.stderr[-2000:]}")
+        results.append(json.loads(line[5:]))
+    return results
+
+
+def _per_backend(results, label_fns):
+    """Rows (label, cell per backend) from [(label, fn(backend results) -> cell)]."""
+    return [(label, *(fn(r) for r in results.values())) for label, fn in label_fns]
+
+
+def throughput_section(results, args, warm=None):
+    n_t = args.threads
+
+    def eng(r):
+        s = r["best"][n_t][0]
+        return s.rays / s.seconds
+
+    def raw(r):
+        return r["rays_recorded"] / r["raw"][n_t][0]
+
+    def pps(stats):
+        return stats.paths / stats.seconds
+
+    def scaling(r):
+        return pps(r["best"][n_t][0]) / pps(r["best"][1][0])
+
+    rows = _per_backend(results, [
+        ("Rays per render (closest hit + shadow), engine count / recorded",
+         lambda r: f"{r['best'][n_t][0].rays} / {r['rays_recorded']}"),
         ("Batches (shadow batches); mean rays per batch",
-         f"{r['batches']} ({r['shadow_batches']}); {rays / max(r['batches'], 1):.0f}"),
-        ("Shadow-ray share of rays", f"{r['shadow_rays'] / max(rays, 1):.1%}"),
-        (f"**Engine rays/s**, {args.threads} threads (rays / render wall)", f"{eng:,.0f}"),
-        (f"**Raw embreex rays/s**, {args.threads} threads, same rays", f"{raw:,.0f}"),
-        ("**Engine / raw throughput**", f"**{eng / raw:.1%}**"),
-        ("Raw replay agrees with the engine's answers (finite rays)", f"{raw_n[2]:.4%}"),
+         lambda r: f"{r['batches']} ({r['shadow_batches']}); {r['rays_recorded'] / max(r['batches'], 1):.0f}"),
+        ("Closest-hit rays per Embree call (RenderStats.rays_per_query: wave occupancy)",
+         lambda r: f"{r['best'][n_t][0].rays_per_query:,.0f}"),
+        ("Shadow-ray share of rays", lambda r: f"{r['shadow_rays'] / max(r['rays_recorded'], 1):.1%}"),
+        (f"**Engine rays/s**, {n_t} threads (rays / render wall)", lambda r: f"{eng(r):,.0f}"),
+        (f"**Raw embreex rays/s**, {n_t} threads, same rays", lambda r: f"{raw(r):,.0f}"),
+        ("**Engine / raw throughput** (target ≥ 50 %)", lambda r: f"**{eng(r) / raw(r):.1%}**"),
+        ("Raw replay agrees with the engine's answers (finite rays)", lambda r: f"{r['raw'][n_t][2]:.4%}"),
         ("Engine thread-seconds inside Embree run() / raw replay thread-seconds",
-         f"{s_n.embree_seconds:.3f} / {raw_n[1]:.3f} = {s_n.embree_seconds / max(raw_n[1], 1e-9):.2f}"),
-        (f"Embree share of engine time ({args.threads} threads: thread-s / (threads x wall))",
-         f"{s_n.embree_seconds / (args.threads * s_n.seconds):.1%}"),
-        ("Engine time outside Embree per ray (wall, ns)", f"{(s_n.seconds - raw_n[0]) / max(rays, 1) * 1e9:.0f}"),
-        ("Raw embreex rays/s, 1 thread", f"{rays / raw_1[0]:,.0f}"),
-        (f"Raw embreex thread scaling 1 -> {args.threads}", f"{raw_1[0] / raw_n[0]:.2f}"),
-    ]
-    scale = [
-        (f"Engine paths/s, 1 thread / {args.threads} threads",
-         f"{s_1.paths / s_1.seconds:,.0f} / {s_n.paths / s_n.seconds:,.0f}"),
-        (f"**Thread scaling 1 -> {args.threads}** (paths/s ratio)",
-         f"**{(s_n.paths / s_n.seconds) / (s_1.paths / s_1.seconds):.2f}**"),
-        (f"Workers for {args.threads}: forked processes on Linux (RenderSettings.workers AUTO); as threads instead, "
-         "paths/s and scaling", f"{r['threads'][0].paths / r['threads'][0].seconds:,.0f}; "
-         f"{(r['threads'][0].paths / r['threads'][0].seconds) / (s_1.paths / s_1.seconds):.2f}"),
-        (f"CPU utilisation, {args.threads} workers (parent process CPU s / wall s; forked workers not counted)",
-         f"{n[1]:.2f}"),
-        ("CPU utilisation, 1 thread", f"{one[1]:.2f}"),
-        (f"**Samples/s** (samples per pixel completed per second, {camera_label(r)}), {args.threads} threads",
-         f"{s_n.samples_done / s_n.seconds:.2f}"),
-        (f"**Paths/s**, {args.threads} threads", f"{s_n.paths / s_n.seconds:,.0f}"),
-        ("Rays per path", f"{s_n.rays / s_n.paths:.2f}"),
-        ("Render seconds (best of repeats), 1 / N threads", f"{s_1.seconds:.2f} / {s_n.seconds:.2f}"),
-    ]
+         lambda r: f"{r['best'][n_t][0].embree_seconds:.3f} / {r['raw'][n_t][1]:.3f} = "
+                   f"{r['best'][n_t][0].embree_seconds / max(r['raw'][n_t][1], 1e-9):.2f}"),
+        (f"Embree share of engine time ({n_t} threads: thread-s / (threads x wall))",
+         lambda r: f"{r['best'][n_t][0].embree_seconds / (n_t * r['best'][n_t][0].seconds):.1%}"),
+        ("Engine time outside Embree per ray (wall, ns)",
+         lambda r: f"{(r['best'][n_t][0].seconds - r['raw'][n_t][0]) / max(r['rays_recorded'], 1) * 1e9:.0f}"),
+        ("Raw embreex rays/s, 1 thread", lambda r: f"{r['rays_recorded'] / r['raw'][1][0]:,.0f}"),
+        (f"Raw embreex thread scaling 1 -> {n_t}", lambda r: f"{r['raw'][1][0] / r['raw'][n_t][0]:.2f}"),
+    ])
+    scale = _per_backend(results, [
+        (f"Engine paths/s, 1 thread / {n_t} workers (default pool)",
+         lambda r: f"{pps(r['best'][1][0]):,.0f} / {pps(r['best'][n_t][0]):,.0f}"),
+        (f"Default pool for {n_t} workers (RenderSettings.workers AUTO)", lambda r: r["kind"]),
+        (f"**Scaling 1 -> {n_t}**, default pool (paths/s ratio; target ≥ 1.8 compiled)",
+         lambda r: f"**{scaling(r):.2f}**"),
+        (f"{n_t} forked processes (bench-forced, see below): paths/s; scaling from 1 thread",
+         lambda r: f"{pps(r['processes'][0]):,.0f}; {pps(r['processes'][0]) / pps(r['best'][1][0]):.2f}"),
+        (f"Forked processes / threads, {n_t} workers (paths/s ratio)",
+         lambda r: f"{pps(r['processes'][0]) / pps(r['best'][n_t][0]):.2f}"
+                   if r["kind"] == "THREADS" else "(default is processes)"),
+        (f"CPU utilisation, {n_t} workers (process CPU s / wall s; forked workers not counted)",
+         lambda r: f"{r['best'][n_t][1]:.2f}"),
+        ("CPU utilisation, 1 thread", lambda r: f"{r['best'][1][1]:.2f}"),
+        (f"**Samples/s** (spp completed per second, {camera_label(next(iter(results.values())))}), {n_t} workers",
+         lambda r: f"{r['best'][n_t][0].samples_done / r['best'][n_t][0].seconds:.2f}"),
+        (f"**Paths/s**, {n_t} workers", lambda r: f"{pps(r['best'][n_t][0]):,.0f}"),
+        ("Rays per path", lambda r: f"{r['best'][n_t][0].rays / r['best'][n_t][0].paths:.2f}"),
+        ("Render seconds (best of repeats), 1 / N workers",
+         lambda r: f"{r['best'][1][0].seconds:.2f} / {r['best'][n_t][0].seconds:.2f}"),
+    ])
+    first = next(iter(results.values()))
+    heads = ("measure", *results)
     text = ("## 1. Engine ray throughput against raw embreex, same rays\n\n"
-            f"A {args.samples}-spp render at {camera_label(r)} ({r['triangles']} triangles) is rendered with every "
+            f"Per backend (a column each): a {args.samples}-spp render at {camera_label(first)} "
+            f"({first['triangles']} triangles) is rendered with every "
             "Embree batch recorded (`Accel.intersect` / `Accel.occluded` wrapped by the benchmark: rays, extents "
             "and the engine's answers); the batches are then replayed through a bare `embreex` scene built from "
             "the same float32 vertices (robust flag as the engine's), `run(o, d, dists=..., output=1)` and "
             "`query='OCCLUDED'`, spread over the same number of threads. Engine rays/s is the engine's ray count "
             "over the wall time of an *unrecorded* render of the same rays (same seed: the same rays bit for "
-            f"bit); best of {args.repeats}.\n\n"
-            + md_table(("measure", "value"), rows)
-            + "\n## 2-3. Thread scaling, samples/s, paths/s\n\n" + md_table(("measure", "value"), scale))
+            f"bit); best of {args.repeats}. Each backend's rays are recorded and replayed on their own (same sampler, "
+            "so the same rays where the waves are laid out alike).\n\n"
+            + md_table(heads, rows)
+            + "\n## 2-3. Thread scaling, samples/s, paths/s\n\n"
+            "Default pool: what `render()` uses with `RenderSettings.workers` AUTO: the compiled backend always "
+            "runs threads (its kernels release the GIL); the NumPy core forks processes only where "
+            "`workers.fork_is_safe()` (Linux, Python < 3.12 or a single-threaded process), so threads here in "
+            "bpy on Python 3.12+. The forked-process row is a bench-only measurement: the benchmark swaps the "
+            "render module's `workers` for a pool that forks whatever the backend and Python (the risk "
+            "`workers.py` describes, a lock copied mid-use, is accepted for a measurement).\n\n"
+            + md_table(heads, scale))
+    if warm:
+        wrows = [(f"fresh process {i + 1}", f"{w['numba_import_s']:.2f}", f"{w['warm_s']:.2f}",
+                  f"**{w['total_s']:.2f}**", w["reason"] or "") for i, w in enumerate(warm)]
+        text += ("\n## 1b. Compiled kernels: warm-cache load time\n\n"
+                 "`engine_core.kernels.warm()` (loads every kernel from numba's cache and renders a tiny scene) "
+                 "in a fresh process of this Python after the add-on is registered, with the cache warm (this "
+                 "benchmark has just rendered with the kernels): what a Blender session pays before its first "
+                 "compiled render (target ≤ 1.5 s).\n\n"
+                 + md_table(("run", "import numba s", "warm() after it s", "total s", "unavailable because"),
+                            wrows))
     return text
 
 
@@ -314,7 +434,9 @@ def parse_args(argv):
     ap.add_argument("--parts", default=",".join(PARTS), help="comma-separated subset of " + ",".join(PARTS))
     ap.add_argument("--no-addon", action="store_true", help="skip the add-on time to first pixel")
     ap.add_argument("--out", default=None)
+    add_backend_arg(ap)
     args = ap.parse_args(argv)
+    args.backends = parse_backends(args.backend)
     if args.quick:
         args.size, args.samples, args.repeats = 64, 4, 1
         args.memory_sizes, args.grid_side = "64,256", 355
@@ -338,7 +460,8 @@ def main(argv=None):
     if "throughput" in args.parts:
         print("1-3: throughput, threads, rays", flush=True)
         results["throughput"] = bench_throughput(scene, camera, args)
-        sections.append(throughput_section(results["throughput"], args))
+        results["warm"] = bench_warm() if "COMPILED" in args.backends else None
+        sections.append(throughput_section(results["throughput"], args, results["warm"]))
     if "memory" in args.parts:
         print("4: memory", flush=True)
         results["memory"] = bench_memory(args)
@@ -356,8 +479,8 @@ def main(argv=None):
     if "profile" in args.parts:
         print("7: profile of one wave", flush=True)
         scene, camera, _, _ = export_cornell(args.size, args.size)
-        results["profile"] = profile_wave(scene, camera, args)
-        sections.append(profile_section(results["profile"]))
+        results["profile"] = {b: profile_wave(scene, camera, args, b) for b in args.backends}
+        sections += [profile_section(r, b) for b, r in results["profile"].items()]
     command = "./kajiya bench engine " + " ".join(argv)
     quick = "**Quick smoke run** (small sizes; not for quoting). " if args.quick else ""
     head = (f"# Engine benchmark: Cornell box\n\n{quick}"
@@ -365,7 +488,7 @@ def main(argv=None):
             f"{platform.python_version()}; load average at the start {load_[0]:.2f}, at the end "
             f"{os.getloadavg()[0]:.2f} (other work on the machine makes absolute seconds noisy: quote the ratios, "
             f"which come from one run). Cornell box export at {args.size}x{args.size}: {export_s * 1e3:.1f} ms; "
-            f"max bounces {args.max_bounces}; total benchmark time {time.perf_counter() - started:.0f} s.\n\n")
+            f"max bounces {args.max_bounces}; backends {', '.join(args.backends)} (parts 1-3, 7; parts 4-6 on the default, AUTO); total benchmark time {time.perf_counter() - started:.0f} s.\n\n")
     text = head + "\n".join(sections)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text)

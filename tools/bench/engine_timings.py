@@ -203,12 +203,18 @@ def big_mesh_section(r, args):
             + md_table(("function", "self s", "cumulative s", "calls"), aprof))
 
 # ----------------------------------------------------------------------------------- 7: profile of a wave
-def profile_wave(scene, camera, args):
-    """cProfile of one full wave traced on this thread (render_mod.trace_wave), and its unprofiled wall time."""
+def profile_wave(scene, camera, args, backend="NUMPY"):
+    """cProfile of one full wave traced on this thread (render_mod.trace_wave) on ``backend`` (COMPILED: the
+    kernels packed into the prepared scene as render() does, the wave as large as render() makes it), and its
+    unprofiled wall time."""
     ec, render_mod, _ = core()
-    settings = ec.RenderSettings(samples=args.samples, threads=1, max_bounces=args.max_bounces)
+    settings = ec.RenderSettings(samples=args.samples, threads=1, max_bounces=args.max_bounces, backend=backend)
     data = render_mod.prepare(scene, camera)
-    w = next(render_mod.waves(camera.width * camera.height, args.samples, settings.wave_size))
+    chosen, note = render_mod._backend(data, settings)
+    if chosen != backend:
+        raise RuntimeError(f"profile: asked for {backend}, got {chosen} ({note})")
+    size = render_mod._wave_paths(settings, camera, backend)
+    w = next(render_mod.waves(camera.width * camera.height, args.samples, size))
     wave_args = tuple(w) if isinstance(w, tuple) else (w,)     # (p0, p1, s0, s1), or a Wave record
     paths = (w[1] - w[0]) * (w[3] - w[2]) if isinstance(w, tuple) else int(w.paths)
     plain_s = []
@@ -221,18 +227,26 @@ def profile_wave(scene, camera, args):
     render_mod.trace_wave(data, camera, settings, *wave_args)
     prof.disable()
     stats = pstats.Stats(prof).stats
-    return {"paths": paths, "plain_s": plain_s[-1], "modules": group_self_time(stats),
+    embree = sum(tt for (f, _, fn), (_, _, tt, _, _) in stats.items() if f.endswith("accel.py")
+                 and fn in ("intersect", "occluded"))
+    return {"paths": paths, "plain_s": plain_s[-1], "modules": group_self_time(stats), "embree_self_s": embree,
             "self": top_functions(stats, n=20), "cumulative": top_functions(stats, n=15, key=3)}
 
 
-def profile_section(r):
+def profile_section(r, backend="NUMPY"):
     total = sum(s for _, s, _ in r["modules"])
     mods = [(f"`{m}`", f"{s:.3f}", f"{s / total:.1%}", c) for m, s, c in r["modules"][:15]]
     top = [(f"`{label}`", f"{tt:.3f}", f"{tt / total:.1%}", f"{ct:.3f}", n) for label, tt, ct, n in r["self"]]
     cum = [(f"`{label}`", f"{ct:.3f}", f"{ct / total:.1%}", n) for label, _, ct, n in r["cumulative"]]
-    return ("## 7. Profile of one wave\n\n"
+    compiled = ("The compiled backend's kernels are numba dispatchers, which cProfile does not see as calls: "
+                "their machine code's time is the self time of the Python function that calls them (`kernels/"
+                "path.py` `trace`, the wave loop); the other Python rows are the glue around them. "
+                if backend == "COMPILED" else "")
+    return (f"## 7. Profile of one wave: {backend} backend\n\n"
             f"One wave of {r['paths']:,} paths traced on one thread under cProfile ({total:.2f} s of profiled "
-            f"self time; {r['plain_s']:.2f} s without the profiler). NumPy's operators (`a * b`, indexing) are "
+            f"self time; {r['plain_s']:.2f} s without the profiler; `accel.py` intersect/occluded self time, "
+            f"which holds Embree's run(), {r['embree_self_s']:.3f} s = {r['embree_self_s'] / max(total, 1e-9):.1%})."
+            f" {compiled}NumPy's operators (`a * b`, indexing) are "
             "not function calls: their time is the *self time of the Python function that uses them*, so a "
             "core module's self time is mostly its array arithmetic; `numpy (C)` rows are NumPy functions and "
             "methods (reductions, `where`, `einsum`...). Embree's `run()` is a Cython method that cProfile does not "

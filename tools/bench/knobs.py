@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from .common import REL_EPS, REPO, downscale, open_and_export, read_reference
+from .common import REL_EPS, REPO, default_backend, downscale, open_and_export, read_reference
 
 PKG = "kajiya"
 REFERENCES = (REPO / "docs" / "benchmarks" / "refs" / "cornell_box.exr",   # converged, made by the benchmark
@@ -210,7 +210,7 @@ def knobs_markdown(rows, ref_text, default, args, elapsed):
             f"Command: `./kajiya bench knobs {' '.join(args.argv)}`. "
             f"Cornell box at {args.size}x{args.size}, {args.spp} spp, K = {args.seeds} seeds (1..K) per setting, "
             f"{args.threads} threads; {platform.machine()}, {os.cpu_count()} CPUs, load average "
-            f"{os.getloadavg()[0]:.2f} at the end; {elapsed:.0f} s in all. Default: {defaults}; every other row "
+            f"{os.getloadavg()[0]:.2f} at the end; {elapsed:.0f} s in all; {default_backend()}. Default: {defaults}; every other row "
             "changes one knob (clamp sets sample_clamp_direct and sample_clamp_indirect together).\n\n"
             f"Reference: {ref_text}, box-downscaled to {args.size}x{args.size} where smaller (its variance divided "
             "by the pixels averaged). A Cycles reference is a separate renderer: the default row's bias² is the "

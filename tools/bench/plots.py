@@ -10,7 +10,7 @@ import numpy as np
 
 from engine_core.vec import LUMINANCE
 
-COLORS = {"Kajiya": "tab:blue", "Cycles": "tab:orange"}
+COLORS = {"Kajiya": "tab:blue", "Kajiya COMPILED": "tab:blue", "Kajiya NUMPY": "tab:green", "Cycles": "tab:orange"}
 
 
 def _pyplot():
@@ -52,7 +52,7 @@ def convergence_figure(path, points, refs, engines=("Kajiya", "Cycles")):
                       and p.rmse > 0]
             if ladder:
                 ladder.sort(key=lambda p: p.spp)
-                bottom.loglog([p.spp for p in ladder], [p.rmse for p in ladder], "o-" if engine == "Kajiya" else "s-",
+                bottom.loglog([p.spp for p in ladder], [p.rmse for p in ladder], "o-" if engine.startswith("Kajiya") else "s-",
                               color=COLORS[engine], label=engine)
         ladder = [p for p in points if p.scene == scene and p.series == "spp" and p.rmse > 0]
         if ladder:

@@ -133,7 +133,8 @@ def report(args, presets, sources, budget, bias, seconds, down):
     scale = "full resolution" if down == 1 else f"1/{down} resolution (--quick)"
     lines = [f"# Sampling presets: measured time and error\n",
              f"Machine: {bc.machine_line()}. Command: `./kajiya bench presets{' --quick' if args.quick else ''}` "
-             f"({seconds / 60:.0f} min). Scenes at {scale}, core render on {args.threads} threads, one seed. "
+             f"({seconds / 60:.0f} min). Scenes at {scale}, core render on {args.threads} threads "
+             f"({bc.default_backend()}), one seed. "
              "The machine is shared: seconds are noisy (quote ratios); relMSE = mean((x - r)^2 / (r^2 + 0.01)), "
              "the reference's own variance subtracted. References: "
              + ", ".join(f"`{s}`" for s in sources.values()) + ".\n"]
