@@ -346,7 +346,11 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     pending = []                     # futures in submission order
     forked = [0, 0.0, 0]             # Embree counters reported by forked workers
     kind = "THREADS" if backend == "COMPILED" else settings.workers      # nogil kernels: threads scale
-    with workers.Pool(kind, max(1, settings.threads), functools.partial(trace_wave, stop=halt.is_set), prepared,
+    deadline = start + settings.time_limit if settings.time_limit > 0 else float("inf")
+
+    def stopped():                   # polled by compiled waves before each refill: the limit, or the loop's halt
+        return halt.is_set() or time.perf_counter() >= deadline
+    with workers.Pool(kind, max(1, settings.threads), functools.partial(trace_wave, stop=stopped), prepared,
                       camera, settings) as pool:
         exhausted = at_barrier = False
         while True:
