@@ -68,10 +68,7 @@ def backend(request, monkeypatch):
     monkeypatch.setenv("KAJIYA_BACKEND", request.param)
     before = _renders()
     yield request.param
-    after = _renders()
-    ran = {k: after[k] - before[k] for k in after}
-    if request.param == "COMPILED" and ran["NUMPY"] and not ran["COMPILED"]:
-        pytest.fail(f"the COMPILED run rendered on the NumPy core only ({ran['NUMPY']} renders)")
+    _check_backend_ran(request.param, before)
 
 
 def _renders():
@@ -96,7 +93,12 @@ def backend_module(request):
         patch.setenv("KAJIYA_BACKEND", request.param)
         before = _renders()
         yield request.param
-        after = _renders()
+    _check_backend_ran(request.param, before)
+
+
+def _check_backend_ran(backend, before):
+    """Fail a COMPILED run whose renders since ``before`` (_renders) all fell back to the NumPy core."""
+    after = _renders()
     ran = {k: after[k] - before[k] for k in after}
-    if request.param == "COMPILED" and ran["NUMPY"] and not ran["COMPILED"]:
+    if backend == "COMPILED" and ran["NUMPY"] and not ran["COMPILED"]:
         pytest.fail(f"the COMPILED run rendered on the NumPy core only ({ran['NUMPY']} renders)")

@@ -16,7 +16,9 @@ Parts, one module each in this package (each writes into docs/benchmarks/, or ou
 Helpers: common.py (scenes, matched renders, metrics), plots.py (matplotlib), nodes.py (a standalone benchmark
 of the shader-node evaluator: `./kajiya python tools/bench/nodes.py`). The reference format is tools/references.py.
 
-Figures are from one run on one machine: quote the ratios; absolute seconds depend on the machine and its load.
+speed, convergence and engine measure each Kajiya backend of `--backend` (default COMPILED,NUMPY) side by side;
+knobs and presets render on the default backend (AUTO) and name it. Figures are from one run on one machine: quote
+the ratios; absolute seconds depend on the machine and its load.
 """
 import argparse
 import importlib
