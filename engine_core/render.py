@@ -231,17 +231,17 @@ def trace_wave(prepared, camera, settings, wave, stop=None):
     sample = (np.repeat(wave.first - start, wave.count) + np.arange(int(wave.count.sum()))).astype(np.uint64)
     sampler = Sampler(stratified=settings.stratified, stratified_dims=STRATIFIED_DIMS,
                       batches=settings.error_batches)
-    keys = sampler.keys(settings.seed, pixel, sample)
     request = _pass_request(settings, camera, prepared.accel.origin)
     started = None
-    if prepared.kernels is not None:                 # the compiled backend (kernels/): its own camera rows
+    if prepared.kernels is not None:                 # the compiled backend (kernels/): its own keys and camera rows
         compiled, _ = kernels.load()
-        acc, started, inside = compiled.trace(prepared, camera, settings, pixel, keys, sampler, request, stop)
+        acc, started, inside = compiled.trace(prepared, camera, settings, pixel, sample, sampler, request, stop)
         if started.all():
             started = None
         else:                                        # a stop request ended the refills: those rows never ran
             _drop_rows(acc, ~started)
     else:
+        keys = sampler.keys(settings.seed, pixel, sample)
         u_camera = camera_sample(sampler, keys, camera)
         o, d, t_max, inside = camera_rays(camera, pixel, u_camera, prepared.accel.origin)
         cones = ray_cones(camera, pixel, u_camera) if prepared.uses_footprint else None

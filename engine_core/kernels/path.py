@@ -20,6 +20,7 @@ from ..integrators.path import check_estimator
 from ..integrators.passes import AOV_CHANNELS, Accumulator
 from ..vec import finite_rows
 from . import bsdf, lights, stages
+from . import camera as kcamera
 
 WARM = False          # set once warm() has compiled (or loaded) every kernel in this process
 
@@ -118,10 +119,13 @@ def _outputs(acc, n):
 
 
 class _CameraRows:
-    """The wave's camera paths, handed out in row order: keys, film (and lens) samples, rays."""
+    """The wave's camera paths, handed out in row order: keys, film (and lens) samples, rays; compiled for a pinhole
+    or orthographic camera (kernels/camera.py), NumPy's camera.py for depth of field and panoramas."""
 
-    def __init__(self, camera, pixel, keys, sampler, origin, L):
-        self.camera, self.pixel, self.keys, self.sampler, self.origin, self.L = camera, pixel, keys, sampler, origin, L
+    def __init__(self, camera, seed, pixel, sample, sampler, origin, L):
+        self.camera, self.seed, self.pixel, self.sample, self.sampler = camera, seed, pixel, sample, sampler
+        self.origin, self.L = origin, L
+        self.compiled = kcamera.camera_tuple(camera, origin)
         self.next = 0
         self.inside = np.ones(len(pixel), bool)
 
@@ -129,8 +133,12 @@ class _CameraRows:
         """Write camera paths for the next ``count`` rows into slots[start:]; returns the slots written: a
         non-finite camera ray poisons its sample at once (the NaN firewall) and never reaches Embree."""
         a, b = self.next, self.next + count
+        if self.compiled is not None:
+            self.next = b
+            return kcamera.fill(self.compiled, self.seed & 0xFFFFFFFF, self.sampler.batches,
+                                self.sampler.stratified_dims, self.pixel, self.sample, a, b, slots, start, self.L)
         rows = slice(a, b)
-        keys = self.keys.take(rows)
+        keys = self.sampler.keys(self.seed, self.pixel[rows], self.sample[rows])
         u_camera = camera_sample(self.sampler, keys, self.camera)
         o, d, t_max, inside = camera_rays(self.camera, self.pixel[rows], u_camera, self.origin)
         if inside is not None:
@@ -158,10 +166,10 @@ class _CameraRows:
         return count
 
 
-def trace(prepared, camera, settings, pixel, keys, sampler, request, stop=None):
-    """The paths of camera rays for ``pixel`` (N,) with SampleKeys ``keys``: (Accumulator, started (N,) bool,
-    inside (N,) bool); the same outputs as integrators.path.radiance for the rows started. ``stop()`` True ends
-    the refills (the paths in flight finish)."""
+def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None):
+    """The paths of camera rays for ``pixel`` (N,) and sample indices ``sample`` (N,) uint64: (Accumulator, started
+    (N,) bool, inside (N,) bool); the same outputs as integrators.path.radiance for the rows started, the keys
+    those of ``sampler``. ``stop()`` True ends the refills (the paths in flight finish)."""
     n = len(pixel)
     acc = Accumulator(n, request)
     out = _outputs(acc, n)
@@ -171,7 +179,7 @@ def trace(prepared, camera, settings, pixel, keys, sampler, request, stop=None):
     cur, nxt = _paths(capacity), _paths(capacity)
     shadow = _shadows(capacity * max(1, cfg.n_light))
     rec = np.zeros(bsdf.REC_SIZE)
-    rows = _CameraRows(camera, pixel, keys, sampler, prepared.accel.origin, acc.L)
+    rows = _CameraRows(camera, settings.seed, pixel, sample, sampler, prepared.accel.origin, acc.L)
     live = rows.fill(cur, 0, capacity)
     accel = prepared.accel
     while live > 0 or (rows.next < n and not (stop is not None and stop())):

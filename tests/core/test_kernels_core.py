@@ -8,6 +8,7 @@ pytest.importorskip("numba")
 
 from engine_core import geometry
 from engine_core.accel import Accel
+from engine_core.kernels import camera as kcamera
 from engine_core.kernels import geometry as kg
 from engine_core.kernels import sampler as ks
 from engine_core.kernels.jit import loop
@@ -95,3 +96,50 @@ def test_surface_interaction_matches_numpy(smooth, scale):
             np.testing.assert_allclose(a, ref, rtol=0, atol=4e-16, err_msg=name)
         else:
             np.testing.assert_array_equal(a, np.asarray(ref, a.dtype), err_msg=name)
+
+
+@loop
+def _keys(seed, pixel, sample, batches):
+    n = len(pixel)
+    out = np.empty((n, 3), np.uint64)
+    for i in range(n):
+        a, b, c = kcamera.keys(seed, pixel[i], sample[i], batches)
+        out[i, 0], out[i, 1], out[i, 2] = a, b, c
+    return out
+
+
+@pytest.mark.parametrize("batches", [1, 2, 3])
+def test_sample_keys_match_numpy_bit_for_bit(batches):
+    rng = np.random.default_rng(5)
+    pixel = rng.integers(0, 1 << 24, 5000)
+    sample = rng.integers(0, 1 << 40, 5000).astype(np.uint64)
+    sample[:10] = np.arange(10)
+    ref = Sampler(batches=batches).keys(4242, pixel, sample)
+    got = _keys(4242, pixel, sample, batches)
+    for k, name in enumerate(("pixel_key", "index", "path_key")):
+        np.testing.assert_array_equal(got[:, k], getattr(ref, name).astype(np.uint64), err_msg=name)
+
+
+@pytest.mark.parametrize("orthographic", [False, True])
+def test_camera_rays_match_numpy(orthographic):
+    """kernels/camera.fill against camera.generate_rays on the same film jitter: float32 rays equal but for a last
+    bit (NumPy's einsum orders its sums its own way), extents the same."""
+    from analytic_scenes import look_at_camera
+    from engine_core.camera import camera_sample, generate_rays
+    from engine_core.kernels import path as kpath
+    camera = look_at_camera(eye=(1.0, -3.0, 2.0), target=(0, 0, 0.5), size=(40, 30))
+    camera.orthographic, camera.clip_start, camera.clip_end = orthographic, 0.1, 50.0
+    n = 1200
+    pixel = np.arange(n) % (40 * 30)
+    sample = (np.arange(n) // (40 * 30)).astype(np.uint64)
+    sampler = Sampler(stratified_dims=23)
+    origin = np.array([0.5, -1.0, 0.25])
+    o, d, t_max = generate_rays(camera, pixel, camera_sample(sampler, sampler.keys(7, pixel, sample), camera), origin)
+    slots = kpath._paths(n)
+    L = np.zeros((n, 3))
+    written = kcamera.fill(kcamera.camera_tuple(camera, origin), 7, 1, 23, pixel, sample, 0, n, slots, 0, L)
+    assert written == n
+    np.testing.assert_allclose(slots.o, o, rtol=2e-7, atol=2e-7)
+    np.testing.assert_allclose(slots.d, d, rtol=2e-7, atol=2e-7)
+    np.testing.assert_allclose(slots.t_max, t_max, rtol=2e-7)
+    assert np.mean(np.all(slots.d == d, axis=1)) > 0.9

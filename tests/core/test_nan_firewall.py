@@ -33,8 +33,10 @@ def _poisoned_generate_rays(every=7):
 def _patch_camera_rays(monkeypatch, generate):
     """Both backends' camera rays: the NumPy core's in render.py, the compiled one's refills in kernels/path.py."""
     monkeypatch.setattr(render_module, "camera_rays", generate)
-    if importlib.util.find_spec("numba") is not None:
-        monkeypatch.setattr(importlib.import_module("engine_core.kernels.path"), "camera_rays", generate)
+    if importlib.util.find_spec("numba") is not None:     # the compiled backend's refills through that camera too
+        kernel_path = importlib.import_module("engine_core.kernels.path")
+        monkeypatch.setattr(kernel_path, "camera_rays", generate)
+        monkeypatch.setattr(kernel_path.kcamera, "camera_tuple", lambda camera, origin: None)
 
 
 @pytest.mark.usefixtures("backend")
@@ -52,6 +54,19 @@ def test_bad_samples_are_counted_exactly_and_dropped(monkeypatch):
     # the surviving samples still give the exact series value: dropped samples did not bias their pixels
     assert np.allclose(img[film.count.reshape(16, 16) > 0], 1.0 - 0.8 ** 4, atol=1e-12)
     assert stats.bad_rays == 0                                    # none reached Embree
+
+
+@pytest.mark.usefixtures("backend")
+def test_a_non_finite_camera_poisons_every_sample_and_nothing_reaches_embree():
+    """A NaN in the camera's matrix: every camera ray non-finite (both backends' own camera code, the compiled
+    one's included), each sample counted and dropped, the film finite and empty."""
+    camera = look_at_camera(eye=(0, 0, 0), target=(0, 1, 0), half_width=0.9, size=(8, 8))
+    camera.world_from_camera = camera.world_from_camera.copy()
+    camera.world_from_camera[0, 0] = np.nan
+    film, stats = render(closed_box_scene(), camera, RenderSettings(samples=4, workers="THREADS"))
+    assert stats.nan_samples == 8 * 8 * 4
+    assert film.count.sum() == 0 and np.all(np.isfinite(film.mean()))
+    assert stats.bad_rays == 0
 
 
 @pytest.mark.usefixtures("backend")
