@@ -12,8 +12,6 @@ Radiance form: a transmitted sample's weight carries 1 / etap². Delta rows (alp
 |eta - 1| < ETA_ONE_EPS) reflect with probability F(cos θo) (weight 1) or refract (weight 1 / etap²), pdf 0;
 index-matched rows pass straight through (wi = -wo). f and pdf are 0 on delta rows.
 """
-import math
-
 from .bsdf_microfacet import (ALPHA_DELTA, fresnel_dielectric, g2_over_g1, ggx_d, ndot, nnormalize, reflect, refract,
                               sample_vndf, smith_g1_div_cos, smith_g2_div_cos)
 from .jit import kernel

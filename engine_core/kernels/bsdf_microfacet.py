@@ -14,6 +14,7 @@ alpha is the GGX width (roughness²), clamped to ALPHA_DELTA in D and Smith as i
 import math
 
 from .jit import kernel
+from .warps import concentric_disk
 from .vec3 import scale, sub
 
 ALPHA_DELTA = 1e-4     # microfacet.ALPHA_DELTA: below it a lobe is a delta
@@ -35,19 +36,6 @@ def nnormalize(a):
     if n > 0.0:
         return (a[0] / n, a[1] / n, a[2] / n)
     return a
-
-
-@kernel
-def concentric_disk(u0, u1):
-    """Shirley-Chiu concentric map of (u0, u1) in [0, 1)² to the unit disk (warps.sample_concentric_disk)."""
-    ax, ay = 2.0 * u0 - 1.0, 2.0 * u1 - 1.0
-    if ax == 0.0 and ay == 0.0:
-        return 0.0, 0.0
-    if abs(ax) > abs(ay):
-        r, theta = ax, (math.pi / 4.0) * (ay / ax)
-    else:
-        r, theta = ay, (math.pi / 2.0) - (math.pi / 4.0) * (ax / ay)
-    return r * math.cos(theta), r * math.sin(theta)
 
 
 @kernel

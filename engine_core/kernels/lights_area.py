@@ -18,7 +18,8 @@ import numpy as np
 from . import vec3
 from .jit import kernel
 from .lights_layout import AREA, ELLIPSE, LE, POSITION, SIZE_U, SIZE_V, SPREAD, col3, frame_axis
-from .lights_point import ZERO3, concentric_disk
+from .lights_point import ZERO3
+from .warps import concentric_disk
 
 SOLID_ANGLE_MIN = 1e-12      # sr; below it rectangles fall back to area sampling
 EDGE_ON = 1.0 - 1e-14        # every corner within ~1e-7 rad of the light's plane: area sampling

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import vec3
 from .jit import kernel
+from .warps import concentric_disk
 from .lights_layout import (KIND, LE, POSITION, RADIUS, SOFT_FALLOFF, SPOT_COS_HALF, SPOT_SMOOTH, col3,
                             local_from_world)
 
@@ -46,19 +47,6 @@ def to_world(local, n):
     return (local[0] * s[0] + local[1] * t[0] + local[2] * n[0],
             local[0] * s[1] + local[1] * t[1] + local[2] * n[1],
             local[0] * s[2] + local[1] * t[2] + local[2] * n[2])
-
-
-@kernel
-def concentric_disk(u0, u1):
-    """Shirley-Chiu map of the unit square onto the unit disk (area-preserving): (x, y)."""
-    ax, ay = 2.0 * u0 - 1.0, 2.0 * u1 - 1.0
-    if ax == 0.0 and ay == 0.0:
-        return 0.0, 0.0
-    if abs(ax) > abs(ay):
-        r, theta = ax, (np.pi / 4.0) * (ay / ax)
-    else:
-        r, theta = ay, (np.pi / 2.0) - (np.pi / 4.0) * (ax / ay)
-    return r * math.cos(theta), r * math.sin(theta)
 
 
 @kernel

@@ -6,19 +6,16 @@ lobe choice) falls the other way on a last-bit difference: almost every pixel eq
 the noise. With two different seeds they are independent estimates of one image: a per-pixel z-test at Mitsuba's
 99.75 % rule (over a pixel's two estimates and their standard errors) and the image means within 0.5 %.
 """
-import dataclasses
-
 import numpy as np
 import pytest
 
 pytest.importorskip("numba")
 
-from engine_core import LightSet, RenderSettings, render
+from engine_core import LightSet, Materials, RenderSettings, Scene, render
 from engine_core.lights.light_set import make_light
 
-from analytic_scenes import closed_box_scene, floor_and_light_scene, furnace_scene, look_at_camera, mixed_material
-from analytic_scenes import uv_sphere, veach_scene
-from engine_core import Materials, Scene
+from analytic_scenes import closed_box_scene, floor_and_light_scene, furnace_scene, look_at_camera, uv_sphere
+from analytic_scenes import veach_scene
 
 
 def _glass_and_metal_scene():
@@ -29,9 +26,6 @@ def _glass_and_metal_scene():
     s1, t1 = uv_sphere(0.5, (-0.6, 0.0, 0.5), 24, 12)
     s2, t2 = uv_sphere(0.5, (0.6, 0.2, 0.5), 24, 12)
     positions = np.concatenate([floor, panel, s1, s2])
-    base = [0, 4, 4 + len(s1)]
-    triangles = np.concatenate([[[0, 1, 2], [0, 2, 3]], np.array([[4, 6, 5], [4, 7, 6]]), t1 + base[1] + 4 - 4 + 4,
-                                t2 + base[2] + 4])
     triangles = np.concatenate([[[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6]], t1 + 8, t2 + 8 + len(s1)])
     material_idx = np.concatenate([[0, 0, 1, 1], np.full(len(t1), 2), np.full(len(t2), 3)])
     normals = np.zeros((len(triangles), 3, 3))
