@@ -102,3 +102,12 @@ def _check_backend_ran(backend, before):
     ran = {k: after[k] - before[k] for k in after}
     if backend == "COMPILED" and ran["NUMPY"] and not ran["COMPILED"]:
         pytest.fail(f"the COMPILED run rendered on the NumPy core only ({ran['NUMPY']} renders)")
+
+
+@pytest.fixture(scope="session")
+def warm_kernels(kajiya):
+    """The add-on's compiled kernels compiled (or loaded) in this process before a test starts renders in
+    subprocesses: they share this process's cache folder ($NUMBA_CACHE_DIR), so none of them pays a cold compile
+    inside its own time limit."""
+    import importlib
+    importlib.import_module(kajiya.__name__ + ".engine_core.kernels").warm()

@@ -22,6 +22,8 @@ import pytest
 import render_files
 from kajiya_testing import REPO
 
+pytestmark = pytest.mark.usefixtures("warm_kernels")   # subprocesses share this process's kernel cache
+
 RENDER = REPO / "tools" / "render.py"
 SCENES = REPO / "blend_scenes"
 FURNACE = SCENES / "furnace.blend"
