@@ -63,17 +63,34 @@ def _source_key():
 
 
 def _configure_cache():
-    """Point numba's cache at <base>/<package name>-<source key>: the package name too, because the cache index
-    records the kernels' argument types by module, and the same sources load as ``engine_core`` (the core's tests)
-    and as ``bl_ext.<repo>.kajiya.engine_core`` (Blender). Base: set_cache_dir's, else $NUMBA_CACHE_DIR, else
-    a folder beside these sources."""
+    """Cache this copy's kernels under <base>/<package name>-<source key>, through a cache locator of its own that
+    numba asks first: the package name too, because the cache index records the kernels' argument types by module,
+    and the same sources load as ``engine_core`` (the core's tests) and as ``bl_ext.<repo>.kajiya.engine_core``
+    (Blender), sometimes both in one process, where numba's one global CACHE_DIR would mix the two. Numba's own
+    setting is left alone for other code in the process. Base: set_cache_dir's, else $NUMBA_CACHE_DIR, else a
+    folder beside these sources."""
     base = _STATE.get("cache_base") or os.environ.get("NUMBA_CACHE_DIR") or \
         str(pathlib.Path(__file__).resolve().parent / "__pycache__" / "numba")
     _STATE["cache_base"] = base
-    folder = os.path.join(base, f"{__name__.rsplit('.kernels', 1)[0]}-{_source_key()}")
-    import numba.core.config as config          # read by numba's cache locator at each compile
-    _STATE["cache"] = folder
-    config.CACHE_DIR = folder
+    _STATE["cache"] = os.path.join(base, f"{__name__.rsplit('.kernels', 1)[0]}-{_source_key()}")
+    from numba.core import caching
+    if not any(getattr(c, "package", None) == __name__ for c in caching.CacheImpl._locator_classes):
+
+        class KernelCacheLocator(caching.UserProvidedCacheLocator):
+            """Numba's user-folder locator, for the functions of this package only, in this copy's folder."""
+            package = __name__
+
+            def __init__(self, py_func, py_file):
+                super().__init__(py_func, py_file)
+                self._cache_path = os.path.join(_STATE["cache"], self.get_suitable_cache_subpath(py_file))
+
+            @classmethod
+            def from_function(cls, py_func, py_file):
+                if not py_func.__module__.startswith(cls.package + "."):
+                    return None
+                return caching._SourceFileBackedLocatorMixin.from_function.__func__(cls, py_func, py_file)
+
+        caching.CacheImpl._locator_classes.insert(0, KernelCacheLocator)
 
 
 def resolve(backend):
