@@ -193,7 +193,9 @@ def _scene_radius(accel):
 
 def waves(n_pixels, n_samples, wave_size, max_samples_per_wave=None, first_sample=0):
     """Yield Waves covering samples [first_sample, n_samples) of every pixel once, sample-major: a range of pixels
-    for one sample, or (small images) a block of samples over all pixels."""
+    for one sample, or (small images) a block of samples over all pixels. A block is an aligned power-of-two run
+    of sample indices (tree_blocks): one node of the film's summation tree (film.py), its sum the same whatever
+    else the wave holds."""
     def block(p0, p1, s0, s1):
         n = p1 - p0
         return Wave(np.arange(p0, p1, dtype=np.int64), np.full(n, s0, np.int64), np.full(n, s1 - s0, np.int64))
@@ -205,8 +207,22 @@ def waves(n_pixels, n_samples, wave_size, max_samples_per_wave=None, first_sampl
         per = max(1, wave_size // max(n_pixels, 1))
         if max_samples_per_wave:
             per = min(per, max_samples_per_wave)
-        for s in range(first_sample, n_samples, per):
-            yield block(0, n_pixels, s, min(s + per, n_samples))
+        for s0, s1 in tree_blocks(first_sample, n_samples, 1 << (per.bit_length() - 1)):
+            yield block(0, n_pixels, s0, s1)
+
+
+def tree_blocks(s0, s1, largest=None):
+    """[(a, b), ...] the maximal aligned power-of-two runs [a, b) (a a multiple of b - a) that cover [s0, s1) in
+    order, each at most ``largest`` long (a power of two; None: no limit): the nodes of the summation tree."""
+    out = []
+    s = int(s0)
+    while s < s1:
+        size = s & -s if s else 1 << (int(s1).bit_length())
+        while size > s1 - s or (largest is not None and size > largest):
+            size >>= 1
+        out.append((s, s + size))
+        s += size
+    return out
 
 
 REFILL_WAVES = 4     # a compiled wave holds this many times RenderSettings.wave_size paths (its live slots)
@@ -259,7 +275,11 @@ def trace_wave(prepared, camera, settings, wave, stop=None):
         _drop_rows(acc, ~finite)
     counted = finite if started is None else finite & started      # the samples each pixel now has
 
+    run = _tree_run(wave)
+
     def per_pixel(x):                                                    # (N, C) -> (n_pix, C) run sums
+        if run:                       # one node of the film's tree: the pairwise sum of its halves (film.py)
+            return _pairwise(x.reshape((n_pix, run) + x.shape[1:]))
         return np.add.reduceat(x, start, axis=0)
     passes = {name: per_pixel(value) for name, value in acc.aov.items()}
     for i, name in enumerate(bounce_pass_names(request.bounces)):
@@ -267,13 +287,37 @@ def trace_wave(prepared, camera, settings, wave, stop=None):
     if request.transparent:
         passes["Alpha"] = per_pixel(acc.alpha[:, None])
     b = max(1, settings.error_batches)
-    slot = np.repeat(np.arange(n_pix), wave.count) * b + (sample % np.uint64(b)).astype(np.int64)  # s in s mod B
-    batch_sum = np.stack([np.bincount(slot, acc.L[:, c], n_pix * b) for c in range(3)], axis=1)
-    batch_sum = batch_sum.reshape(n_pix, b, 3)
+    in_batch = (sample % np.uint64(b)).astype(np.int64)
+    slot = np.repeat(np.arange(n_pix), wave.count) * b + in_batch                          # s in s mod B
+    if run:                           # the batch sums along the same tree: L in its batch's column, 0 elsewhere
+        one_hot = np.zeros((len(pixel), b, 3))
+        one_hot[np.arange(len(pixel)), in_batch] = acc.L
+        batch_sum = per_pixel(one_hot)
+    else:
+        batch_sum = np.stack([np.bincount(slot, acc.L[:, c], n_pix * b) for c in range(3)], axis=1)
+        batch_sum = batch_sum.reshape(n_pix, b, 3)
     batch_count = np.bincount(slot, counted, n_pix * b).astype(np.int64).reshape(n_pix, b)
     return WaveResult(per_pixel(acc.L), per_pixel(acc.L * acc.L), per_pixel(counted.astype(np.int64)),
                       passes or None, batch_sum, batch_count, n_bad,
                       paths=len(pixel) if started is None else int(np.count_nonzero(started)))
+
+
+def _tree_run(wave):
+    """The run length when ``wave`` is one node of the film's summation tree (every pixel the same aligned
+    power-of-two run of samples: uniform sampling's waves), else 0 (adaptive rounds: sums in sample order)."""
+    if not len(wave.count):
+        return 0
+    n, first = int(wave.count[0]), int(wave.first[0])
+    if n & (n - 1) or first % n or np.any(wave.count != n) or np.any(wave.first != first):
+        return 0
+    return n
+
+
+def _pairwise(x):
+    """(n_pix, 2^k, ...) -> (n_pix, ...): each pixel's run summed as the sum of its two halves, recursively."""
+    while x.shape[1] > 1:
+        x = x[:, 0::2] + x[:, 1::2]
+    return x[:, 0]
 
 
 @dataclass
@@ -328,18 +372,49 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     With ``use_adaptive`` each pixel stops at ``adaptive_threshold`` or at ``samples`` (adaptive.py).
     """
     start = time.perf_counter()
-    if (settings.noise_threshold > 0 or settings.use_adaptive) and settings.error_batches < 2:
-        # a halting rule needs an honest error: two independently scrambled batches (see Film.std_error)
-        settings = dataclasses.replace(settings, error_batches=2)
+    settings = normalized(settings)
     prepared = prepare(scene, camera, settings.debug.prune)
     backend, note = _backend(prepared, settings)
+    return _render_prepared(prepared, camera, settings, backend, note, start, should_stop, on_progress,
+                            progress_interval)
+
+
+def normalized(settings):
+    """The settings a render runs with: a halting rule needs an honest error, so two independently scrambled
+    batches (see Film.std_error) when noise_threshold or adaptive sampling is on."""
+    if (settings.noise_threshold > 0 or settings.use_adaptive) and settings.error_batches < 2:
+        settings = dataclasses.replace(settings, error_batches=2)
+    return settings
+
+
+def render_samples(prepared, camera, settings, s0, s1):
+    """Samples [s0, s1) of every pixel (uniform sampling), for a farm (engine_core/farm.py): a list of
+    (a, b, Film), one Film per maximal aligned block [a, b) of the film's summation tree (render.tree_blocks), each
+    holding that block's sums alone. Added to a Film in sample order with Film.add_node they give, bit for bit, the
+    film of render() over every sample (film.py). ``settings`` as given to render() for the whole frame: no halting
+    or time limit applies inside the range (the farm halts between ranges)."""
+    if settings.use_adaptive:
+        raise ValueError("render_samples: adaptive sampling plans every pixel's samples from the whole film")
+    settings = dataclasses.replace(normalized(settings), noise_threshold=0.0, time_limit=0.0)
+    backend, note = _backend(prepared, settings)
+    out = []
+    for a, b in tree_blocks(s0, s1):
+        film, _ = _render_prepared(prepared, camera, settings, backend, note, time.perf_counter(),
+                                   sample_range=(a, b))
+        out.append((a, b, film))
+    return out
+
+
+def _render_prepared(prepared, camera, settings, backend, note, start, should_stop=None, on_progress=None,
+                     progress_interval=1.0, sample_range=None):
+    """render()'s loop over a prepared scene; ``sample_range`` (a, b): only those samples (render_samples)."""
     film = Film(camera.width, camera.height, batches=settings.error_batches)
     accel = prepared.accel
     stats = RenderStats(triangles_dropped=accel.n_dropped, triangles_nonfinite=accel.n_nonfinite,
                         triangles_far=accel.n_far, triangles_outliers=accel.n_outliers,
                         far_extent=accel.far_extent, scene_extent=accel.scene_extent,
                         pixels=camera.width * camera.height, backend=backend, backend_note=note or "")
-    work, planner = _plan(film, settings, _wave_paths(settings, camera, backend))
+    work, planner = _plan(film, settings, _wave_paths(settings, camera, backend), sample_range)
     halt = threading.Event()         # set when the render stops: compiled waves stop refilling
     last_report, shown_any = start, False
     checked = None                   # (samples_min, adaptive round) at the last noise check
@@ -382,7 +457,11 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
             while pending and pending[0][0].done():   # accumulate strictly in submission order
                 f, w = pending.pop(0)
                 r = f.result()
-                film.add(w.pixels, r.L_sum, r.L_sq_sum, r.count, r.passes, r.batch_sum, r.batch_count)
+                if planner is None:      # uniform: along the summation tree (film.py), any split gives the same
+                    film.add_node(_as_slice(w.pixels), int(w.count[0]).bit_length() - 1, r.L_sum, r.L_sq_sum,
+                                  r.count, r.passes, r.batch_sum, r.batch_count)
+                else:
+                    film.add(w.pixels, r.L_sum, r.L_sq_sum, r.count, r.passes, r.batch_sum, r.batch_count)
                 stats.paths += r.paths
                 stats.nan_samples += r.n_bad
                 if r.counters is not None:
@@ -393,6 +472,7 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
                 last_report, shown_any = now, True
                 _fill_sample_stats(stats, film, planner)
                 on_progress(film, _fraction(stats, settings, planner), stats)
+    film.finish()
     _fill_sample_stats(stats, film, planner)
     if film.batches > 1 and film.samples_min >= film.batches:
         stats.relative_error = film.relative_error()[0]
@@ -437,13 +517,21 @@ def _backend(prepared, settings):
     return backend, f"compiled kernels unavailable: {note}; rendering with the NumPy core"
 
 
-def _plan(film, settings, wave_size):
+def _as_slice(pixels):
+    """A wave's pixel indices as a slice when they are one contiguous run (uniform waves): cheaper to index."""
+    if len(pixels) and int(pixels[-1]) - int(pixels[0]) == len(pixels) - 1:
+        return slice(int(pixels[0]), int(pixels[-1]) + 1)
+    return pixels
+
+
+def _plan(film, settings, wave_size, sample_range=None):
     """(generator of Waves and BARRIERs, adaptive.Planner or None): uniform sampling, or adaptive rounds."""
     n_pixels = film.width * film.height
     # a halting rule looks at the film after every couple of samples, so small images get thin waves
     thin = 2 if settings.noise_threshold > 0 else None
     if not settings.use_adaptive:
-        return waves(n_pixels, settings.samples, wave_size, thin), None
+        first, end = sample_range or (0, settings.samples)
+        return waves(n_pixels, end, wave_size, thin, first_sample=first), None
     planner = adaptive.Planner(film, settings.samples, settings.adaptive_threshold, settings.adaptive_min_samples,
                                settings.adaptive_radius, wave_size)
     return planner.waves(waves(n_pixels, planner.n0, wave_size, thin)), planner
