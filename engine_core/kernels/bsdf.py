@@ -17,24 +17,28 @@ The record (bsdf_record.REC_SIZE float64) holds the frame, the lobes' weights, p
     bsdf_dielectric.py  the glass lobe, rough and smooth, index-matched
     bsdf_tables.py      the Multiscatter GGX albedo tables and the sheen LTC table
 
-Not covered (the integrator hands such scenes to the NumPy core): shader programs' per-hit values
-(si.values: textures), normal and bump maps (BSDFRecord.smooth, bump_correction: the bump shadowing term), and the
-Coat Normal (BSDFRecord.nc).
+A shader program's per-hit values (textures, kernels/programs.py) reach ``setup_row`` as rows of the material table's
+layout, a normal map as its ``ns`` with the interpolated normal as ``interp`` (the bump shadowing term of the diffuse
+lobe: SMOOTH, BUMP_CORRECTION). Not covered (the integrator hands such scenes to the NumPy core): the Coat Normal
+(BSDFRecord.nc).
 """
+import math
+
 from .bsdf_dielectric import glass_eval, glass_sample
-from .bsdf_layers import setup
+from .bsdf_layers import setup, setup_row
 from .bsdf_microfacet import (ALPHA_DELTA, INV_PI, about, cosine_hemisphere, fresnel_dielectric, ndot,
                               reflection_pdf, reflection_sample, reflection_shape, schlick, sheen_pdf, sheen_sample,
                               sheen_shape)
-from .bsdf_record import (COAT, COAT_ALPHA, COAT_ETA, COAT_SCALE, COAT_W, DIFFUSE, DIFFUSE_W, FLIP, GLASS,
-                          GLASS_ALPHA, GLASS_ETA, GLASS_SCALE, GLASS_W, METAL, METAL_ALPHA, METAL_F0, METAL_F90,
-                          METAL_SCALE, N, ND, P, REC_SIZE, SHEEN, SHEEN_A, SHEEN_B, SHEEN_W, SPEC, SPEC_ALPHA,
-                          SPEC_ETA, SPEC_SCALE, SPECULAR, TRANSPARENT, TRANSPARENT_W, WO, MaterialTable,
-                          diffuse_only, get3, is_active, luminance, pack_materials, split, to_local, to_world)
+from .bsdf_record import (BUMP_CORRECTION, COAT, COAT_ALPHA, COAT_ETA, COAT_SCALE, COAT_W, DIFFUSE, DIFFUSE_W, FLIP,
+                          GLASS, GLASS_ALPHA, GLASS_ETA, GLASS_SCALE, GLASS_W, METAL, METAL_ALPHA, METAL_F0,
+                          METAL_F90, METAL_SCALE, N, ND, P, REC_SIZE, SHEEN, SHEEN_A, SHEEN_B, SHEEN_W, SMOOTH, SPEC,
+                          SPECULAR, SPEC_ALPHA, SPEC_ETA, SPEC_SCALE, TRANSPARENT, TRANSPARENT_W, WO, MaterialTable,
+                          diffuse_only, get3, is_active, luminance, mapped, pack_materials, split, to_local,
+                          to_world)
 from .jit import kernel
 from .vec3 import add, mul, normalize, scale
 
-__all__ = ["MaterialTable", "pack_materials", "REC_SIZE", "setup", "sample", "evaluate", "has_rough",
+__all__ = ["MaterialTable", "pack_materials", "REC_SIZE", "setup", "setup_row", "sample", "evaluate", "has_rough",
            "shading_normal", "side_normal", "eta_scale", "lobe_colors"]
 
 _ZERO = (0.0, 0.0, 0.0)
@@ -57,16 +61,57 @@ def _reflection_F(rec, j, c):
 
 
 @kernel
+def _chiang(wi, n, ns):
+    """Cycles 4.2's bump shadowing term (principled._chiang)."""
+    cos_ni = ndot(n, wi)
+    if cos_ni < 0.0:
+        ns = (-ns[0], -ns[1], -ns[2])
+    den = cos_ni * ndot(ns, n)
+    g = ndot(ns, wi) / den if den != 0.0 else 0.0
+    g2 = g * g
+    return 1.0 if g >= 1.0 else (0.0 if g < 0.0 else -g2 * g + g2 + g)
+
+
+@kernel
+def bump_shadowing(wi, n, ns, correction):
+    """Cycles' bump shadowing term for a diffuse lobe on a mapped normal n below the interpolated ns (local, unit;
+    principled.bump_shadowing): correction 1, 0 where wi and n lie on different sides of the smooth surface, else
+    Smith's G1(|ns . wi|) of alpha^2 = min(tan^2(n, ns) / 8, 1); 2, Chiang et al.'s term; 0, the rejection only."""
+    chiang = _chiang(wi, n, ns)
+    cos_si, cos_sn, cos_ni = ndot(ns, wi), ndot(ns, n), ndot(n, wi)
+    reject = cos_si * cos_sn * cos_ni < 0.0
+    cos_i, cos_d = abs(cos_si), abs(cos_sn)
+    safe_d = cos_d if cos_d > 0.0 else 1.0
+    alpha2 = min(max(0.125 * (1.0 / (safe_d * safe_d) - 1.0), 0.0), 1.0)
+    safe_i = cos_i if cos_i > 0.0 else 1.0
+    g1 = 2.0 / (1.0 + math.sqrt(1.0 + alpha2 * (1.0 - safe_i * safe_i) / (safe_i * safe_i)))
+    g = 1.0 if (cos_d >= 1.0 or cos_i >= 1.0) else (0.0 if cos_i < 1e-6 else g1)
+    if not correction > 0.0:
+        g = 1.0
+    if correction == 2.0:
+        return chiang
+    return 0.0 if reject else g
+
+
+@kernel
 def _diffuse_local(rec, wi, same_side):
     """Lambert: (f = rho / pi, pdf = cos θi / pi per sr) where wo and wi are above n; on a split row (own normal nd)
-    f = rho / pi max(cos_d, 0) / |cos θi| (so f |cos θi| is Lambert about nd) and pdf = max(cos_d, 0) / pi."""
+    f = rho / pi max(cos_d, 0) / |cos θi| (so f |cos θi| is Lambert about nd) and pdf = max(cos_d, 0) / pi. Where a
+    normal map moved the lobe's normal (mapped), f x the bump shadowing term g, and pdf 0 where g is 0."""
     rho = get3(rec, DIFFUSE_W)
     if not split(rec):
-        return scale(rho, INV_PI * (1.0 if same_side else 0.0)), (wi[2] * INV_PI if same_side else 0.0)
-    cos_d = ndot(wi, get3(rec, ND))
-    cos_i = abs(wi[2])
-    ratio = cos_d / cos_i if (cos_d > 0.0 and cos_i > 1e-12) else 0.0
-    return scale(rho, INV_PI * ratio), (cos_d * INV_PI if cos_d > 0.0 else 0.0)
+        f, pdf = scale(rho, INV_PI * (1.0 if same_side else 0.0)), (wi[2] * INV_PI if same_side else 0.0)
+    else:
+        cos_d = ndot(wi, get3(rec, ND))
+        cos_i = abs(wi[2])
+        ratio = cos_d / cos_i if (cos_d > 0.0 and cos_i > 1e-12) else 0.0
+        f, pdf = scale(rho, INV_PI * ratio), (cos_d * INV_PI if cos_d > 0.0 else 0.0)
+    if mapped(rec):
+        g = bump_shadowing(wi, get3(rec, ND), get3(rec, SMOOTH), rec[BUMP_CORRECTION])
+        f = (f[0] * g, f[1] * g, f[2] * g)
+        if not g > 0.0:
+            pdf = 0.0
+    return f, pdf
 
 
 @kernel
@@ -103,7 +148,7 @@ def _eval_local(rec, wo, wi):
 def evaluate(mt, rec, wi):
     """(f, pdf) at world wi: f the rough lobes' BSDF value (3-tuple, sr⁻¹, no cosine), pdf the solid-angle density
     with which ``sample`` draws wi (principled.evaluate). A diffuse-only scene: f = rho / pi, pdf = p_D cos θi / pi."""
-    if diffuse_only(rec):
+    if diffuse_only(rec) and not mapped(rec):
         cos_i = ndot(wi, get3(rec, N))
         same_side = rec[WO + 2] > 0.0 and cos_i > 0.0
         return (scale(get3(rec, DIFFUSE_W), INV_PI * (1.0 if same_side else 0.0)),
@@ -168,7 +213,7 @@ def sample(mt, rec, u_lobe, u0, u1):
     """(wi world, weight = f |cos θi| / pdf, pdf per sr, is_delta, lobe (-1: none)) from u_lobe (the lobe, reused
     by the glass for reflect-or-refract) and (u0, u1) (principled.sample). Rows whose lobes weigh nothing, and lost
     samples, get weight 0; a row whose only lobe is the diffuse one gets weight rho exactly."""
-    if diffuse_only(rec):
+    if diffuse_only(rec) and not mapped(rec):
         return _sample_diffuse(rec, u0, u1)
     lobe, p_lobe, u_re, absorbed = _choose_lobe(rec, u_lobe)
     wo = get3(rec, WO)
@@ -177,7 +222,7 @@ def sample(mt, rec, u_lobe, u0, u1):
         wi, is_delta, lost, lobe_weight = _sample_lobe(rec, lobe, wo, u_re, u0, u1)
     gone = absorbed or lost
     weight, pdf = _ZERO, 0.0
-    if rec[P + DIFFUSE] == 1.0 and not gone and not split(rec):
+    if rec[P + DIFFUSE] == 1.0 and not gone and not split(rec) and not mapped(rec):
         if wo[2] > 0.0 and wi[2] > 0.0:
             weight, pdf = get3(rec, DIFFUSE_W), wi[2] * INV_PI
     elif is_delta:

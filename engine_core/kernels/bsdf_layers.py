@@ -17,14 +17,15 @@ import math
 
 from .bsdf_dielectric import is_delta as glass_is_delta
 from .bsdf_microfacet import ALPHA_DELTA, f0_from_eta, fresnel_dielectric, ndot, orthonormal_basis, schlick
-from .bsdf_record import (ACTIVE, COAT, COAT_ALPHA, COAT_ETA, COAT_SCALE, COAT_W, DIFFUSE, DIFFUSE_W, FLIP, GLASS,
-                          GLASS_ALPHA, GLASS_ETA, GLASS_SCALE, GLASS_W, METAL, METAL_ALPHA, METAL_F0, METAL_F90,
-                          METAL_SCALE, N, ND, P, S, SHEEN, SHEEN_A, SHEEN_B, SHEEN_W, SPEC, SPEC_ALPHA, SPEC_ETA,
-                          SPEC_SCALE, SPECULAR, T, TRANSPARENT, TRANSPARENT_W, WO, M_ALBEDO, M_COAT, M_COAT_ALPHA,
-                          M_COAT_ETA, M_COAT_MS, M_COAT_TINT, M_GLASS_ALPHA, M_GLASS_ETA, M_GLASS_MS, M_GLASS_TINT,
-                          M_ACTIVE, M_LAMBERTIAN, M_METAL_ALPHA, M_METAL_F0, M_METAL_F90, M_METAL_MS, M_SHEEN,
+from .bsdf_record import (ACTIVE, BUMP_CORRECTION, COAT, COAT_ALPHA, COAT_ETA, COAT_SCALE, COAT_W, DIFFUSE,
+                          DIFFUSE_W, FLIP, GLASS, GLASS_ALPHA, GLASS_ETA, GLASS_SCALE, GLASS_W, METAL, METAL_ALPHA,
+                          METAL_F0, METAL_F90, METAL_SCALE, M_ACTIVE, M_ALBEDO, M_BUMP_CORRECTION, M_COAT,
+                          M_COAT_ALPHA, M_COAT_ETA, M_COAT_MS, M_COAT_TINT, M_GLASS_ALPHA, M_GLASS_ETA, M_GLASS_MS,
+                          M_GLASS_TINT, M_LAMBERTIAN, M_METAL_ALPHA, M_METAL_F0, M_METAL_F90, M_METAL_MS, M_SHEEN,
                           M_SHEEN_LAYER, M_SHEEN_ROUGHNESS, M_SPEC_ALPHA, M_SPEC_ETA, M_SPEC_MS, M_SPEC_TINT,
-                          M_TRANSPARENT, get3, is_active, luminance, put3, row3, to_local)
+                          M_TRANSPARENT, N, ND, P, S, SHEEN, SHEEN_A, SHEEN_B, SHEEN_W, SMOOTH, SPEC, SPECULAR,
+                          SPEC_ALPHA, SPEC_ETA, SPEC_SCALE, T, TRANSPARENT, TRANSPARENT_W, WO, get3, is_active,
+                          luminance, put3, row3, to_local)
 from .bsdf_tables import dielectric_albedo, fresnel_avg, glass_albedo, multiscatter_scale, sheen_lookup
 from .jit import kernel
 from .vec3 import add, length, max3, mul, scale, sub
@@ -138,7 +139,15 @@ def _probabilities(rec, cos_o, spec_albedo, coat_albedo):
 def setup(mt, m, ns, ng, wo, front, smooth_shading, rec):
     """Fill ``rec`` (REC_SIZE float64) with one row of shading.prepare_bsdf for material row m (int), world ns, ng
     (on wo's side), wo, ``front`` (wo on the winding's side), ``smooth_shading`` (the mesh has corner normals)."""
-    params = mt.params
+    setup_row(mt.params, m, ns, ns, ng, wo, front, smooth_shading, rec)
+
+
+@kernel
+def setup_row(params, m, ns, interp, ng, wo, front, smooth_shading, rec):
+    """``setup`` from row m of ``params`` (MaterialTable.params, or a shader program's per-hit rows of the same
+    columns, kernels/programs.py). ``interp`` is the interpolated normal before a normal map: where the map moved
+    ns off it, the diffuse lobe gets the bump shadowing term (principled.prepare's ``smooth``); a mapped normal is
+    shaded as a smooth one (``smooth_shading`` True, shading.prepare_bsdf)."""
     unbent = ns
     if smooth_shading:
         if params[m, M_LAMBERTIAN] != 0.0:
@@ -158,6 +167,11 @@ def setup(mt, m, ns, ng, wo, front, smooth_shading, rec):
     if rec[ACTIVE + DIFFUSE] != 0.0 and (unbent[0] != ns[0] or unbent[1] != ns[1] or unbent[2] != ns[2]):
         nd = to_local(rec, unbent)
     put3(rec, ND, nd)
+    put3(rec, SMOOTH, (0.0, 0.0, 0.0))
+    rec[BUMP_CORRECTION] = 0.0
+    if rec[ACTIVE + DIFFUSE] != 0.0 and (interp[0] != unbent[0] or interp[1] != unbent[1] or interp[2] != unbent[2]):
+        put3(rec, SMOOTH, to_local(rec, interp))
+        rec[BUMP_CORRECTION] = params[m, M_BUMP_CORRECTION]
     # the material row's lobe weights and parameters; pruned lobes stay 0 (gather and layers are in line here: a
     # call that receives arrays counts a reference on each, kernels/jit.py)
     for k in range(DIFFUSE_W, ND):

@@ -27,10 +27,13 @@ SHEEN_W, SHEEN_A, SHEEN_B = 51, 54, 55                      # weight x tint x A(
 P = 56                                                      # 7 lobe selection probabilities
 ND = 63                                                     # local diffuse normal, exactly (0, 0, 1) unless split
 ACTIVE = 66                                                 # 7 flags: the lobe kinds the scene keeps
-REC_SIZE = 73
+SMOOTH, BUMP_CORRECTION = 73, 76   # local interpolated normal where a normal map moved the diffuse lobe's (else 0, 0,
+                                   # 0) and the material's Bump Map Correction: the bump shadowing term
+REC_SIZE = 77
 
 # MaterialTable.params columns: one row per material, scene.Materials' fields (flags 0.0 / 1.0: multiscatter,
-# sheen_layer, lambertian = shading.lambertian_materials) and the 7 lobe kinds the scene keeps (the same in every row)
+# sheen_layer, lambertian = shading.lambertian_materials), the 7 lobe kinds the scene keeps (the same in every row)
+# and the Bump Map Correction. A shader program's per-hit values are rows of the same layout (kernels/programs.py).
 M_ALBEDO = 0
 M_SPEC_TINT, M_SPEC_ALPHA, M_SPEC_ETA, M_SPEC_MS = 3, 6, 7, 8
 M_METAL_F0, M_METAL_F90, M_METAL_ALPHA, M_METAL_MS = 9, 12, 15, 16
@@ -40,9 +43,10 @@ M_COAT, M_COAT_TINT, M_COAT_ALPHA, M_COAT_ETA, M_COAT_MS = 26, 29, 32, 33, 34
 M_SHEEN, M_SHEEN_ROUGHNESS, M_SHEEN_LAYER = 35, 38, 39
 M_LAMBERTIAN = 40
 M_ACTIVE = 41
-N_PARAMS = 48
+M_BUMP_CORRECTION = 48
+N_PARAMS = 49
 
-_COLUMNS = (("albedo", M_ALBEDO, 3), ("specular_tint", M_SPEC_TINT, 3), ("specular_alpha", M_SPEC_ALPHA, 1),
+COLUMNS = (("albedo", M_ALBEDO, 3), ("specular_tint", M_SPEC_TINT, 3), ("specular_alpha", M_SPEC_ALPHA, 1),
             ("specular_eta", M_SPEC_ETA, 1), ("specular_multiscatter", M_SPEC_MS, 1), ("metal_f0", M_METAL_F0, 3),
             ("metal_f90", M_METAL_F90, 3), ("metal_alpha", M_METAL_ALPHA, 1),
             ("metal_multiscatter", M_METAL_MS, 1), ("glass_tint", M_GLASS_TINT, 3),
@@ -62,12 +66,13 @@ def pack_materials(materials, active_lobes, lambertian):
     indices the scene keeps) and ``lambertian`` (M,) bool (shading.lambertian_materials)."""
     n = len(np.asarray(materials.albedo))
     params = np.zeros((n, N_PARAMS), np.float64)
-    for name, col, width in _COLUMNS:
+    for name, col, width in COLUMNS:
         params[:, col:col + width] = np.asarray(getattr(materials, name), np.float64).reshape(n, width)
     params[:, M_LAMBERTIAN] = np.asarray(lambertian, np.bool_).reshape(n)
     active = np.zeros(len(LOBES), np.bool_)
     active[list(active_lobes)] = True
     params[:, M_ACTIVE:M_ACTIVE + len(LOBES)] = active
+    params[:, M_BUMP_CORRECTION] = np.asarray(materials.bump_correction, np.float64).reshape(n)
     return MaterialTable(params)
 
 
@@ -111,6 +116,12 @@ def diffuse_only(rec):
 def split(rec):
     """The diffuse lobe has its own (unbent) normal at this row."""
     return rec[ND + 2] != 1.0
+
+
+@kernel
+def mapped(rec):
+    """A normal map moved the diffuse lobe's normal off the interpolated one here: the bump shadowing term applies."""
+    return rec[SMOOTH] != 0.0 or rec[SMOOTH + 1] != 0.0 or rec[SMOOTH + 2] != 0.0
 
 
 @kernel

@@ -15,11 +15,11 @@ from collections import namedtuple
 import numpy as np
 
 from ..bsdfs import principled
-from ..camera import camera_rays, camera_sample
+from ..camera import camera_rays, camera_sample, ray_cones
 from ..integrators.path import check_estimator
 from ..integrators.passes import AOV_CHANNELS, Accumulator
 from ..vec import finite_rows
-from . import bsdf, lights, stages
+from . import bsdf, lights, programs, stages
 from . import camera as kcamera
 
 WARM = False          # set once warm() has compiled (or loaded) every kernel in this process
@@ -29,7 +29,7 @@ Config = namedtuple("Config", "n_light strategy_light clamp_direct clamp_indirec
 Geometry = namedtuple("Geometry", "vertices normals corner_normals smooth tri_idx material_idx emission emissive "
                                   "object_index pass_index uvs")
 Paths = namedtuple("Paths", "row depth o d t_max beta pdf_prev delta_prev final mis_t eta_scale "
-                            "pixel_key index path_key")
+                            "pixel_key index path_key width spread")
 Shadows = namedtuple("Shadows", "vertex casts o d t_max contrib")
 Outputs = namedtuple("Outputs", "L terms alpha environment emission_aov first first_cols first_hit")
 Packed = namedtuple("Packed", "geometry materials lights")
@@ -37,8 +37,9 @@ Packed = namedtuple("Packed", "geometry materials lights")
 
 def unsupported(prepared, settings):
     """What a scene or render asks for that the compiled stages do not model, as one line, or None."""
-    if prepared.materials.programs is not None and any(p is not None for p in prepared.materials.programs):
-        return "shader node programs (textures)"
+    reason = programs.unsupported(prepared)
+    if reason:
+        return reason
     if principled.TRANSPARENT in prepared.active_lobes:
         return "transparent surfaces"
     reason = lights.unsupported(prepared.lights)
@@ -91,7 +92,7 @@ def _paths(n):
                  d=np.zeros((n, 3), np.float32), t_max=np.zeros(n, np.float32), beta=np.zeros((n, 3)),
                  pdf_prev=np.zeros(n), delta_prev=np.zeros(n, bool), final=np.zeros(n, bool), mis_t=np.zeros(n),
                  eta_scale=np.zeros(n), pixel_key=np.zeros(n, np.uint32), index=np.zeros(n, np.uint32),
-                 path_key=np.zeros(n, np.uint32))
+                 path_key=np.zeros(n, np.uint32), width=np.zeros(n), spread=np.zeros(n))
 
 
 def _shadows(n):
@@ -122,9 +123,9 @@ class _CameraRows:
     """The wave's camera paths, handed out in row order: keys, film (and lens) samples, rays; compiled for a pinhole
     or orthographic camera (kernels/camera.py), NumPy's camera.py for depth of field and panoramas."""
 
-    def __init__(self, camera, seed, pixel, sample, sampler, origin, L):
+    def __init__(self, camera, seed, pixel, sample, sampler, origin, L, cones=False):
         self.camera, self.seed, self.pixel, self.sample, self.sampler = camera, seed, pixel, sample, sampler
-        self.origin, self.L = origin, L
+        self.origin, self.L, self.cones = origin, L, cones
         self.compiled = kcamera.camera_tuple(camera, origin)
         self.next = 0
         self.inside = np.ones(len(pixel), bool)
@@ -135,8 +136,11 @@ class _CameraRows:
         a, b = self.next, self.next + count
         if self.compiled is not None:
             self.next = b
-            return kcamera.fill(self.compiled, self.seed & 0xFFFFFFFF, self.sampler.batches,
-                                self.sampler.stratified_dims, self.pixel, self.sample, a, b, slots, start, self.L)
+            count = kcamera.fill(self.compiled, self.seed & 0xFFFFFFFF, self.sampler.batches,
+                                 self.sampler.stratified_dims, self.pixel, self.sample, a, b, slots, start, self.L)
+            if self.cones:
+                self._cones(slots, start, count)
+            return count
         rows = slice(a, b)
         keys = self.sampler.keys(self.seed, self.pixel[rows], self.sample[rows])
         u_camera = camera_sample(self.sampler, keys, self.camera)
@@ -163,7 +167,18 @@ class _CameraRows:
         slots.mis_t[s] = 0.0
         slots.eta_scale[s] = 1.0
         slots.pixel_key[s], slots.index[s], slots.path_key[s] = keys.pixel_key, keys.index, keys.path_key
+        if self.cones:
+            self._cones(slots, start, count)
         return count
+
+    def _cones(self, slots, start, count):
+        """The ray cones (camera.ray_cones: width, spread) of the camera paths just written to slots[start:]."""
+        s = slice(start, start + count)
+        row = slots.row[s]
+        pixel = self.pixel[row]
+        keys = self.sampler.keys(self.seed, pixel, self.sample[row])
+        slots.width[s], slots.spread[s] = ray_cones(self.camera, pixel, camera_sample(self.sampler, keys,
+                                                                                      self.camera))
 
 
 def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None):
@@ -179,16 +194,25 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
     cur, nxt = _paths(capacity), _paths(capacity)
     shadow = _shadows(capacity * max(1, cfg.n_light))
     rec = np.zeros(bsdf.REC_SIZE)
-    rows = _CameraRows(camera, settings.seed, pixel, sample, sampler, prepared.accel.origin, acc.L)
+    rows = _CameraRows(camera, settings.seed, pixel, sample, sampler, prepared.accel.origin, acc.L,
+                       cones=prepared.uses_footprint)
     live = rows.fill(cur, 0, capacity)
     accel = prepared.accel
+    textured = bool(prepared.textured.any())
+    no_values = programs.none()
     while live > 0 or (rows.next < n and not (stop is not None and stop())):
         if live == 0:                                     # every slot's camera ray was non-finite: refill
             live = rows.fill(cur, 0, min(capacity, n - rows.next))
             continue
         hits = accel.intersect(cur.o[:live], cur.d[:live], cur.t_max[:live])
+        if textured:
+            footprint = (cur.width[:live] + cur.spread[:live] * hits.t.astype(np.float64)
+                         if prepared.uses_footprint else None)
+            hv = programs.hit_values(prepared, packed.materials.params, cur, live, hits, footprint)
+        else:
+            hv = no_values
         n_next, n_shadow = stages.shade(cfg, packed.geometry, packed.materials, packed.lights, cur, live,
-                                        hits.prim, hits.t, hits.u, hits.v, out, nxt, shadow, rec)
+                                        hits.prim, hits.t, hits.u, hits.v, hv, out, nxt, shadow, rec)
         if n_shadow:
             occluded = accel.occluded(shadow.o[:n_shadow], shadow.d[:n_shadow], shadow.t_max[:n_shadow])
             stages.shadows(cfg, cur, shadow, n_shadow, occluded, out)

@@ -215,11 +215,11 @@ def _next_event(cfg, mt, la, rec, i, keys, dim, p, offset, ng, shadow, n_shadow)
 
 
 @kernel
-def shade(cfg, geo, mt, la, cur, n_live, hit_prim, hit_t, hit_u, hit_v, out, nxt, shadow, rec):
+def shade(cfg, geo, mt, la, cur, n_live, hit_prim, hit_t, hit_u, hit_v, hv, out, nxt, shadow, rec):
     """One bounce of every live path (the NumPy core's stages from 'escaped' to 'scatter'); returns
     (paths alive, shadow rays). ``cur`` holds the live paths and the rays just traced (hit_*: Embree's answers),
-    ``nxt`` receives the survivors compacted with their next rays, ``shadow`` the shadow rays of each vertex, in
-    vertex order."""
+    ``hv`` the shader programs' values at the textured hits (programs.HitValues), ``nxt`` receives the survivors
+    compacted with their next rays, ``shadow`` the shadow rays of each vertex, in vertex order."""
     n_next = 0
     n_shadow = 0
     for i in range(n_live):
@@ -244,7 +244,13 @@ def shade(cfg, geo, mt, la, cur, n_live, hit_prim, hit_t, hit_u, hit_v, out, nxt
             _emission(cfg, geo, la, out, cur, i, row, depth, m, prim, hit_t[i], ng, wo, hit_u[i], hit_v[i])
         if depth == cfg.max_bounces + 1 or (cfg.whitted and cur.final[i]):
             continue
-        bsdf.setup(mt, m, ns, ng, wo, front, geo.smooth, rec)
+        k = hv.slot[i] if hv.active else -1
+        if k < 0:
+            bsdf.setup(mt, m, ns, ng, wo, front, geo.smooth, rec)
+        elif hv.has_normal:                                   # a normal map: shaded as smooth, bump shadowing
+            bsdf.setup_row(hv.params, k, vec3.row(hv.normal, k), ns, ng, wo, front, True, rec)
+        else:
+            bsdf.setup_row(hv.params, k, ns, ns, ng, wo, front, geo.smooth, rec)
         if depth == 0 and out.first_hit:
             _record_first_hit(cfg, geo, out, rec, row, m, prim, geo.tri_idx[prim], p, hit_u[i], hit_v[i])
         dim = DIM_BOUNCE + DIMS_PER_BOUNCE * depth
@@ -292,6 +298,8 @@ def _scatter(cfg, mt, rec, cur, i, nxt, j, keys, dim, depth, p, offset, ng, t_hi
     nxt.mis_t[j] = mis_t
     nxt.eta_scale[j] = eta_scale
     nxt.pixel_key[j], nxt.index[j], nxt.path_key[j] = pk, idx, path_key
+    nxt.width[j] = cur.width[i] + cur.spread[i] * np.float64(t_hit)     # the ray cone at this vertex (path._surface)
+    nxt.spread[j] = cur.spread[i]
     o = kg.spawn_origin(p, offset, ng, wi)
     nxt.o[j, 0], nxt.o[j, 1], nxt.o[j, 2] = o
     nxt.d[j, 0], nxt.d[j, 1], nxt.d[j, 2] = np.float32(wi[0]), np.float32(wi[1]), np.float32(wi[2])

@@ -53,6 +53,27 @@ def _glass_and_metal_scene():
                  lights=lights)
 
 
+def _textured_scene():
+    """The glass-and-metal scene with shader programs (kernels/programs.py): the floor's albedo a checker of the
+    world position and its normal bumped by a sine-free height (a gradient of the checker, so the Bump node differs
+    per ray footprint), the metal sphere's roughness and colour a gradient over height."""
+    from engine_core.nodes import apply, compile_program, const
+    from engine_core.nodes.expr import add, mul
+    scene = _glass_and_metal_scene()
+    position = apply("input.position", width=3)
+    checker = apply("tex.checker", position, const([0.8, 0.7, 0.2], 3), const([0.1, 0.3, 0.6], 3), np.float64(2.0),
+                    width=3, output="color")
+    height = apply("tex.checker", position, const(1.0, 3), const(0.0, 3), np.float64(5.0), width=1, output="fac")
+    normal = apply("bump", 0.7, 0.05, apply("input.normal", width=3), 1.0, height=compile_program({"h": height}),
+                   invert=False, width=3)
+    floor = compile_program({"albedo": checker, "normal": normal})
+    fac = apply("tex.gradient", position, gradient_type="LINEAR")
+    metal = compile_program({"metal_alpha": add(mul(fac, const(0.4, 1)), const(0.02, 1)),
+                             "metal_f0": add(mul(fac, const([0.1, 0.5, 0.8], 3)), const([0.8, 0.3, 0.1], 3))})
+    scene.materials.programs = [floor, None, None, metal]
+    return scene
+
+
 def _pose(position):
     m = np.eye(4)
     m[:3, 3] = position
@@ -65,6 +86,7 @@ SCENES = {
     "floor_light": (lambda: floor_and_light_scene(0.8, 10.0, 0.2), dict(eye=(0, -3, 2), target=(0, 0, 0))),
     "veach": (veach_scene, dict(eye=(0.0, -4.0, 2.5), target=(0, 0.4, 0.6), half_width=0.45)),
     "glass_metal_lights": (_glass_and_metal_scene, dict(eye=(0, -4, 1.5), target=(0, 0, 0.5), half_width=0.5)),
+    "textured": (_textured_scene, dict(eye=(0, -4, 1.5), target=(0, 0, 0.5), half_width=0.5)),
 }
 
 

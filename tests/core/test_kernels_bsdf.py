@@ -29,22 +29,38 @@ WI_TOL = 1e-12        # absolute: sampled wi, shading and side normals (unit vec
 
 
 @loop
+def _contract(mt, rec, i, u, wi_eval, wi_np, out3, out1, flags):
+    """Every contract function at row i of a set-up record. out3 (N, 9, 3): wi, weight, f(wi_eval), f(wi_np), the
+    three lobe colours, shading and side normals; out1 (N, 4): pdf, pdf(wi_eval), pdf(wi_np), eta_scale(wi_np);
+    flags (N, 4): is_delta, lobe, has_rough."""
+    wi, weight, pdf, delta, lobe = bsdf.sample(mt, rec, u[i, 0], u[i, 1], u[i, 2])
+    f_e, pdf_e = bsdf.evaluate(mt, rec, row(wi_eval, i))
+    f_s, pdf_s = bsdf.evaluate(mt, rec, row(wi_np, i))
+    d, g, t = bsdf.lobe_colors(rec)
+    for k, v in enumerate((wi, weight, f_e, f_s, d, g, t, bsdf.shading_normal(rec), bsdf.side_normal(rec))):
+        out3[i, k, 0], out3[i, k, 1], out3[i, k, 2] = v[0], v[1], v[2]
+    out1[i, 0], out1[i, 1], out1[i, 2] = pdf, pdf_e, pdf_s
+    out1[i, 3] = bsdf.eta_scale(rec, row(wi_np, i))
+    flags[i, 0], flags[i, 1], flags[i, 2] = int(delta), lobe, int(bsdf.has_rough(rec))
+
+
+@loop
 def _run_rows(mt, material, ns, ng, wo, front, smooth, u, wi_eval, wi_np, out3, out1, flags):
-    """Every contract function over the rows. out3 (N, 9, 3): wi, weight, f(wi_eval), f(wi_np), the three lobe
-    colours, shading and side normals; out1 (N, 4): pdf, pdf(wi_eval), pdf(wi_np), eta_scale(wi_np); flags (N, 4):
-    is_delta, lobe, has_rough."""
+    """Every contract function over the rows of material rows ``material``."""
     rec = np.empty(bsdf.REC_SIZE)
     for i in range(len(material)):
         bsdf.setup(mt, material[i], row(ns, i), row(ng, i), row(wo, i), front[i], smooth, rec)
-        wi, weight, pdf, delta, lobe = bsdf.sample(mt, rec, u[i, 0], u[i, 1], u[i, 2])
-        f_e, pdf_e = bsdf.evaluate(mt, rec, row(wi_eval, i))
-        f_s, pdf_s = bsdf.evaluate(mt, rec, row(wi_np, i))
-        d, g, t = bsdf.lobe_colors(rec)
-        for k, v in enumerate((wi, weight, f_e, f_s, d, g, t, bsdf.shading_normal(rec), bsdf.side_normal(rec))):
-            out3[i, k, 0], out3[i, k, 1], out3[i, k, 2] = v[0], v[1], v[2]
-        out1[i, 0], out1[i, 1], out1[i, 2] = pdf, pdf_e, pdf_s
-        out1[i, 3] = bsdf.eta_scale(rec, row(wi_np, i))
-        flags[i, 0], flags[i, 1], flags[i, 2] = int(delta), lobe, int(bsdf.has_rough(rec))
+        _contract(mt, rec, i, u, wi_eval, wi_np, out3, out1, flags)
+
+
+@loop
+def _run_hit_rows(mt, params, mapped_ns, ns, ng, wo, front, u, wi_eval, wi_np, out3, out1, flags):
+    """Every contract function over per-hit parameter rows (a shader program's, kernels/programs.py) on a normal
+    map's normals ``mapped_ns`` over the interpolated ``ns``."""
+    rec = np.empty(bsdf.REC_SIZE)
+    for i in range(len(params)):
+        bsdf.setup_row(params, i, row(mapped_ns, i), row(ns, i), row(ng, i), row(wo, i), front[i], True, rec)
+        _contract(mt, rec, i, u, wi_eval, wi_np, out3, out1, flags)
 
 
 @loop
@@ -137,7 +153,10 @@ class _Hits:
         self.material, self.ns, self.ng, self.wo, self.front, self.values = material, ns, ng, wo, front, None
 
 
-def _case(active, smooth, seed, n=3000):
+def _case(active, smooth, seed, n=3000, textured=False):
+    """The NumPy and the compiled BSDF's answers on the same rows. ``textured``: per-hit values (albedo, metal
+    roughness, glass IOR, sheen) and a normal map (tilted normals on 80 % of the rows, the rest unmapped) under
+    random Bump Map Corrections (0, 1, 2), as a shader program gives them."""
     rng = np.random.default_rng(seed)
     mats = _random_materials(rng)
     material = rng.integers(0, len(mats.albedo), n)
@@ -146,20 +165,39 @@ def _case(active, smooth, seed, n=3000):
     u[:5] = 0.0
     wi_eval = _unit(rng.normal(size=(n, 3)))
     scene = _Scene(mats, active, smooth)
-    rec = shading.prepare_bsdf(scene, _Hits(material, ns, ng, wo, front))
+    hits = _Hits(material, ns, ng, wo, front)
+    if textured:
+        if active == (0,):          # a diffuse-only scene's materials are Lambertian (no split rows: its fast paths)
+            scene.lambertian[:] = True
+        mats.bump_correction = rng.integers(0, 3, len(mats.albedo)).astype(float)
+        tilt = _unit(ns + 0.4 * rng.normal(size=(n, 3)) * (rng.uniform(size=(n, 1)) < 0.8))
+        tilt *= np.where(np.sum(tilt * ng, 1) < 0, -1.0, 1.0)[:, None]
+        hits.values = {"albedo": rng.uniform(0, 1, (n, 3)), "metal_alpha": rng.choice(ALPHAS, n),
+                       "glass_eta": rng.choice(ETAS, n), "sheen": rng.uniform(0, 1, (n, 3)), "normal": tilt}
+    rec = shading.prepare_bsdf(scene, hits)
     wi, weight, pdf, delta = principled.sample(rec, None if active == (0,) else u[:, 0], u[:, 1:])
     want = dict(wi=wi, weight=weight, pdf=pdf, delta=delta, lobe=rec.sampled_lobe)
     want["f_e"], want["pdf_e"] = principled.evaluate(rec, wi_eval)
     want["f_s"], want["pdf_s"] = principled.evaluate(rec, wi)
     want["colors"] = principled.lobe_colors(rec)
     want.update(eta=principled.eta_scale(rec, wi), rough=rec.has_rough, n=rec.n, side=rec.side_normal)
+    want["mapped"] = 0.0 if rec.smooth is None else float(np.mean(np.any(rec.smooth != 0.0, axis=1)))
 
     mt = bsdf.pack_materials(mats, active, scene.lambertian)
     out3, out1, flags = np.zeros((n, 9, 3)), np.zeros((n, 4)), np.zeros((n, 4), np.int64)
     u_compiled = u.copy()
     if active == (0,):
         u_compiled[:, 0] = 0.0       # the integrator's u_lobe where NumPy is given None
-    _run_rows(mt, material, ns, ng, wo, front, smooth, u_compiled, wi_eval, wi, out3, out1, flags)
+    if textured:
+        from engine_core.kernels.bsdf_record import COLUMNS
+        params = np.ascontiguousarray(mt.params[material])
+        for name, col, width in COLUMNS:
+            if name in hits.values:
+                params[:, col:col + width] = hits.values[name].reshape(n, width)
+        _run_hit_rows(mt, params, hits.values["normal"], ns, ng, wo, front, u_compiled, wi_eval, wi, out3, out1,
+                      flags)
+    else:
+        _run_rows(mt, material, ns, ng, wo, front, smooth, u_compiled, wi_eval, wi, out3, out1, flags)
     got = dict(wi=out3[:, 0], weight=out3[:, 1], f_e=out3[:, 2], f_s=out3[:, 3], colors=out3[:, 4:7].transpose(1, 0, 2),
                n=out3[:, 7], side=out3[:, 8], pdf=out1[:, 0], pdf_e=out1[:, 1], pdf_s=out1[:, 2], eta=out1[:, 3],
                delta=flags[:, 0].astype(bool), lobe=flags[:, 1], rough=flags[:, 2].astype(bool))
@@ -181,6 +219,18 @@ ACTIVE_SETS = [ALL, (0,), (0, 1, 2, 3), (0, 1, 2, 3, 4, 5), (0, 5, 6)]
 def test_rows_agree(active, smooth):
     """Every contract function matches principled.py row by row (random materials over every lobe kind)."""
     want, got, material = _case(active, smooth, seed=11 + len(active) + 7 * smooth)
+    _agree(active, smooth, want, got)
+
+
+@pytest.mark.parametrize("active", ACTIVE_SETS, ids=["all", "diffuse", "dsmg", "no-sheen", "dcs"])
+def test_textured_rows_agree(active):
+    """The same on per-hit values and normal-mapped rows (the bump shadowing term of the diffuse lobe)."""
+    want, got, _ = _case(active, True, seed=5 + len(active), textured=True)
+    assert want["mapped"] > 0.7           # the bump shadowing term is in play on most rows
+    _agree(active, "mapped", want, got)
+
+
+def _agree(active, smooth, want, got):
     np.testing.assert_array_equal(got["lobe"], want["lobe"])
     np.testing.assert_array_equal(got["delta"], want["delta"])
     np.testing.assert_array_equal(got["rough"], want["rough"])
@@ -190,7 +240,7 @@ def test_rows_agree(active, smooth):
                                                               "colors")}
     print(f"worst relative mismatch {active} smooth={smooth}: {worst}")
     assert max(worst.values()) < RTOL, worst
-    if active == ALL:      # the rows cover what the test claims: every lobe chosen, deltas, lost samples, absorbers
+    if active == ALL and smooth != "mapped":      # the rows cover what the test claims: every lobe chosen, deltas, lost samples, absorbers
         assert set(np.unique(want["lobe"])) == set(range(-1, 7))
         assert want["delta"].any() and (~want["delta"] & (want["pdf"] == 0) & (want["lobe"] >= 0)).any()
 
@@ -273,7 +323,7 @@ def test_packed_layout_round_trips():
     params = bsdf.pack_materials(mats, (0, 2, 5), lam).params
     assert params.shape == (len(mats.albedo), bsdf_record.N_PARAMS) and params.flags["C_CONTIGUOUS"]
     used = np.zeros(bsdf_record.N_PARAMS, int)
-    for name, col, width in bsdf_record._COLUMNS:
+    for name, col, width in bsdf_record.COLUMNS:
         np.testing.assert_array_equal(params[:, col:col + width].reshape(np.shape(getattr(mats, name))),
                                       getattr(mats, name))
         used[col:col + width] += 1
@@ -282,6 +332,8 @@ def test_packed_layout_round_trips():
     np.testing.assert_array_equal(params[:, bsdf_record.M_ACTIVE:bsdf_record.M_ACTIVE + 7],
                                   np.broadcast_to([1, 0, 1, 0, 0, 1, 0], (len(lam), 7)))
     used[bsdf_record.M_ACTIVE:bsdf_record.M_ACTIVE + 7] += 1
+    np.testing.assert_array_equal(params[:, bsdf_record.M_BUMP_CORRECTION], mats.bump_correction)
+    used[bsdf_record.M_BUMP_CORRECTION] += 1
     assert np.all(used == 1)
     tab, arrays = bsdf_tables.packed_tables(), bsdf_tables.table_arrays()
     for t, name in enumerate(bsdf_tables.TABLE_NAMES):
