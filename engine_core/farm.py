@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .film import Film
+from .film import Film  # noqa: F401  (the driver's merge target)
 from .render import prepare, render_samples
 
 GEOMETRY = ("positions", "triangles", "material_idx", "normals", "uvs", "attributes", "object_index", "instances")
