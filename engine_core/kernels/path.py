@@ -17,6 +17,7 @@ import numpy as np
 from ..bsdfs import principled
 from ..camera import camera_rays, camera_sample, ray_cones
 from ..integrators.path import check_estimator
+from ..integrators.shadows import transmittance
 from ..integrators.passes import AOV_CHANNELS, Accumulator
 from ..vec import finite_rows
 from . import bsdf, lights, programs, stages
@@ -40,8 +41,6 @@ def unsupported(prepared, settings):
     reason = programs.unsupported(prepared)
     if reason:
         return reason
-    if principled.TRANSPARENT in prepared.active_lobes:
-        return "transparent surfaces"
     reason = lights.unsupported(prepared.lights)
     if reason:
         return reason
@@ -58,7 +57,8 @@ def pack(prepared):
                    normals=np.ascontiguousarray(accel.normals, np.float64), corner_normals=corner, smooth=smooth,
                    tri_idx=np.ascontiguousarray(accel.tri_idx, np.int64),
                    material_idx=np.ascontiguousarray(prepared.material_idx, np.int64), emission=emission,
-                   emissive=np.ascontiguousarray(emission.max(axis=1) > 0.0) if len(emission) else np.zeros(0, bool),
+                   emissive=np.ascontiguousarray((emission.max(axis=1) > 0.0) | prepared.materials.textured_emission)
+                   if len(emission) else np.zeros(0, bool),
                    object_index=np.zeros(0) if prepared.object_index is None else
                    np.ascontiguousarray(prepared.object_index, np.float64),
                    pass_index=np.ascontiguousarray(prepared.materials.pass_index, np.float64),
@@ -200,6 +200,8 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
     accel = prepared.accel
     textured = bool(prepared.textured.any())
     no_values = programs.none()
+    layered = principled.TRANSPARENT in prepared.active_lobes
+    no_occlusion, no_transmit = np.zeros(0, bool), np.zeros((0, 3))
     while live > 0 or (rows.next < n and not (stop is not None and stop())):
         if live == 0:                                     # every slot's camera ray was non-finite: refill
             live = rows.fill(cur, 0, min(capacity, n - rows.next))
@@ -214,8 +216,12 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
         n_next, n_shadow = stages.shade(cfg, packed.geometry, packed.materials, packed.lights, cur, live,
                                         hits.prim, hits.t, hits.u, hits.v, hv, out, nxt, shadow, rec)
         if n_shadow:
-            occluded = accel.occluded(shadow.o[:n_shadow], shadow.d[:n_shadow], shadow.t_max[:n_shadow])
-            stages.shadows(cfg, cur, shadow, n_shadow, occluded, out)
+            o, d, t_max = shadow.o[:n_shadow], shadow.d[:n_shadow], shadow.t_max[:n_shadow]
+            if layered:                       # through transparent layers: the NumPy core's own transmittance
+                stages.shadows(cfg, cur, shadow, n_shadow, no_occlusion, _transmittance(prepared, shadow, o, d,
+                                                                                        t_max), out)
+            else:
+                stages.shadows(cfg, cur, shadow, n_shadow, accel.occluded(o, d, t_max), no_transmit, out)
         cur, nxt = nxt, cur
         live = n_next
         free = min(capacity - live, n - rows.next)
@@ -224,6 +230,18 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
     started = np.zeros(n, bool)
     started[:rows.next] = True
     return acc, started, rows.inside
+
+
+def _transmittance(prepared, shadow, o, d, t_max):
+    """V (n, 3) of the shadow rays through transparent layers (integrators/shadows.transmittance, per-hit alpha
+    included); rays toward lights that cast no shadow are not traced (1)."""
+    n = len(o)
+    casts = shadow.casts[:n]
+    T = np.ones((n, 3))
+    test = np.flatnonzero(casts)
+    if len(test):
+        T[test] = transmittance(prepared, o[test], d[test], t_max[test])
+    return T
 
 
 def warm():

@@ -11,12 +11,13 @@ become ``HitValues``:
               columns), read by bsdf.setup_row as the material table's rows are
     normal    (K, 3) the program's unit world-space shading normal (a normal or bump map), where it sets one: the
               hit is then shaded as a smooth-shaded one, with the bump shadowing term on its diffuse lobe
+    emission  (K, 3) the program's emitted radiance Le (W sr⁻¹ m⁻²), where it sets one
 
 The surface point, normals and barycentrics come from geometry.surface_interaction on the same Embree answers the
 compiled stage reads, so a program sees what it sees in the NumPy core and the two backends shade the same values.
 Not covered here (unsupported(): the scene renders on the NumPy core): programs that read the ray's kind or depth
-(Light Path), programs that set a surface's emission (textured emitters: the light table samples them per hit)
-or the Coat Normal.
+(Light Path) or set the Coat Normal; textured emitters that the light table samples by their programs' values
+(kernels/lights.unsupported) do too.
 """
 from collections import namedtuple
 
@@ -26,17 +27,17 @@ from .. import geometry
 from ..integrators import shading
 from .bsdf_record import COLUMNS, N_PARAMS
 
-HitValues = namedtuple("HitValues", "active slot params normal has_normal")
+HitValues = namedtuple("HitValues", "active slot params normal has_normal emission has_emission")
 
-# the program outputs these stages take: the material table's columns and a shading normal
+# the program outputs these stages take: the material table's columns, a shading normal and the emission
 FIELDS = {name: (col, width) for name, col, width in COLUMNS}
-TAKEN = frozenset(FIELDS) | {"normal"}
+TAKEN = frozenset(FIELDS) | {"normal", "emission"}
 
 
 def none():
     """The HitValues of a bounce without textured hits (every hit reads its material's row)."""
     return HitValues(active=False, slot=np.zeros(0, np.int64), params=np.zeros((1, N_PARAMS)),
-                     normal=np.zeros((1, 3)), has_normal=False)
+                     normal=np.zeros((1, 3)), has_normal=False, emission=np.zeros((1, 3)), has_emission=False)
 
 
 def unsupported(prepared):
@@ -80,4 +81,7 @@ def hit_values(prepared, params, paths, live, hits, footprint=None):
     slot[slots] = np.arange(len(slots))
     has_normal = "normal" in values
     normal = np.ascontiguousarray(values["normal"], np.float64) if has_normal else np.zeros((1, 3))
-    return HitValues(active=True, slot=slot, params=rows, normal=normal, has_normal=has_normal)
+    has_emission = "emission" in values
+    emission = np.ascontiguousarray(values["emission"], np.float64) if has_emission else np.zeros((1, 3))
+    return HitValues(active=True, slot=slot, params=rows, normal=normal, has_normal=has_normal, emission=emission,
+                     has_emission=has_emission)

@@ -120,9 +120,8 @@ def _crossed(cfg, la, out, cur, i, row, depth, o, d, t_surface):
 
 
 @step
-def _emission(cfg, geo, la, out, cur, i, row, depth, m, prim, t, ng, wo, b1, b2):
-    """Emission the BSDF strategy found on the hit surface (path._gather_emission)."""
-    Le = vec3.row(geo.emission, m)
+def _emission(cfg, la, out, cur, i, row, depth, Le, prim, t, ng, wo, b1, b2):
+    """Emission Le the BSDF strategy found on the hit surface (path._gather_emission)."""
     if cfg.n_light > 0 and cfg.has_emitters:
         dist = np.float64(t) + cur.mis_t[i]
         pdf = lights.emitter_pdf(la, prim, dist * dist, ng, wo, b1, b2)
@@ -144,7 +143,7 @@ def _put(first, row, col, value):
 
 
 @step
-def _record_first_hit(cfg, geo, out, rec, row, m, prim, tri, p, b1, b2):
+def _record_first_hit(cfg, geo, out, rec, row, m, prim, tri, p, b1, b2, Le):
     """The camera ray's own surface: data passes, emission seen directly, lobe colours (path._record_first_hit)."""
     col = out.first_cols
     first = out.first
@@ -172,7 +171,6 @@ def _record_first_hit(cfg, geo, out, rec, row, m, prim, tri, p, b1, b2):
         a = vec3.add(vec3.add(diffuse, glossy), transmission)
         _put(first, row, col[10], (min(max(a[0], 0.0), 1.0), min(max(a[1], 0.0), 1.0), min(max(a[2], 0.0), 1.0)))
     if out.emission_aov.shape[0] > 0:
-        Le = vec3.row(geo.emission, m)
         for c in range(3):
             out.emission_aov[row, c] += Le[c]
 
@@ -240,11 +238,12 @@ def shade(cfg, geo, mt, la, cur, n_live, hit_prim, hit_t, hit_u, hit_v, hv, out,
         p, p_error, ng, ns, front = kg.surface(geo.vertices, geo.normals, geo.corner_normals, geo.smooth, prim,
                                                hit_u[i], hit_v[i], wo)
         m = geo.material_idx[geo.tri_idx[prim]]
+        k = hv.slot[i] if hv.active else -1           # the hit's row of shader-program values, or -1
+        Le = vec3.row(hv.emission, k) if k >= 0 and hv.has_emission else vec3.row(geo.emission, m)
         if geo.emissive[m]:
-            _emission(cfg, geo, la, out, cur, i, row, depth, m, prim, hit_t[i], ng, wo, hit_u[i], hit_v[i])
+            _emission(cfg, la, out, cur, i, row, depth, Le, prim, hit_t[i], ng, wo, hit_u[i], hit_v[i])
         if depth == cfg.max_bounces + 1 or (cfg.whitted and cur.final[i]):
             continue
-        k = hv.slot[i] if hv.active else -1
         if k < 0:
             bsdf.setup(mt, m, ns, ng, wo, front, geo.smooth, rec)
         elif hv.has_normal:                                   # a normal map: shaded as smooth, bump shadowing
@@ -252,7 +251,7 @@ def shade(cfg, geo, mt, la, cur, n_live, hit_prim, hit_t, hit_u, hit_v, hv, out,
         else:
             bsdf.setup_row(hv.params, k, ns, ns, ng, wo, front, geo.smooth, rec)
         if depth == 0 and out.first_hit:
-            _record_first_hit(cfg, geo, out, rec, row, m, prim, geo.tri_idx[prim], p, hit_u[i], hit_v[i])
+            _record_first_hit(cfg, geo, out, rec, row, m, prim, geo.tri_idx[prim], p, hit_u[i], hit_v[i], Le)
         dim = DIM_BOUNCE + DIMS_PER_BOUNCE * depth
         keys = (cur.pixel_key[i], cur.index[i], cur.path_key[i])
         offset = kg.spawn_offset(p, p_error, ng)
@@ -308,15 +307,23 @@ def _scatter(cfg, mt, rec, cur, i, nxt, j, keys, dim, depth, p, offset, ng, t_hi
 
 
 @kernel
-def shadows(cfg, cur, shadow, n_shadow, occluded, out):
+def shadows(cfg, cur, shadow, n_shadow, occluded, transmit, out):
     """Add each vertex's next-event estimate beta (1/M) sum_j f |cos| Li V w / p under term depth + 1
-    (path.direct_light; V = 0 where a shadow-casting light's ray is occluded). A vertex's rays are consecutive."""
+    (path.direct_light). V of a shadow-casting light's ray: 0 where ``occluded``, or, in a scene with transparent
+    surfaces, ``transmit`` (n_shadow, 3), the product of the layers' tints (shadows.transmittance; else empty).
+    A vertex's rays are consecutive."""
+    layered = transmit.shape[0] > 0
     k = 0
     while k < n_shadow:
         i = shadow.vertex[k]
         total = (0.0, 0.0, 0.0)
         while k < n_shadow and shadow.vertex[k] == i:
-            if not (shadow.casts[k] and occluded[k]):
+            if layered:
+                contrib = vec3.row(shadow.contrib, k)
+                if shadow.casts[k]:
+                    contrib = vec3.mul(contrib, vec3.row(transmit, k))
+                total = vec3.add(total, contrib)
+            elif not (shadow.casts[k] and occluded[k]):
                 total = vec3.add(total, vec3.row(shadow.contrib, k))
             k += 1
         n = np.float64(cfg.n_light)
