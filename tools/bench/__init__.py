@@ -12,6 +12,7 @@ Parts, one module each in this package (each writes into docs/benchmarks/, or ou
     engine       engine rays/s against raw embreex, memory, time to first pixel, profile          -> engine.md
     knobs        bias and variance per setting over K seeds                                       -> knobs.md
     presets      measured time and error of the Preview / Production / Reference presets          -> presets.md/.png
+    farm         ./kajiya farm on 1 and 2 LocalCluster workers, per-task overhead, N-worker model  -> farm.md
 
 Helpers: common.py (scenes, matched renders, metrics), plots.py (matplotlib), nodes.py (a standalone benchmark
 of the shader-node evaluator: `./kajiya python tools/bench/nodes.py`). The reference format is tools/references.py.
@@ -32,7 +33,7 @@ for _path in (pathlib.Path(__file__).resolve().parents[1], pathlib.Path(__file__
     if str(_path) not in sys.path:
         sys.path.insert(0, str(_path))
 
-PARTS = ("speed", "convergence", "engine", "knobs", "presets")    # each a module of this package with main(argv)
+PARTS = ("speed", "convergence", "engine", "knobs", "presets", "farm")    # each a module of this package with main(argv)
 
 
 def run_part(name, argv):
