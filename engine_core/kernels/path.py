@@ -16,6 +16,7 @@ import numpy as np
 
 from ..bsdfs import principled
 from ..camera import camera_rays, camera_sample, ray_cones
+from ..integrators import ray_state
 from ..integrators.path import check_estimator
 from ..integrators.shadows import transmittance
 from ..integrators.passes import AOV_CHANNELS, Accumulator
@@ -30,10 +31,12 @@ Config = namedtuple("Config", "n_light strategy_light clamp_direct clamp_indirec
 Geometry = namedtuple("Geometry", "vertices normals corner_normals smooth tri_idx material_idx emission emissive "
                                   "object_index pass_index uvs")
 Paths = namedtuple("Paths", "row depth o d t_max beta pdf_prev delta_prev final mis_t eta_scale "
-                            "pixel_key index path_key width spread")
+                            "pixel_key index path_key width spread ray_flags ray_bounce ray_diffuse ray_glossy "
+                            "ray_transmission ray_transparent")
 Shadows = namedtuple("Shadows", "vertex casts o d t_max contrib")
 Outputs = namedtuple("Outputs", "L terms alpha environment emission_aov first first_cols first_hit")
 Packed = namedtuple("Packed", "geometry materials lights")
+RAY_FIELDS = ("flags",) + ray_state.COUNTERS      # a path's ray state (the Light Path node), Paths.ray_<name>
 
 
 def unsupported(prepared, settings):
@@ -92,7 +95,8 @@ def _paths(n):
                  d=np.zeros((n, 3), np.float32), t_max=np.zeros(n, np.float32), beta=np.zeros((n, 3)),
                  pdf_prev=np.zeros(n), delta_prev=np.zeros(n, bool), final=np.zeros(n, bool), mis_t=np.zeros(n),
                  eta_scale=np.zeros(n), pixel_key=np.zeros(n, np.uint32), index=np.zeros(n, np.uint32),
-                 path_key=np.zeros(n, np.uint32), width=np.zeros(n), spread=np.zeros(n))
+                 path_key=np.zeros(n, np.uint32), width=np.zeros(n), spread=np.zeros(n),
+                 **{f"ray_{name}": np.zeros(n, np.int32) for name in RAY_FIELDS})
 
 
 def _shadows(n):
@@ -123,9 +127,9 @@ class _CameraRows:
     """The wave's camera paths, handed out in row order: keys, film (and lens) samples, rays; compiled for a pinhole
     or orthographic camera (kernels/camera.py), NumPy's camera.py for depth of field and panoramas."""
 
-    def __init__(self, camera, seed, pixel, sample, sampler, origin, L, cones=False):
+    def __init__(self, camera, seed, pixel, sample, sampler, origin, L, cones=False, light_path=False):
         self.camera, self.seed, self.pixel, self.sample, self.sampler = camera, seed, pixel, sample, sampler
-        self.origin, self.L, self.cones = origin, L, cones
+        self.origin, self.L, self.cones, self.light_path = origin, L, cones, light_path
         self.compiled = kcamera.camera_tuple(camera, origin)
         self.next = 0
         self.inside = np.ones(len(pixel), bool)
@@ -138,8 +142,7 @@ class _CameraRows:
             self.next = b
             count = kcamera.fill(self.compiled, self.seed & 0xFFFFFFFF, self.sampler.batches,
                                  self.sampler.stratified_dims, self.pixel, self.sample, a, b, slots, start, self.L)
-            if self.cones:
-                self._cones(slots, start, count)
+            self._extras(slots, start, count)
             return count
         rows = slice(a, b)
         keys = self.sampler.keys(self.seed, self.pixel[rows], self.sample[rows])
@@ -167,18 +170,22 @@ class _CameraRows:
         slots.mis_t[s] = 0.0
         slots.eta_scale[s] = 1.0
         slots.pixel_key[s], slots.index[s], slots.path_key[s] = keys.pixel_key, keys.index, keys.path_key
-        if self.cones:
-            self._cones(slots, start, count)
+        self._extras(slots, start, count)
         return count
 
-    def _cones(self, slots, start, count):
-        """The ray cones (camera.ray_cones: width, spread) of the camera paths just written to slots[start:]."""
+    def _extras(self, slots, start, count):
+        """What only some programs read, for the camera paths just written to slots[start:]: their ray cones
+        (camera.ray_cones: width, spread) and their ray state (ray_state.camera: the Light Path node)."""
         s = slice(start, start + count)
-        row = slots.row[s]
-        pixel = self.pixel[row]
-        keys = self.sampler.keys(self.seed, pixel, self.sample[row])
-        slots.width[s], slots.spread[s] = ray_cones(self.camera, pixel, camera_sample(self.sampler, keys,
-                                                                                      self.camera))
+        if self.cones:
+            row = slots.row[s]
+            pixel = self.pixel[row]
+            keys = self.sampler.keys(self.seed, pixel, self.sample[row])
+            slots.width[s], slots.spread[s] = ray_cones(self.camera, pixel, camera_sample(self.sampler, keys,
+                                                                                          self.camera))
+        if self.light_path:
+            for name, value in ray_state.camera(count).items():
+                getattr(slots, f"ray_{name}")[s] = value
 
 
 def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None):
@@ -195,7 +202,7 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
     shadow = _shadows(capacity * max(1, cfg.n_light))
     rec = np.zeros(bsdf.REC_SIZE)
     rows = _CameraRows(camera, settings.seed, pixel, sample, sampler, prepared.accel.origin, acc.L,
-                       cones=prepared.uses_footprint)
+                       cones=prepared.uses_footprint, light_path=prepared.uses_light_path)
     live = rows.fill(cur, 0, capacity)
     accel = prepared.accel
     textured = bool(prepared.textured.any())
@@ -210,7 +217,8 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
         if textured:
             footprint = (cur.width[:live] + cur.spread[:live] * hits.t.astype(np.float64)
                          if prepared.uses_footprint else None)
-            hv = programs.hit_values(prepared, packed.materials.params, cur, live, hits, footprint)
+            hv = programs.hit_values(prepared, packed.materials.params, cur, live, hits, footprint,
+                                     prepared.uses_light_path)
         else:
             hv = no_values
         n_next, n_shadow = stages.shade(cfg, packed.geometry, packed.materials, packed.lights, cur, live,
@@ -218,8 +226,8 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
         if n_shadow:
             o, d, t_max = shadow.o[:n_shadow], shadow.d[:n_shadow], shadow.t_max[:n_shadow]
             if layered:                       # through transparent layers: the NumPy core's own transmittance
-                stages.shadows(cfg, cur, shadow, n_shadow, no_occlusion, _transmittance(prepared, shadow, o, d,
-                                                                                        t_max), out)
+                stages.shadows(cfg, cur, shadow, n_shadow, no_occlusion,
+                               _transmittance(prepared, cur, shadow, o, d, t_max), out)
             else:
                 stages.shadows(cfg, cur, shadow, n_shadow, accel.occluded(o, d, t_max), no_transmit, out)
         cur, nxt = nxt, cur
@@ -232,15 +240,19 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
     return acc, started, rows.inside
 
 
-def _transmittance(prepared, shadow, o, d, t_max):
+def _transmittance(prepared, cur, shadow, o, d, t_max):
     """V (n, 3) of the shadow rays through transparent layers (integrators/shadows.transmittance, per-hit alpha
-    included); rays toward lights that cast no shadow are not traced (1)."""
+    included; the layers' programs see the vertex's ray state as a shadow ray's); rays toward lights that cast no
+    shadow are not traced (1)."""
     n = len(o)
     casts = shadow.casts[:n]
     T = np.ones((n, 3))
     test = np.flatnonzero(casts)
     if len(test):
-        T[test] = transmittance(prepared, o[test], d[test], t_max[test])
+        state = None
+        if prepared.uses_light_path:
+            state = ray_state.shadow(programs.ray_state_of(cur, shadow.vertex[test]))
+        T[test] = transmittance(prepared, o[test], d[test], t_max[test], state)
     return T
 
 

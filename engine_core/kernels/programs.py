@@ -15,16 +15,17 @@ become ``HitValues``:
 
 The surface point, normals and barycentrics come from geometry.surface_interaction on the same Embree answers the
 compiled stage reads, so a program sees what it sees in the NumPy core and the two backends shade the same values.
-Not covered here (unsupported(): the scene renders on the NumPy core): programs that read the ray's kind or depth
-(Light Path) or set the Coat Normal; textured emitters that the light table samples by their programs' values
-(kernels/lights.unsupported) do too.
+Paths carry what some programs read: ray cones (the Bump node) and the ray state (the Light Path node), kept by the
+compiled stages as integrators/ray_state.py keeps them. Not covered here (unsupported(): the scene renders on the
+NumPy core): programs that set the Coat Normal; textured emitters that the light table samples by their programs'
+values (kernels/lights.unsupported) do too.
 """
 from collections import namedtuple
 
 import numpy as np
 
 from .. import geometry
-from ..integrators import shading
+from ..integrators import ray_state, shading
 from .bsdf_record import COLUMNS, N_PARAMS
 
 HitValues = namedtuple("HitValues", "active slot params normal has_normal emission has_emission")
@@ -45,8 +46,6 @@ def unsupported(prepared):
     programs = [p for p in prepared.materials.programs or [] if p is not None]
     if not programs:
         return None
-    if prepared.uses_light_path:
-        return "shader programs reading the Light Path node"
     outputs = set().union(*(p.outputs for p in programs))
     other = sorted(outputs - TAKEN)
     if other:
@@ -54,10 +53,16 @@ def unsupported(prepared):
     return None
 
 
-def hit_values(prepared, params, paths, live, hits, footprint=None):
+def ray_state_of(paths, slots):
+    """The ray state (integrators/ray_state.py) of the paths in ``slots``, from Paths.ray_<name>."""
+    return {name: getattr(paths, f"ray_{name}")[slots] for name in ("flags",) + ray_state.COUNTERS}
+
+
+def hit_values(prepared, params, paths, live, hits, footprint=None, light_path=False):
     """The HitValues of one bounce: ``paths`` (kernels.path.Paths) whose first ``live`` rays were traced to
     ``hits`` (accel.Hits); ``params`` the MaterialTable.params the rows start from; ``footprint`` (live,) the rays'
-    cone widths at the hits (m) where a program reads them, else None."""
+    cone widths at the hits (m) where a program reads them, else None; ``light_path``: the programs read the
+    rays' kind and depths (their state, with the length from the last scattering vertex)."""
     prim = hits.prim
     hit = np.flatnonzero(prim >= 0)
     if len(hit) == 0:
@@ -71,6 +76,8 @@ def hit_values(prepared, params, paths, live, hits, footprint=None):
     si = geometry.surface_interaction(prepared.accel, sub, d, prepared.material_idx, prepared.corner_normals)
     if footprint is not None:
         si.footprint = footprint[slots]
+    if light_path:
+        si.ray_state = ray_state.at_hits(ray_state_of(paths, slots), paths.mis_t[slots] + hits.t[slots])
     values = shading.shader_values(prepared, si) or {}
     rows = np.ascontiguousarray(params[si.material])
     for name, value in values.items():

@@ -23,11 +23,13 @@ from . import sampler as ks
 from .jit import kernel, step
 
 # the integrator's sample-dimension layout (integrators/path.py)
+from ..nodes.context import (RAY_DIFFUSE, RAY_GLOSSY, RAY_REFLECT, RAY_SINGULAR, RAY_TRANSMIT,
+                             RAY_TRANSPARENT)
 from ..integrators.path import (DIM_BOUNCE, DIMS_PER_BOUNCE, DIM_BSDF, DIM_RR, DIM_LIGHT_SELECT, DIM_LIGHT_POINT,
                                 DIM_LOBE, DIM_SPLIT_BASE)
 
 _FAR = 3.0e38
-TRANSPARENT = 4     # principled.TRANSPARENT
+DIFFUSE_LOBE, TRANSPARENT, SHEEN_LOBE = 0, 4, 6     # principled.DIFFUSE, TRANSPARENT, SHEEN
 
 
 @step
@@ -299,11 +301,33 @@ def _scatter(cfg, mt, rec, cur, i, nxt, j, keys, dim, depth, p, offset, ng, t_hi
     nxt.pixel_key[j], nxt.index[j], nxt.path_key[j] = pk, idx, path_key
     nxt.width[j] = cur.width[i] + cur.spread[i] * np.float64(t_hit)     # the ray cone at this vertex (path._surface)
     nxt.spread[j] = cur.spread[i]
+    _next_ray_state(cur, i, nxt, j, lobe, is_delta, wi, ng)
     o = kg.spawn_origin(p, offset, ng, wi)
     nxt.o[j, 0], nxt.o[j, 1], nxt.o[j, 2] = o
     nxt.d[j, 0], nxt.d[j, 1], nxt.d[j, 2] = np.float32(wi[0]), np.float32(wi[1]), np.float32(wi[2])
     nxt.t_max[j] = np.float32(_FAR)
     return True
+
+
+@step
+def _next_ray_state(cur, i, nxt, j, lobe, is_delta, wi, ng):
+    """The ray state of the ray leaving vertex i (ray_state.scattered): a transparent crossing keeps the flags and
+    adds TRANSPARENT; any other scattering sets REFLECT or TRANSMIT by wi's side and DIFFUSE, GLOSSY or
+    GLOSSY | SINGULAR, and counts a bounce of its kind."""
+    transparent = lobe == TRANSPARENT
+    reflect = vec3.dot(wi, ng) > 0.0
+    diffuse = lobe == DIFFUSE_LOBE or lobe == SHEEN_LOBE
+    if transparent:
+        nxt.ray_flags[j] = cur.ray_flags[i] | RAY_TRANSPARENT
+    else:
+        kind = RAY_DIFFUSE if diffuse else (RAY_GLOSSY | RAY_SINGULAR if is_delta else RAY_GLOSSY)
+        nxt.ray_flags[j] = (RAY_REFLECT if reflect else RAY_TRANSMIT) | kind
+    scatter = 0 if transparent else 1
+    nxt.ray_bounce[j] = cur.ray_bounce[i] + scatter
+    nxt.ray_diffuse[j] = cur.ray_diffuse[i] + (1 if scatter and reflect and diffuse else 0)
+    nxt.ray_glossy[j] = cur.ray_glossy[i] + (1 if scatter and reflect and not diffuse else 0)
+    nxt.ray_transmission[j] = cur.ray_transmission[i] + (1 if scatter and not reflect else 0)
+    nxt.ray_transparent[j] = cur.ray_transparent[i] + (0 if scatter else 1)
 
 
 @kernel

@@ -78,6 +78,25 @@ def _textured_scene():
     return scene
 
 
+def _light_path_scene():
+    """The textured scene whose floor reads the Light Path node: its albedo darkens with Ray Depth and on glossy
+    rays, and the metal sphere's alpha holes open only to shadow rays (the state through transparent shadows)."""
+    from engine_core.nodes import apply, compile_program, const
+    from engine_core.nodes.expr import add, mul, sub
+    scene = _textured_scene()
+    depth = apply("input.light_path", width=1, output="Ray Depth")
+    glossy = apply("input.light_path", width=1, output="Is Glossy Ray")
+    shadow = apply("input.light_path", width=1, output="Is Shadow Ray")
+    length = apply("input.light_path", width=1, output="Ray Length")
+    dim = sub(const(1.0, 1), mul(add(mul(depth, const(0.15, 1)), mul(glossy, const(0.3, 1))), const(1.0, 1)))
+    floor = compile_program({"albedo": mul(const([0.8, 0.7, 0.5], 3), dim),
+                             "specular_tint": mul(const(0.2, 3), mul(length, const(0.1, 1)))})
+    metal = compile_program({"metal_f0": const([0.9, 0.6, 0.3], 3), "transparent": mul(const(0.8, 3), shadow)})
+    scene.materials.specular_tint[0] = 0.5
+    scene.materials.programs = [floor, None, None, metal]
+    return scene
+
+
 def _pose(position):
     m = np.eye(4)
     m[:3, 3] = position
@@ -91,6 +110,7 @@ SCENES = {
     "veach": (veach_scene, dict(eye=(0.0, -4.0, 2.5), target=(0, 0.4, 0.6), half_width=0.45)),
     "glass_metal_lights": (_glass_and_metal_scene, dict(eye=(0, -4, 1.5), target=(0, 0, 0.5), half_width=0.5)),
     "textured": (_textured_scene, dict(eye=(0, -4, 1.5), target=(0, 0, 0.5), half_width=0.5)),
+    "light_path": (_light_path_scene, dict(eye=(0, -4, 1.5), target=(0, 0, 0.5), half_width=0.5)),
 }
 
 
