@@ -132,6 +132,7 @@ def run_job(manifest, job_dir, out_dir, client, splits, retries=2, progress=None
     from engine_core import farm
     task = task or farm.render_split
     out_dir = pathlib.Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
     frames = sorted(int(f) for f in manifest["frames"])
     plans = {f: farm.split_plan(manifest["frames"][str(f)]["samples"], splits) for f in frames}
     total = sum(len(p) for p in plans.values())
