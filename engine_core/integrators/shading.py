@@ -95,6 +95,9 @@ def prepare_bsdf(scene, si):
     if len(bend):                           # bent here, so that prepare (ng=None) keeps every row's normal
         ns = ns.copy()
         ns[bend] = principled.valid_reflection_normal(ns[bend], si.ng[bend], wo[bend])
+        if nc is not None:                  # the coat's own normal too, as prepare(ng=...) bends it
+            nc = nc.copy()
+            nc[bend] = principled.valid_reflection_normal(nc[bend], si.ng[bend], wo[bend])
     beyond = lambert & ~(dot(wo, ns) > 0.0)
     if beyond.any():
         wo = np.where(beyond[:, None], ns, wo)

@@ -19,22 +19,21 @@ The record (bsdf_record.REC_SIZE float64) holds the frame, the lobes' weights, p
 
 A shader program's per-hit values (textures, kernels/programs.py) reach ``setup_row`` as rows of the material table's
 layout, a normal map as its ``ns`` with the interpolated normal as ``interp`` (the bump shadowing term of the diffuse
-lobe: SMOOTH, BUMP_CORRECTION). Not covered (the integrator hands such scenes to the NumPy core): the Coat Normal
-(BSDFRecord.nc).
+lobe: SMOOTH, BUMP_CORRECTION), a Coat Normal as its ``nc`` (the coat lobe in its own frame: NC).
 """
 import math
 
 from .bsdf_dielectric import glass_eval, glass_sample
 from .bsdf_layers import setup, setup_row
-from .bsdf_microfacet import (ALPHA_DELTA, INV_PI, about, cosine_hemisphere, fresnel_dielectric, ndot,
+from .bsdf_microfacet import (ALPHA_DELTA, INV_PI, about, cosine_hemisphere, fresnel_dielectric, into, ndot,
                               reflection_pdf, reflection_sample, reflection_shape, schlick, sheen_pdf, sheen_sample,
                               sheen_shape)
 from .bsdf_record import (BUMP_CORRECTION, COAT, COAT_ALPHA, COAT_ETA, COAT_SCALE, COAT_W, DIFFUSE, DIFFUSE_W, FLIP,
                           GLASS, GLASS_ALPHA, GLASS_ETA, GLASS_SCALE, GLASS_W, METAL, METAL_ALPHA, METAL_F0,
-                          METAL_F90, METAL_SCALE, N, ND, P, REC_SIZE, SHEEN, SHEEN_A, SHEEN_B, SHEEN_W, SMOOTH, SPEC,
-                          SPECULAR, SPEC_ALPHA, SPEC_ETA, SPEC_SCALE, TRANSPARENT, TRANSPARENT_W, WO, MaterialTable,
-                          diffuse_only, get3, is_active, luminance, mapped, pack_materials, split, to_local,
-                          to_world)
+                          METAL_F90, METAL_SCALE, N, NC, ND, P, REC_SIZE, SHEEN, SHEEN_A, SHEEN_B, SHEEN_W, SMOOTH,
+                          SPEC, SPECULAR, SPEC_ALPHA, SPEC_ETA, SPEC_SCALE, TRANSPARENT, TRANSPARENT_W, WO,
+                          MaterialTable, coat_split, diffuse_only, get3, is_active, luminance, mapped,
+                          pack_materials, split, to_local, to_world)
 from .jit import kernel
 from .vec3 import add, mul, normalize, scale
 
@@ -124,11 +123,15 @@ def _eval_local(rec, wo, wi):
     for j in (SPECULAR, METAL, COAT):
         if is_active(rec, j):
             alpha = _reflection_alpha(rec, j)
+            wo_j, wi_j = wo, wi
+            if j == COAT and coat_split(rec):         # the coat's own normal: its shape in its frame
+                nc = get3(rec, NC)
+                wo_j, wi_j = into(nc, wo), into(nc, wi)
             wm = normalize((wo[0] + wi[0], wo[1] + wi[1], wo[2] + wi[2]))    # |wm| as np.linalg.norm sums it
             c = min(max(ndot(wo, wm), 0.0), 1.0)
-            f = add(f, scale(_reflection_F(rec, j, c), reflection_shape(alpha, wo, wi)))
+            f = add(f, scale(_reflection_F(rec, j, c), reflection_shape(alpha, wo_j, wi_j)))
             if rec[P + j] > 0.0:
-                pdf += rec[P + j] * reflection_pdf(alpha, wo, wi)
+                pdf += rec[P + j] * reflection_pdf(alpha, wo_j, wi_j)
     if is_active(rec, SHEEN):
         a, b = rec[SHEEN_A], rec[SHEEN_B]
         f = add(f, scale(get3(rec, SHEEN_W), sheen_shape(a, b, wo, wi)))
@@ -193,8 +196,12 @@ def _sample_lobe(rec, j, wo, u_re, u0, u1):
         w_g, wt, pdf_j, delta = glass_sample(rec[GLASS_ALPHA], rec[GLASS_ETA], (wo[0], wo[1], wo[2] * flip), u_re,
                                              u0, u1)
         return (w_g[0], w_g[1], w_g[2] * flip), delta, not delta and pdf_j <= 0.0, scale(get3(rec, GLASS_W), wt)
-    wi, wt, pdf_j, delta = reflection_sample(_reflection_alpha(rec, j), wo, u0, u1)
-    lobe_weight = scale(_reflection_F(rec, j, min(max(wo[2], 0.0), 1.0)), wt)
+    coat_frame = j == COAT and coat_split(rec)
+    wo_j = into(get3(rec, NC), wo) if coat_frame else wo
+    wi, wt, pdf_j, delta = reflection_sample(_reflection_alpha(rec, j), wo_j, u0, u1)
+    lobe_weight = scale(_reflection_F(rec, j, min(max(wo_j[2], 0.0), 1.0)), wt)
+    if coat_frame:
+        wi = about(get3(rec, NC), wi)
     return wi, delta, not delta and pdf_j <= 0.0, lobe_weight
 
 

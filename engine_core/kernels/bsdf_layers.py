@@ -23,9 +23,9 @@ from .bsdf_record import (ACTIVE, BUMP_CORRECTION, COAT, COAT_ALPHA, COAT_ETA, C
                           M_COAT_ALPHA, M_COAT_ETA, M_COAT_MS, M_COAT_TINT, M_GLASS_ALPHA, M_GLASS_ETA, M_GLASS_MS,
                           M_GLASS_TINT, M_LAMBERTIAN, M_METAL_ALPHA, M_METAL_F0, M_METAL_F90, M_METAL_MS, M_SHEEN,
                           M_SHEEN_LAYER, M_SHEEN_ROUGHNESS, M_SPEC_ALPHA, M_SPEC_ETA, M_SPEC_MS, M_SPEC_TINT,
-                          M_TRANSPARENT, N, ND, P, S, SHEEN, SHEEN_A, SHEEN_B, SHEEN_W, SMOOTH, SPEC, SPECULAR,
-                          SPEC_ALPHA, SPEC_ETA, SPEC_SCALE, T, TRANSPARENT, TRANSPARENT_W, WO, get3, is_active,
-                          luminance, put3, row3, to_local)
+                          M_TRANSPARENT, N, NC, ND, P, S, SHEEN, SHEEN_A, SHEEN_B, SHEEN_W, SMOOTH, SPEC, SPECULAR,
+                          SPEC_ALPHA, SPEC_ETA, SPEC_SCALE, T, TRANSPARENT, TRANSPARENT_W, WO, coat_split, get3,
+                          is_active, luminance, put3, row3, to_local)
 from .bsdf_tables import dielectric_albedo, fresnel_avg, glass_albedo, multiscatter_scale, sheen_lookup
 from .jit import kernel
 from .vec3 import add, length, max3, mul, scale, sub
@@ -139,22 +139,30 @@ def _probabilities(rec, cos_o, spec_albedo, coat_albedo):
 def setup(mt, m, ns, ng, wo, front, smooth_shading, rec):
     """Fill ``rec`` (REC_SIZE float64) with one row of shading.prepare_bsdf for material row m (int), world ns, ng
     (on wo's side), wo, ``front`` (wo on the winding's side), ``smooth_shading`` (the mesh has corner normals)."""
-    setup_row(mt.params, m, ns, ns, ng, wo, front, smooth_shading, rec)
+    setup_row(mt.params, m, ns, ns, NO_NORMAL, ng, wo, front, smooth_shading, rec)
+
+
+NO_NORMAL = (0.0, 0.0, 0.0)     # setup_row's ``nc`` when the coat has no normal of its own
 
 
 @kernel
-def setup_row(params, m, ns, interp, ng, wo, front, smooth_shading, rec):
+def setup_row(params, m, ns, interp, nc, ng, wo, front, smooth_shading, rec):
     """``setup`` from row m of ``params`` (MaterialTable.params, or a shader program's per-hit rows of the same
     columns, kernels/programs.py). ``interp`` is the interpolated normal before a normal map: where the map moved
     ns off it, the diffuse lobe gets the bump shadowing term (principled.prepare's ``smooth``); a mapped normal is
-    shaded as a smooth one (``smooth_shading`` True, shading.prepare_bsdf)."""
+    shaded as a smooth one (``smooth_shading`` True, shading.prepare_bsdf). ``nc`` is the coat lobe's own normal
+    (Coat Normal; NO_NORMAL: none), made valid for reflection as ns is; the coat's layer is then seen at wo's
+    cosine about it."""
     unbent = ns
+    has_nc = nc[0] != 0.0 or nc[1] != 0.0 or nc[2] != 0.0
     if smooth_shading:
         if params[m, M_LAMBERTIAN] != 0.0:
             if not ndot(wo, ns) > 0.0:
                 wo = ns
         else:
             ns = valid_reflection_normal(ns, ng, wo)
+            if has_nc:
+                nc = valid_reflection_normal(nc, ng, wo)
     s, t = orthonormal_basis(ns)
     put3(rec, S, s)
     put3(rec, T, t)
@@ -169,6 +177,9 @@ def setup_row(params, m, ns, interp, ng, wo, front, smooth_shading, rec):
     put3(rec, ND, nd)
     put3(rec, SMOOTH, (0.0, 0.0, 0.0))
     rec[BUMP_CORRECTION] = 0.0
+    put3(rec, NC, (0.0, 0.0, 1.0))
+    if has_nc and rec[ACTIVE + COAT] != 0.0 and (nc[0] != ns[0] or nc[1] != ns[1] or nc[2] != ns[2]):
+        put3(rec, NC, to_local(rec, nc))
     if rec[ACTIVE + DIFFUSE] != 0.0 and (interp[0] != unbent[0] or interp[1] != unbent[1] or interp[2] != unbent[2]):
         put3(rec, SMOOTH, to_local(rec, interp))
         rec[BUMP_CORRECTION] = params[m, M_BUMP_CORRECTION]
@@ -198,6 +209,7 @@ def setup_row(params, m, ns, interp, ng, wo, front, smooth_shading, rec):
     rec[SHEEN_A] = 1.0
     # the layers: sheen, specular, metal, glass and coat energies seen from wo, then the lobe probabilities p_j
     cos_o = min(max(rec[WO + 2], 0.0), 1.0)
+    cos_coat = min(max(ndot(get3(rec, WO), get3(rec, NC)), 0.0), 1.0) if coat_split(rec) else cos_o
     spec_albedo = coat_albedo = (0.0, 0.0, 0.0)
     sheen_below = 1.0
     if is_active(rec, SHEEN):
@@ -220,12 +232,12 @@ def setup_row(params, m, ns, interp, ng, wo, front, smooth_shading, rec):
         put3(rec, GLASS_W, scale(get3(rec, GLASS_W), g))
     if is_active(rec, COAT):
         coat = get3(rec, COAT_W)
-        coat_albedo, ms = dielectric_layer(cos_o, coat, rec[COAT_ALPHA], rec[COAT_ETA], params[m, M_COAT_MS])
+        coat_albedo, ms = dielectric_layer(cos_coat, coat, rec[COAT_ALPHA], rec[COAT_ETA], params[m, M_COAT_MS])
         put3(rec, COAT_SCALE, ms)
         ct = row3(params, m, M_COAT_TINT)
         tint = (ct[0] / coat[0] if coat[0] > 0.0 else 1.0, ct[1] / coat[1] if coat[1] > 0.0 else 1.0,
                 ct[2] / coat[2] if coat[2] > 0.0 else 1.0)
-        below = scale(coat_transmittance(cos_o, coat, tint, rec[COAT_ETA]), below_layer(coat_albedo))
+        below = scale(coat_transmittance(cos_coat, coat, tint, rec[COAT_ETA]), below_layer(coat_albedo))
         _scale_below(rec, below, False)
         spec_albedo = mul(spec_albedo, below)
     if is_active(rec, SHEEN):

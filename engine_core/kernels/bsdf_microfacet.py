@@ -63,6 +63,13 @@ def about(n, w):
 
 
 @kernel
+def into(n, w):
+    """The inverse of ``about``: w in the frame about the unit n, n as z (principled._into)."""
+    s, t = orthonormal_basis(n)
+    return ndot(w, s), ndot(w, t), ndot(w, n)
+
+
+@kernel
 def _r(a, w):
     """r(w) = sqrt(w_z² + a² sin²θ)."""
     s2 = w[0] * w[0] + w[1] * w[1]

@@ -29,7 +29,8 @@ ND = 63                                                     # local diffuse norm
 ACTIVE = 66                                                 # 7 flags: the lobe kinds the scene keeps
 SMOOTH, BUMP_CORRECTION = 73, 76   # local interpolated normal where a normal map moved the diffuse lobe's (else 0, 0,
                                    # 0) and the material's Bump Map Correction: the bump shadowing term
-REC_SIZE = 77
+NC = 77                            # local normal of the coat lobe (Coat Normal), exactly (0, 0, 1) unless its own
+REC_SIZE = 80
 
 # MaterialTable.params columns: one row per material, scene.Materials' fields (flags 0.0 / 1.0: multiscatter,
 # sheen_layer, lambertian = shading.lambertian_materials), the 7 lobe kinds the scene keeps (the same in every row)
@@ -122,6 +123,12 @@ def split(rec):
 def mapped(rec):
     """A normal map moved the diffuse lobe's normal off the interpolated one here: the bump shadowing term applies."""
     return rec[SMOOTH] != 0.0 or rec[SMOOTH + 1] != 0.0 or rec[SMOOTH + 2] != 0.0
+
+
+@kernel
+def coat_split(rec):
+    """The coat lobe has its own normal (a Coat Normal input) at this row."""
+    return rec[NC + 2] != 1.0
 
 
 @kernel

@@ -11,14 +11,14 @@ become ``HitValues``:
               columns), read by bsdf.setup_row as the material table's rows are
     normal    (K, 3) the program's unit world-space shading normal (a normal or bump map), where it sets one: the
               hit is then shaded as a smooth-shaded one, with the bump shadowing term on its diffuse lobe
+    coat_normal  (K, 3) the program's Coat Normal (unit, world), where it sets one: the coat lobe's own frame
     emission  (K, 3) the program's emitted radiance Le (W sr⁻¹ m⁻²), where it sets one
 
 The surface point, normals and barycentrics come from geometry.surface_interaction on the same Embree answers the
 compiled stage reads, so a program sees what it sees in the NumPy core and the two backends shade the same values.
 Paths carry what some programs read: ray cones (the Bump node) and the ray state (the Light Path node), kept by the
-compiled stages as integrators/ray_state.py keeps them. Not covered here (unsupported(): the scene renders on the
-NumPy core): programs that set the Coat Normal; textured emitters that the light table samples by their programs'
-values (kernels/lights.unsupported) do too.
+compiled stages as integrators/ray_state.py keeps them. Not covered here: textured emitters that the light table
+samples by their programs' values (kernels/lights.unsupported: the scene renders on the NumPy core).
 """
 from collections import namedtuple
 
@@ -28,17 +28,19 @@ from .. import geometry
 from ..integrators import ray_state, shading
 from .bsdf_record import COLUMNS, N_PARAMS
 
-HitValues = namedtuple("HitValues", "active slot params normal has_normal emission has_emission")
+HitValues = namedtuple("HitValues", "active slot params normal has_normal coat_normal has_coat_normal emission "
+                                     "has_emission")
 
-# the program outputs these stages take: the material table's columns, a shading normal and the emission
+# the program outputs these stages take: the material table's columns, the shading and coat normals, the emission
 FIELDS = {name: (col, width) for name, col, width in COLUMNS}
-TAKEN = frozenset(FIELDS) | {"normal", "emission"}
+TAKEN = frozenset(FIELDS) | {"normal", "coat_normal", "emission"}
 
 
 def none():
     """The HitValues of a bounce without textured hits (every hit reads its material's row)."""
     return HitValues(active=False, slot=np.zeros(0, np.int64), params=np.zeros((1, N_PARAMS)),
-                     normal=np.zeros((1, 3)), has_normal=False, emission=np.zeros((1, 3)), has_emission=False)
+                     normal=np.zeros((1, 3)), has_normal=False, coat_normal=np.zeros((1, 3)), has_coat_normal=False,
+                     emission=np.zeros((1, 3)), has_emission=False)
 
 
 def unsupported(prepared):
@@ -88,7 +90,10 @@ def hit_values(prepared, params, paths, live, hits, footprint=None, light_path=F
     slot[slots] = np.arange(len(slots))
     has_normal = "normal" in values
     normal = np.ascontiguousarray(values["normal"], np.float64) if has_normal else np.zeros((1, 3))
+    has_coat_normal = "coat_normal" in values
+    coat_normal = np.ascontiguousarray(values["coat_normal"], np.float64) if has_coat_normal else np.zeros((1, 3))
     has_emission = "emission" in values
     emission = np.ascontiguousarray(values["emission"], np.float64) if has_emission else np.zeros((1, 3))
-    return HitValues(active=True, slot=slot, params=rows, normal=normal, has_normal=has_normal, emission=emission,
+    return HitValues(active=True, slot=slot, params=rows, normal=normal, has_normal=has_normal,
+                     coat_normal=coat_normal, has_coat_normal=has_coat_normal, emission=emission,
                      has_emission=has_emission)

@@ -248,10 +248,12 @@ def shade(cfg, geo, mt, la, cur, n_live, hit_prim, hit_t, hit_u, hit_v, hv, out,
             continue
         if k < 0:
             bsdf.setup(mt, m, ns, ng, wo, front, geo.smooth, rec)
-        elif hv.has_normal:                                   # a normal map: shaded as smooth, bump shadowing
-            bsdf.setup_row(hv.params, k, vec3.row(hv.normal, k), ns, ng, wo, front, True, rec)
         else:
-            bsdf.setup_row(hv.params, k, ns, ns, ng, wo, front, geo.smooth, rec)
+            nc = vec3.row(hv.coat_normal, k) if hv.has_coat_normal else (0.0, 0.0, 0.0)
+            if hv.has_normal:                                 # a normal map: shaded as smooth, bump shadowing
+                bsdf.setup_row(hv.params, k, vec3.row(hv.normal, k), ns, nc, ng, wo, front, True, rec)
+            else:
+                bsdf.setup_row(hv.params, k, ns, ns, nc, ng, wo, front, geo.smooth, rec)
         if depth == 0 and out.first_hit:
             _record_first_hit(cfg, geo, out, rec, row, m, prim, geo.tri_idx[prim], p, hit_u[i], hit_v[i], Le)
         dim = DIM_BOUNCE + DIMS_PER_BOUNCE * depth

@@ -56,8 +56,8 @@ def _glass_and_metal_scene():
 def _textured_scene():
     """The glass-and-metal scene with shader programs (kernels/programs.py): the floor's albedo a checker of the
     world position and its normal bumped by a finer checker's height (the Bump node's step is the ray footprint),
-    the metal sphere's roughness and colour a gradient across it and its alpha a checker: holes that shadow rays
-    see through (transparent shadows)."""
+    the metal sphere's roughness and colour a gradient across it, its alpha a checker (holes that shadow rays see
+    through: transparent shadows) and its coat on the bumped normal (a Coat Normal)."""
     from engine_core.nodes import apply, compile_program, const
     from engine_core.nodes.expr import add, mul
     scene = _glass_and_metal_scene()
@@ -72,8 +72,9 @@ def _textured_scene():
     holes = apply("tex.checker", position, const(0.0, 3), const(0.7, 3), np.float64(6.0), width=3, output="color")
     metal = compile_program({"metal_alpha": add(mul(fac, const(0.4, 1)), const(0.02, 1)),
                              "metal_f0": add(mul(fac, const([0.1, 0.5, 0.8], 3)), const([0.8, 0.3, 0.1], 3)),
-                             "transparent": holes})
+                             "transparent": holes, "coat_normal": normal})
     scene.materials.transparent[3] = 0.7          # the row's own value: the lobe is kept (principled.active_lobes)
+    scene.materials.coat[3], scene.materials.coat_tint[3], scene.materials.coat_alpha[3] = 0.6, 0.6, 0.05
     scene.materials.programs = [floor, None, None, metal]
     return scene
 

@@ -54,12 +54,13 @@ def _run_rows(mt, material, ns, ng, wo, front, smooth, u, wi_eval, wi_np, out3, 
 
 
 @loop
-def _run_hit_rows(mt, params, mapped_ns, ns, ng, wo, front, u, wi_eval, wi_np, out3, out1, flags):
+def _run_hit_rows(mt, params, mapped_ns, ns, nc, ng, wo, front, u, wi_eval, wi_np, out3, out1, flags):
     """Every contract function over per-hit parameter rows (a shader program's, kernels/programs.py) on a normal
-    map's normals ``mapped_ns`` over the interpolated ``ns``."""
+    map's normals ``mapped_ns`` over the interpolated ``ns``, with the coat's own normals ``nc``."""
     rec = np.empty(bsdf.REC_SIZE)
     for i in range(len(params)):
-        bsdf.setup_row(params, i, row(mapped_ns, i), row(ns, i), row(ng, i), row(wo, i), front[i], True, rec)
+        bsdf.setup_row(params, i, row(mapped_ns, i), row(ns, i), row(nc, i), row(ng, i), row(wo, i), front[i], True,
+                       rec)
         _contract(mt, rec, i, u, wi_eval, wi_np, out3, out1, flags)
 
 
@@ -172,8 +173,11 @@ def _case(active, smooth, seed, n=3000, textured=False):
         mats.bump_correction = rng.integers(0, 3, len(mats.albedo)).astype(float)
         tilt = _unit(ns + 0.4 * rng.normal(size=(n, 3)) * (rng.uniform(size=(n, 1)) < 0.8))
         tilt *= np.where(np.sum(tilt * ng, 1) < 0, -1.0, 1.0)[:, None]
+        coat_tilt = _unit(ns + 0.3 * rng.normal(size=(n, 3)) * (rng.uniform(size=(n, 1)) < 0.7))
+        coat_tilt *= np.where(np.sum(coat_tilt * ng, 1) < 0, -1.0, 1.0)[:, None]
         hits.values = {"albedo": rng.uniform(0, 1, (n, 3)), "metal_alpha": rng.choice(ALPHAS, n),
-                       "glass_eta": rng.choice(ETAS, n), "sheen": rng.uniform(0, 1, (n, 3)), "normal": tilt}
+                       "glass_eta": rng.choice(ETAS, n), "sheen": rng.uniform(0, 1, (n, 3)), "normal": tilt,
+                       "coat_normal": coat_tilt}
     rec = shading.prepare_bsdf(scene, hits)
     wi, weight, pdf, delta = principled.sample(rec, None if active == (0,) else u[:, 0], u[:, 1:])
     want = dict(wi=wi, weight=weight, pdf=pdf, delta=delta, lobe=rec.sampled_lobe)
@@ -182,6 +186,7 @@ def _case(active, smooth, seed, n=3000, textured=False):
     want["colors"] = principled.lobe_colors(rec)
     want.update(eta=principled.eta_scale(rec, wi), rough=rec.has_rough, n=rec.n, side=rec.side_normal)
     want["mapped"] = 0.0 if rec.smooth is None else float(np.mean(np.any(rec.smooth != 0.0, axis=1)))
+    want["coat_split"] = 0.0 if rec.nc is None else float(np.mean(rec.nc[:, 2] != 1.0))
 
     mt = bsdf.pack_materials(mats, active, scene.lambertian)
     out3, out1, flags = np.zeros((n, 9, 3)), np.zeros((n, 4)), np.zeros((n, 4), np.int64)
@@ -194,8 +199,8 @@ def _case(active, smooth, seed, n=3000, textured=False):
         for name, col, width in COLUMNS:
             if name in hits.values:
                 params[:, col:col + width] = hits.values[name].reshape(n, width)
-        _run_hit_rows(mt, params, hits.values["normal"], ns, ng, wo, front, u_compiled, wi_eval, wi, out3, out1,
-                      flags)
+        _run_hit_rows(mt, params, hits.values["normal"], ns, hits.values["coat_normal"], ng, wo, front, u_compiled,
+                      wi_eval, wi, out3, out1, flags)
     else:
         _run_rows(mt, material, ns, ng, wo, front, smooth, u_compiled, wi_eval, wi, out3, out1, flags)
     got = dict(wi=out3[:, 0], weight=out3[:, 1], f_e=out3[:, 2], f_s=out3[:, 3], colors=out3[:, 4:7].transpose(1, 0, 2),
@@ -224,9 +229,12 @@ def test_rows_agree(active, smooth):
 
 @pytest.mark.parametrize("active", ACTIVE_SETS, ids=["all", "diffuse", "dsmg", "no-sheen", "dcs"])
 def test_textured_rows_agree(active):
-    """The same on per-hit values and normal-mapped rows (the bump shadowing term of the diffuse lobe)."""
+    """The same on per-hit values, normal-mapped rows (the bump shadowing term of the diffuse lobe) and coat
+    normals (the coat lobe in its own frame)."""
     want, got, _ = _case(active, True, seed=5 + len(active), textured=True)
     assert want["mapped"] > 0.7           # the bump shadowing term is in play on most rows
+    if 5 in active:
+        assert want["coat_split"] > 0.6   # and the coat's own frame
     _agree(active, "mapped", want, got)
 
 
