@@ -147,6 +147,7 @@ class Accel:
             self._scene = self._build = None
         if self._scene is None and len(self.tri_idx):
             self._scene, self._build = _embree_scene(padded, self.prim_corners)
+        self.handle = _scene_handle(self._scene)   # the RTCScene, for compiled single-ray queries (kernels/embree)
         # while Embree builds (it releases the GIL), the per-primitive arrays the estimator reads
         self.vertices = _take_rows(rebased, self.prim_corners)  # (T', 3, 3) float32, rebased
         if every:
@@ -197,6 +198,14 @@ class Accel:
         r = self._scene.run(o, d, dists=far, query="OCCLUDED")
         self._count(n, start)
         return (r != -1) if ok is None else (r != -1) & ok
+
+    def count_traced(self, hit_rays, shadow_rays, queries):
+        """Count rays traced outside intersect and occluded (compiled single-ray queries, kernels/embree.py): the
+        time inside Embree is not measured there."""
+        with self._lock:
+            self.rays += hit_rays + shadow_rays
+            self.hit_queries += queries
+            self.hit_rays += hit_rays
 
     def _finite_rays(self, o, d):
         """Contiguous float32 rays with every non-finite one replaced by a harmless ray (it never reaches Embree);
@@ -261,6 +270,13 @@ def _embree():
             lib = None
         _embree_lib.append(lib)
     return _embree_lib[0]
+
+
+def _scene_handle(scene):
+    """The RTCScene inside an embreex EmbreeScene (the layout checked as _embree checks it), or None."""
+    if scene is None or rtcs.EmbreeScene.__basicsize__ != 40:
+        return None
+    return ctypes.c_void_p.from_address(id(scene) + _HANDLE_OFFSET).value or None
 
 
 class _Build(threading.Thread):

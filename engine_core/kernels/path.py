@@ -6,9 +6,14 @@ the next rows' camera rays (path regeneration, as wavefront renderers do), so th
 wave's last paths. A path's radiance depends only on its keys, never on the slot it ran in or on what shared its
 bounce, so the image is the NumPy core's estimator, bit for bit the same whatever the capacity or thread count.
 
-Per bounce: intersect (Embree, GIL released) -> shade (compiled, nogil) -> occluded (Embree) -> shadows
-(compiled) -> refill (NumPy camera rays for the next rows). A stop request (time limit, cancel) ends the refills;
-the paths in flight finish, and ``started`` tells the caller which rows were traced.
+Per bounce, one compiled call where it can: ``stages.bounce`` traces each live path's ray with Embree's single-ray
+query (kernels/embree.py), shades the hit, traces its shadow rays and spawns its next ray, the GIL released
+throughout. Scenes with shader programs or transparent shadows (which run NumPy code between the queries), or an
+embreex whose scene handle cannot be read, take the array route instead: intersect (embreex) -> shader programs
+at the textured hits (programs.py) -> shade (compiled) -> occluded or the transmittance through transparent layers
+-> shadows (compiled). Then the free slots are refilled with the next rows' camera rays. A stop request (time
+limit, cancel) ends the refills; the paths in flight finish, and ``started`` tells the caller which rows were
+traced.
 """
 from collections import namedtuple
 
@@ -21,10 +26,11 @@ from ..integrators.path import check_estimator
 from ..integrators.shadows import transmittance
 from ..integrators.passes import AOV_CHANNELS, Accumulator
 from ..vec import finite_rows
-from . import bsdf, lights, programs, stages
+from . import bsdf, embree, lights, programs, stages
 from . import camera as kcamera
 
 WARM = False          # set once warm() has compiled (or loaded) every kernel in this process
+FUSED = True          # trace inside the compiled bounce where embree.py can (False: every bounce through embreex)
 
 Config = namedtuple("Config", "n_light strategy_light clamp_direct clamp_indirect transparent has_emitters hittable "
                               "max_bounces whitted use_nee stratified_dims lobe_choice rr_depth origin eye forward")
@@ -208,36 +214,63 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
     textured = bool(prepared.textured.any())
     no_values = programs.none()
     layered = principled.TRANSPARENT in prepared.active_lobes
-    no_occlusion, no_transmit = np.zeros(0, bool), np.zeros((0, 3))
+    # untextured scenes without transparent shadows trace their own rays inside the compiled bounce (embree.py)
+    handle = None if (textured or layered or not FUSED) else embree.scene_handle(accel)
+    if handle is not None:
+        accel.finish()
+        f32, u32, address = embree.scratch()
+    traced = [0, 0, 0]                                    # closest-hit rays, shadow rays, bounces (fused only)
     while live > 0 or (rows.next < n and not (stop is not None and stop())):
         if live == 0:                                     # every slot's camera ray was non-finite: refill
             live = rows.fill(cur, 0, min(capacity, n - rows.next))
             continue
-        hits = accel.intersect(cur.o[:live], cur.d[:live], cur.t_max[:live])
-        if textured:
-            footprint = (cur.width[:live] + cur.spread[:live] * hits.t.astype(np.float64)
-                         if prepared.uses_footprint else None)
-            hv = programs.hit_values(prepared, packed.materials.params, cur, live, hits, footprint,
-                                     prepared.uses_light_path)
+        if handle is not None:
+            n_next, n_hit, n_shadow = stages.bounce(cfg, packed.geometry, packed.materials, packed.lights, cur,
+                                                    live, no_values, handle, f32, u32, address, out, nxt, rec)
+            traced[0] += n_hit
+            traced[1] += n_shadow
+            traced[2] += 1
         else:
-            hv = no_values
-        n_next, n_shadow = stages.shade(cfg, packed.geometry, packed.materials, packed.lights, cur, live,
-                                        hits.prim, hits.t, hits.u, hits.v, hv, out, nxt, shadow, rec)
-        if n_shadow:
-            o, d, t_max = shadow.o[:n_shadow], shadow.d[:n_shadow], shadow.t_max[:n_shadow]
-            if layered:                       # through transparent layers: the NumPy core's own transmittance
-                stages.shadows(cfg, cur, shadow, n_shadow, no_occlusion,
-                               _transmittance(prepared, cur, shadow, o, d, t_max), out)
-            else:
-                stages.shadows(cfg, cur, shadow, n_shadow, accel.occluded(o, d, t_max), no_transmit, out)
+            n_next = _bounce_through_embreex(prepared, packed, cfg, cur, live, nxt, shadow, rec, out, textured,
+                                             layered, no_values)
         cur, nxt = nxt, cur
         live = n_next
         free = min(capacity - live, n - rows.next)
         if free > 0 and not (stop is not None and stop()):
             live += rows.fill(cur, live, free)
+    if handle is not None:
+        accel.count_traced(traced[0], traced[1], traced[2])
     started = np.zeros(n, bool)
     started[:rows.next] = True
     return acc, started, rows.inside
+
+
+_NO_OCCLUSION, _NO_TRANSMIT = np.zeros(0, bool), np.zeros((0, 3))
+
+
+def _bounce_through_embreex(prepared, packed, cfg, cur, live, nxt, shadow, rec, out, textured, layered, no_values):
+    """One bounce with the rays handed to embreex in arrays: the closest hits, the shader programs at the textured
+    ones (programs.py), the compiled ``shade``, the shadow rays (through transparent layers by the NumPy core's
+    transmittance), the compiled ``shadows``. Returns the paths alive."""
+    accel = prepared.accel
+    hits = accel.intersect(cur.o[:live], cur.d[:live], cur.t_max[:live])
+    if textured:
+        footprint = (cur.width[:live] + cur.spread[:live] * hits.t.astype(np.float64)
+                     if prepared.uses_footprint else None)
+        hv = programs.hit_values(prepared, packed.materials.params, cur, live, hits, footprint,
+                                 prepared.uses_light_path)
+    else:
+        hv = no_values
+    n_next, n_shadow = stages.shade(cfg, packed.geometry, packed.materials, packed.lights, cur, live,
+                                    hits.prim, hits.t, hits.u, hits.v, hv, out, nxt, shadow, rec)
+    if n_shadow:
+        o, d, t_max = shadow.o[:n_shadow], shadow.d[:n_shadow], shadow.t_max[:n_shadow]
+        if layered:                       # through transparent layers: the NumPy core's own transmittance
+            stages.shadows(cfg, cur, shadow, n_shadow, _NO_OCCLUSION,
+                           _transmittance(prepared, cur, shadow, o, d, t_max), out)
+        else:
+            stages.shadows(cfg, cur, shadow, n_shadow, accel.occluded(o, d, t_max), _NO_TRANSMIT, out)
+    return n_next
 
 
 def _transmittance(prepared, cur, shadow, o, d, t_max):

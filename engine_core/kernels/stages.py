@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from . import bsdf, lights, vec3
+from . import bsdf, embree, lights, vec3
 from . import geometry as kg
 from . import sampler as ks
 from .jit import kernel, step
@@ -178,40 +178,128 @@ def _record_first_hit(cfg, geo, out, rec, row, m, prim, tri, p, b1, b2, Le):
 
 
 @step
+def _light_sample(cfg, mt, la, rec, keys, base, p, offset, ng, n, side):
+    """One of next-event estimation's light samples at a vertex (path._one_light_sample before its visibility):
+    (valid, shadow-ray origin, direction (float32 3-tuples), t_max, casts a shadow, f |cos| Li w / pdf)."""
+    pk, idx, path_key = keys
+    u_select = ks.get1d(pk, idx, path_key, cfg.stratified_dims, base + DIM_LIGHT_SELECT)
+    u0, u1 = ks.get2d(pk, idx, path_key, cfg.stratified_dims, base + DIM_LIGHT_POINT)
+    wi, dist, target, Li, pdf, is_delta, source = lights.sample(la, p, u_select, u0, u1)
+    o = kg.spawn_origin(p, offset, ng, wi)
+    if not (consistent_side(wi, ng, side) and pdf > 0.0 and vec3.max3(Li) > 0.0):
+        return False, o, o, np.float32(0.0), False, (0.0, 0.0, 0.0)
+    f, pdf_bsdf = bsdf.evaluate(mt, rec, wi)
+    cos_x = abs(vec3.dot(n, wi))
+    w = light_weight(cfg, pdf, pdf_bsdf, is_delta)
+    if math.isfinite(target[0]):              # an emissive triangle: the segment to its offset point
+        seg = vec3.sub(target, (np.float64(o[0]), np.float64(o[1]), np.float64(o[2])))
+        seg_len = vec3.length(seg)
+        d = (seg[0] / seg_len, seg[1] / seg_len, seg[2] / seg_len) if seg_len > 0.0 else seg
+        t_max = min(seg_len, _FAR)
+    else:
+        d = wi
+        t_max = min(dist * (1.0 - 1e-6), _FAR)
+    d32 = (np.float32(d[0]), np.float32(d[1]), np.float32(d[2]))
+    return (True, o, d32, np.float32(t_max), lights.casts_shadow(la, source),
+            vec3.mul(vec3.scale(f, cos_x * w / pdf), Li))
+
+
+@step
+def _light_base(dim, j):
+    """The first sample dimension of light sample j at a vertex whose own dimensions start at ``dim``."""
+    return dim if j == 0 else DIM_SPLIT_BASE + DIMS_PER_BOUNCE * (dim * 64 + j)
+
+
+@step
 def _next_event(cfg, mt, la, rec, i, keys, dim, p, offset, ng, shadow, n_shadow):
     """Next-event estimation's light samples at vertex i (path.direct_light): each valid one becomes a shadow ray
     with its pending contribution f |cos| Li w / pdf; returns the new shadow-ray count."""
     n = bsdf.shading_normal(rec)
     side = bsdf.side_normal(rec)
-    pk, idx, path_key = keys
     for j in range(cfg.n_light):
-        base = dim if j == 0 else DIM_SPLIT_BASE + DIMS_PER_BOUNCE * (dim * 64 + j)
-        u_select = ks.get1d(pk, idx, path_key, cfg.stratified_dims, base + DIM_LIGHT_SELECT)
-        u0, u1 = ks.get2d(pk, idx, path_key, cfg.stratified_dims, base + DIM_LIGHT_POINT)
-        wi, dist, target, Li, pdf, is_delta, source = lights.sample(la, p, u_select, u0, u1)
-        if not (consistent_side(wi, ng, side) and pdf > 0.0 and vec3.max3(Li) > 0.0):
+        valid, o, d, t_max, casts, contrib = _light_sample(cfg, mt, la, rec, keys, _light_base(dim, j), p, offset,
+                                                           ng, n, side)
+        if not valid:
             continue
-        f, pdf_bsdf = bsdf.evaluate(mt, rec, wi)
-        cos_x = abs(vec3.dot(n, wi))
-        w = light_weight(cfg, pdf, pdf_bsdf, is_delta)
-        o = kg.spawn_origin(p, offset, ng, wi)
-        if math.isfinite(target[0]):              # an emissive triangle: the segment to its offset point
-            seg = vec3.sub(target, (np.float64(o[0]), np.float64(o[1]), np.float64(o[2])))
-            seg_len = vec3.length(seg)
-            d = (seg[0] / seg_len, seg[1] / seg_len, seg[2] / seg_len) if seg_len > 0.0 else seg
-            t_max = min(seg_len, _FAR)
-        else:
-            d = wi
-            t_max = min(dist * (1.0 - 1e-6), _FAR)
         k = n_shadow
         shadow.vertex[k] = i
-        shadow.casts[k] = lights.casts_shadow(la, source)
+        shadow.casts[k] = casts
         shadow.o[k, 0], shadow.o[k, 1], shadow.o[k, 2] = o
-        shadow.d[k, 0], shadow.d[k, 1], shadow.d[k, 2] = np.float32(d[0]), np.float32(d[1]), np.float32(d[2])
-        shadow.t_max[k] = np.float32(t_max)
-        vec3.store(shadow.contrib, k, vec3.mul(vec3.scale(f, cos_x * w / pdf), Li))
+        shadow.d[k, 0], shadow.d[k, 1], shadow.d[k, 2] = d
+        shadow.t_max[k] = t_max
+        vec3.store(shadow.contrib, k, contrib)
         n_shadow += 1
     return n_shadow
+
+
+@step
+def _next_event_traced(cfg, mt, la, rec, cur, i, keys, dim, p, offset, ng, scene, f32, u32, address, out):
+    """_next_event with each shadow ray traced at once (embree.occluded) and the estimate beta (1/M) sum_j
+    f |cos| Li V w / p added under term depth + 1, as ``shadows`` adds it; returns the shadow rays traced."""
+    n = bsdf.shading_normal(rec)
+    side = bsdf.side_normal(rec)
+    total = (0.0, 0.0, 0.0)
+    traced = 0
+    for j in range(cfg.n_light):
+        valid, o, d, t_max, casts, contrib = _light_sample(cfg, mt, la, rec, keys, _light_base(dim, j), p, offset,
+                                                           ng, n, side)
+        if not valid:
+            continue
+        traced += 1
+        if not (casts and embree.occluded(scene, f32, u32, address, o, d, t_max)):
+            total = vec3.add(total, contrib)
+    if traced:
+        m = np.float64(cfg.n_light)
+        direct = (total[0] / m, total[1] / m, total[2] / m)
+        add(out, cur.row[i], vec3.mul(vec3.row(cur.beta, i), direct), cur.depth[i] + 1, cfg)
+    return traced
+
+
+_NO_VALUES_3 = (0.0, 0.0, 0.0)
+
+
+@step
+def _ray_of(cur, i):
+    """The ray path i just traced, in float64 (the NaN firewall tests it before anything else)."""
+    o = (np.float64(cur.o[i, 0]), np.float64(cur.o[i, 1]), np.float64(cur.o[i, 2]))
+    d = (np.float64(cur.d[i, 0]), np.float64(cur.d[i, 1]), np.float64(cur.d[i, 2]))
+    return o, d
+
+
+@step
+def _vertex(cfg, geo, mt, la, hv, cur, i, o, d, prim, t, u, v, out, rec):
+    """Path i's vertex up to next-event estimation (the NumPy core's stages 'escaped' to 'surface' and the BSDF):
+    the lights crossed, the world escaped to, the hit's emission, the BSDF record in ``rec``, the first-hit passes.
+    Returns (shaded, p, offset, ng, dim, keys): shaded False where the path ends here."""
+    row = cur.row[i]
+    depth = cur.depth[i]
+    keys = (cur.pixel_key[i], cur.index[i], cur.path_key[i])
+    if cfg.hittable:
+        _crossed(cfg, la, out, cur, i, row, depth, o, d, np.float64(t) if prim >= 0 else np.inf)
+    if prim < 0:
+        _escaped(cfg, la, out, cur, i, row, depth, d)
+        return False, _NO_VALUES_3, _NO_VALUES_3, _NO_VALUES_3, 0, keys
+    wo = vec3.neg(d)
+    p, p_error, ng, ns, front = kg.surface(geo.vertices, geo.normals, geo.corner_normals, geo.smooth, prim, u, v,
+                                           wo)
+    m = geo.material_idx[geo.tri_idx[prim]]
+    k = hv.slot[i] if hv.active else -1           # the hit's row of shader-program values, or -1
+    Le = vec3.row(hv.emission, k) if k >= 0 and hv.has_emission else vec3.row(geo.emission, m)
+    if geo.emissive[m]:
+        _emission(cfg, la, out, cur, i, row, depth, Le, prim, t, ng, wo, u, v)
+    if depth == cfg.max_bounces + 1 or (cfg.whitted and cur.final[i]):
+        return False, p, p, ng, 0, keys
+    if k < 0:
+        bsdf.setup(mt, m, ns, ng, wo, front, geo.smooth, rec)
+    else:
+        nc = vec3.row(hv.coat_normal, k) if hv.has_coat_normal else (0.0, 0.0, 0.0)
+        if hv.has_normal:                                 # a normal map: shaded as smooth, bump shadowing
+            bsdf.setup_row(hv.params, k, vec3.row(hv.normal, k), ns, nc, ng, wo, front, True, rec)
+        else:
+            bsdf.setup_row(hv.params, k, ns, ns, nc, ng, wo, front, geo.smooth, rec)
+    if depth == 0 and out.first_hit:
+        _record_first_hit(cfg, geo, out, rec, row, m, prim, geo.tri_idx[prim], p, u, v, Le)
+    return True, p, kg.spawn_offset(p, p_error, ng), ng, DIM_BOUNCE + DIMS_PER_BOUNCE * depth, keys
 
 
 @kernel
@@ -223,47 +311,47 @@ def shade(cfg, geo, mt, la, cur, n_live, hit_prim, hit_t, hit_u, hit_v, hv, out,
     n_next = 0
     n_shadow = 0
     for i in range(n_live):
-        row = cur.row[i]
-        depth = cur.depth[i]
-        o = (np.float64(cur.o[i, 0]), np.float64(cur.o[i, 1]), np.float64(cur.o[i, 2]))
-        d = (np.float64(cur.d[i, 0]), np.float64(cur.d[i, 1]), np.float64(cur.d[i, 2]))
+        o, d = _ray_of(cur, i)
         if not (kg.is_finite3(o) and kg.is_finite3(d)):       # the NaN firewall on rays
-            out.L[row, 0] = np.nan
+            out.L[cur.row[i], 0] = np.nan
             continue
-        prim = hit_prim[i]
-        if cfg.hittable:
-            _crossed(cfg, la, out, cur, i, row, depth, o, d, np.float64(hit_t[i]) if prim >= 0 else np.inf)
-        if prim < 0:
-            _escaped(cfg, la, out, cur, i, row, depth, d)
+        shaded, p, offset, ng, dim, keys = _vertex(cfg, geo, mt, la, hv, cur, i, o, d, hit_prim[i], hit_t[i],
+                                                   hit_u[i], hit_v[i], out, rec)
+        if not shaded:
             continue
-        wo = vec3.neg(d)
-        p, p_error, ng, ns, front = kg.surface(geo.vertices, geo.normals, geo.corner_normals, geo.smooth, prim,
-                                               hit_u[i], hit_v[i], wo)
-        m = geo.material_idx[geo.tri_idx[prim]]
-        k = hv.slot[i] if hv.active else -1           # the hit's row of shader-program values, or -1
-        Le = vec3.row(hv.emission, k) if k >= 0 and hv.has_emission else vec3.row(geo.emission, m)
-        if geo.emissive[m]:
-            _emission(cfg, la, out, cur, i, row, depth, Le, prim, hit_t[i], ng, wo, hit_u[i], hit_v[i])
-        if depth == cfg.max_bounces + 1 or (cfg.whitted and cur.final[i]):
-            continue
-        if k < 0:
-            bsdf.setup(mt, m, ns, ng, wo, front, geo.smooth, rec)
-        else:
-            nc = vec3.row(hv.coat_normal, k) if hv.has_coat_normal else (0.0, 0.0, 0.0)
-            if hv.has_normal:                                 # a normal map: shaded as smooth, bump shadowing
-                bsdf.setup_row(hv.params, k, vec3.row(hv.normal, k), ns, nc, ng, wo, front, True, rec)
-            else:
-                bsdf.setup_row(hv.params, k, ns, ns, nc, ng, wo, front, geo.smooth, rec)
-        if depth == 0 and out.first_hit:
-            _record_first_hit(cfg, geo, out, rec, row, m, prim, geo.tri_idx[prim], p, hit_u[i], hit_v[i], Le)
-        dim = DIM_BOUNCE + DIMS_PER_BOUNCE * depth
-        keys = (cur.pixel_key[i], cur.index[i], cur.path_key[i])
-        offset = kg.spawn_offset(p, p_error, ng)
         if cfg.use_nee and bsdf.has_rough(rec):
             n_shadow = _next_event(cfg, mt, la, rec, i, keys, dim, p, offset, ng, shadow, n_shadow)
-        if _scatter(cfg, mt, rec, cur, i, nxt, n_next, keys, dim, depth, p, offset, ng, hit_t[i], out, row):
+        if _scatter(cfg, mt, rec, cur, i, nxt, n_next, keys, dim, cur.depth[i], p, offset, ng, hit_t[i], out,
+                    cur.row[i]):
             n_next += 1
     return n_next, n_shadow
+
+
+@kernel
+def bounce(cfg, geo, mt, la, cur, n_live, hv, scene, f32, u32, address, out, nxt, rec):
+    """``shade`` with the rays traced here, one at a time (kernels/embree.py): the closest hit of each live path,
+    then its vertex, its shadow rays traced and their estimates added at once, its next ray; the whole bounce
+    without Python or the GIL. Returns (paths alive, closest-hit rays traced, shadow rays traced)."""
+    n_next = 0
+    n_hit = 0
+    n_shadow = 0
+    for i in range(n_live):
+        o, d = _ray_of(cur, i)
+        if not (kg.is_finite3(o) and kg.is_finite3(d)):       # the NaN firewall on rays: never traced
+            out.L[cur.row[i], 0] = np.nan
+            continue
+        prim, t, u, v = embree.intersect(scene, f32, u32, address, (cur.o[i, 0], cur.o[i, 1], cur.o[i, 2]),
+                                         (cur.d[i, 0], cur.d[i, 1], cur.d[i, 2]), cur.t_max[i])
+        n_hit += 1
+        shaded, p, offset, ng, dim, keys = _vertex(cfg, geo, mt, la, hv, cur, i, o, d, prim, t, u, v, out, rec)
+        if not shaded:
+            continue
+        if cfg.use_nee and bsdf.has_rough(rec):
+            n_shadow += _next_event_traced(cfg, mt, la, rec, cur, i, keys, dim, p, offset, ng, scene, f32, u32,
+                                           address, out)
+        if _scatter(cfg, mt, rec, cur, i, nxt, n_next, keys, dim, cur.depth[i], p, offset, ng, t, out, cur.row[i]):
+            n_next += 1
+    return n_next, n_hit, n_shadow
 
 
 @step

@@ -1,6 +1,7 @@
 """A tiny scene that walks every compiled stage once, so that numba compiles (or loads from its cache) each kernel
 before a real render needs it: a smooth sphere (glossy and glass lobes) on a diffuse floor under an emissive
-triangle, a point light, a sun and a grey world, rendered at 8 x 8 pixels with next-event estimation."""
+triangle, a point light, a sun and a grey world, rendered at 8 x 8 pixels with next-event estimation: smooth and flat,
+through the fused bounce (rays traced in the kernels) and through the array route (programs, transparent shadows)."""
 import numpy as np
 
 from ..lights.light_set import LightSet, make_light
@@ -33,8 +34,13 @@ def render_tiny():
     m[:3, 3] = (0.0, -4.0, 1.5)
     m[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]
     camera = Camera(world_from_camera=m, frame=(-0.5, 0.5, -0.5, 0.5), width=8, height=8)
-    for smooth in (True, False):
-        scene = _scene()
-        if not smooth:
-            scene.normals = None
-        render(scene, camera, RenderSettings(samples=1, backend="COMPILED", threads=1, max_bounces=4))
+    from . import path
+    fused = path.FUSED
+    try:
+        for smooth, path.FUSED in ((True, fused), (False, fused), (True, False)):   # the last: the array route
+            scene = _scene()
+            if not smooth:
+                scene.normals = None
+            render(scene, camera, RenderSettings(samples=1, backend="COMPILED", threads=1, max_bounces=4))
+    finally:
+        path.FUSED = fused
