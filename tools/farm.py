@@ -213,6 +213,18 @@ def run_job(manifest, job_dir, out_dir, client, splits, retries=2, progress=None
     return done
 
 
+def warm_kernels():
+    """Compile the kernels once here (or load them: a no-op on a warm cache) before a LocalCluster starts: its
+    workers share this machine's kernel cache, and would otherwise each compile them at once (about 60 s)."""
+    if os.environ.get("KAJIYA_BACKEND", "AUTO").upper() == "NUMPY":
+        return
+    from engine_core import kernels
+    t0 = time.perf_counter()
+    reason = kernels.warm()
+    if reason is None and time.perf_counter() - t0 > 5.0:
+        say(f"compiled the kernels in {time.perf_counter() - t0:.0f} s (first run on this machine only)")
+
+
 def start_cluster(address=None, n_workers=None):
     """(client, cluster or None): a Client of the cluster at ``address``, or of a new LocalCluster here
     (processes, one single-threaded worker per core, listening on loopback only)."""
@@ -257,6 +269,8 @@ def main(argv=None):
     if subprocess.run(cmd).returncode != 0:
         return BAD_INPUT                # farm_blender said which frame and why
     manifest = json.loads((job_dir / "manifest.json").read_text())
+    if not args.scheduler:
+        warm_kernels()
     client, cluster = start_cluster(args.scheduler, args.workers)
     try:
         say(f"dashboard: {client.dashboard_link}")
