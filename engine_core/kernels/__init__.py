@@ -20,7 +20,8 @@ random numbers (tests/core/test_kernels_*.py).
     warmup.py     a tiny scene that compiles every kernel ahead of the first render
 
 Scenes the kernels do not model render on the NumPy core, and the render says which feature (path.unsupported):
-shader-node programs (textures, normal and bump maps), transparent shadows, textured emitters.
+shader programs setting outputs the compiled stages do not take. Shader programs, transparent shadows and textured
+emitters are covered by running the NumPy core's own code between the compiled stages (path.py's array route).
 
 Nothing here is imported until a render asks for the compiled backend (``load``): importing numba costs about half
 a second, and a Blender without a numba wheel for its Python or numpy must still render, with the NumPy core.

@@ -5,7 +5,8 @@ A vertex draws one source with probability proportional to power from the inclus
 [mesh group, Blender lights 0..K-1, world]; the solid-angle pdf of a light sample includes that selection
 probability (p_mesh, p_lights[k], p_world), so the estimator stays f |cos| Li V / pdf. Per kind:
 
-    lights_mesh.py    emissive triangles (constant emission): a triangle by power, a point by area
+    lights_mesh.py    emissive triangles: a triangle by power, a point by area (constant emission) or by the
+                      tabulated cells of a textured emitter, whose Li the wave loop evaluates in NumPy
     lights_point.py   point and spot (radius, soft falloff, spot blend), and the warps the lights share
     lights_area.py    square, rectangle, disk, ellipse, spread
     lights_sun.py     the sun (angle)
@@ -45,7 +46,10 @@ LightArrays = namedtuple("LightArrays", [
 ])
 MeshArrays = namedtuple("MeshArrays", [
     "tri",          # (E, 11) per emitter: CDF, accelerator primitive, corners (lights_mesh.CDF, PRIM, CORNERS)
-    "prim_data",    # (T', 7) per accelerator primitive: pdf_area, Le, normal (lights_mesh.PDF_AREA, LE, NORMAL)
+    "prim_data",    # (T', 8) per accelerator primitive: pdf_area, Le, normal, textured row (lights_mesh.PDF_AREA,
+                    # LE, NORMAL, CELL_ROW: -1 on constant emitters and non-emitters)
+    "cells",        # (E_t, G + 2 G^2) per textured emitter: marginal CDF, conditional CDFs, cell pmf (lights_mesh)
+    "grid",         # int G, cells per side of the warp's square (0: no textured emitter)
 ])
 WorldArrays = namedtuple("WorldArrays", [
     "image",        # (H, W, 3) radiance texels (strength applied), row 0 = top; (0, 0, 3) for a constant world
@@ -60,14 +64,6 @@ WorldArrays = namedtuple("WorldArrays", [
 
 def _f64(a):
     return np.ascontiguousarray(a, np.float64)
-
-
-def unsupported(table):
-    """One line saying what of ``table`` these kernels do not model, or None when they model all of it."""
-    cells = getattr(table.emitters, "textured", None)
-    if cells is not None:
-        return "textured emitters (shader programs on emissive triangles) are not compiled"
-    return None
 
 
 def pack_lights(table, accel):
@@ -102,21 +98,35 @@ def _light_matrix(lights, p_lights):
 
 
 def _mesh(em, accel):
-    """MeshArrays of an EmitterTable (constant emission) over ``accel``."""
+    """MeshArrays of an EmitterTable (constant and textured emitters) over ``accel``."""
     n_em = len(em.prim)
     tri = np.zeros((n_em, 11))
     if n_em:
         tri[:, lights_mesh.CDF], tri[:, lights_mesh.PRIM] = em.cdf, em.prim
         tri[:, lights_mesh.CORNERS:] = np.reshape(em.vertices, (n_em, 9))
     n_prim = len(em.pdf_area)
-    data = np.zeros((n_prim, 7))
+    data = np.zeros((n_prim, 8))
+    data[:, lights_mesh.CELL_ROW] = -1.0
     if n_prim:
         data[:, lights_mesh.PDF_AREA] = em.pdf_area
         if em.radiance is not None and len(em.radiance) == n_prim:
             data[:, lights_mesh.LE:lights_mesh.LE + 3] = em.radiance
         if len(accel.tri_idx) == n_prim:
             data[:, lights_mesh.NORMAL:lights_mesh.NORMAL + 3] = accel.normals
-    return MeshArrays(tri=tri, prim_data=data)
+    cells, grid = _cells(getattr(em, "textured", None), data)
+    return MeshArrays(tri=tri, prim_data=data, cells=cells, grid=grid)
+
+
+def _cells(tc, data):
+    """(cells (E_t, G + 2 G^2), G) of mesh_emitters.TexturedCells ``tc``, their rows written into ``data``'s
+    CELL_ROW column; ((0, 1) zeros, 0) without textured emitters."""
+    if tc is None or len(tc.pmf) == 0:
+        return np.zeros((0, 1)), 0
+    g, n = int(tc.grid), len(tc.pmf)
+    data[:, lights_mesh.CELL_ROW] = tc.row_of_prim
+    cells = np.concatenate([np.reshape(tc.marginal_cdf, (n, g)), np.reshape(tc.conditional_cdf, (n, g * g)),
+                            np.reshape(tc.pmf, (n, g * g))], axis=1)
+    return _f64(cells), g
 
 
 def _world(world):
@@ -196,15 +206,20 @@ def _select(cdf, u_select):
 
 @step
 def sample(la, p, u_select, u0, u1):
-    """One next-event light sample from p: (wi, dist, target, Li, pdf, is_delta, source) as LightTable.sample.
+    """One next-event light sample from p: (wi, dist, target, Li, pdf, is_delta, source, emitter) as
+    LightTable.sample.
 
     pdf per sr including the selection probability (0 when invalid, then Li = 0); dist inf toward the world and
-    suns; target the float32-rounded far end of the shadow ray off an emissive triangle, NaN for other sources."""
+    suns; target the float32-rounded far end of the shadow ray off an emissive triangle, NaN for other sources.
+    emitter = (accelerator primitive, b1, b2) of a point on a textured emitter, (-1, 0, 0) otherwise: its Li here
+    is 1, and the caller multiplies the sample's estimate by the program's Le at the point (LightTable's
+    emitter_radiance there, seen from -wi)."""
     source, u = _select(la.cdf, u_select)
     target = (np.nan, np.nan, np.nan)
     is_delta = False
+    emitter = (-1, 0.0, 0.0)
     if source == GROUP_MESH:
-        wi, dist, target, Li, pdf = lights_mesh.sample(la.mesh, p, u, u0, u1)
+        wi, dist, target, Li, pdf, emitter = lights_mesh.sample(la.mesh, p, u, u0, u1)
         pdf = la.p_mesh * pdf
     elif source == GROUP_WORLD:
         wi, Li, pdf = lights_world.sample(la.world, u0, u1)
@@ -214,15 +229,15 @@ def sample(la, p, u_select, u0, u1):
         pdf = pdf * la.light[source, lay.P_LIGHT]
     if not (np.isfinite(pdf) and pdf > 0.0):
         pdf, Li = 0.0, (0.0, 0.0, 0.0)
-    return wi, dist, target, Li, pdf, is_delta, source
+    return wi, dist, target, Li, pdf, is_delta, source, emitter
 
 
 @step
 def emitter_pdf(la, prim, dist2, n_y, wi, b1, b2):
     """Light-strategy pdf (per sr) of a BSDF ray that hit emissive accelerator primitive prim at squared distance
-    dist2 (n_y its wo-facing normal): p_mesh pdf_area r^2 / |cos theta_y|. b1, b2 (the hit's barycentrics) only
-    matter for textured emitters, which these kernels do not model."""
-    return la.p_mesh * lights_mesh.pdf_at(la.mesh, prim, dist2, n_y, wi)
+    dist2 (n_y its wo-facing normal): p_mesh pdf_area r^2 / |cos theta_y|. b1, b2 (the hit's barycentrics, float32)
+    find a textured emitter's cell (mesh_emitters.pdf_area_at)."""
+    return la.p_mesh * lights_mesh.pdf_at(la.mesh, prim, dist2, n_y, wi, b1, b2)
 
 
 @step

@@ -8,10 +8,11 @@ bounce, so the image is the NumPy core's estimator, bit for bit the same whateve
 
 Per bounce, one compiled call where it can: ``stages.bounce`` traces each live path's ray with Embree's single-ray
 query (kernels/embree.py), shades the hit, traces its shadow rays and spawns its next ray, the GIL released
-throughout. Scenes with shader programs or transparent shadows (which run NumPy code between the queries), or an
-embreex whose scene handle cannot be read, take the array route instead: intersect (embreex) -> shader programs
-at the textured hits (programs.py) -> shade (compiled) -> occluded or the transmittance through transparent layers
--> shadows (compiled). Then the free slots are refilled with the next rows' camera rays. A stop request (time
+throughout. Scenes with shader programs, transparent shadows or textured emitters (which run NumPy code between
+the queries), or an embreex whose scene handle cannot be read, take the array route instead: intersect (embreex)
+-> shader programs at the textured hits (programs.py) -> shade (compiled) -> the textured emitters' Li at their
+light points (NumPy, multiplied into the pending contributions) -> occluded or the transmittance through
+transparent layers -> shadows (compiled). Then the free slots are refilled with the next rows' camera rays. A stop request (time
 limit, cancel) ends the refills; the paths in flight finish, and ``started`` tells the caller which rows were
 traced.
 """
@@ -39,7 +40,7 @@ Geometry = namedtuple("Geometry", "vertices normals corner_normals smooth tri_id
 Paths = namedtuple("Paths", "row depth o d t_max beta pdf_prev delta_prev final mis_t eta_scale "
                             "pixel_key index path_key width spread ray_flags ray_bounce ray_diffuse ray_glossy "
                             "ray_transmission ray_transparent")
-Shadows = namedtuple("Shadows", "vertex casts o d t_max contrib")
+Shadows = namedtuple("Shadows", "vertex casts o d t_max contrib emitter_prim emitter_at")
 Outputs = namedtuple("Outputs", "L terms alpha environment emission_aov first first_cols first_hit")
 Packed = namedtuple("Packed", "geometry materials lights")
 RAY_FIELDS = ("flags",) + ray_state.COUNTERS      # a path's ray state (the Light Path node), Paths.ray_<name>
@@ -47,13 +48,7 @@ RAY_FIELDS = ("flags",) + ray_state.COUNTERS      # a path's ray state (the Ligh
 
 def unsupported(prepared, settings):
     """What a scene or render asks for that the compiled stages do not model, as one line, or None."""
-    reason = programs.unsupported(prepared)
-    if reason:
-        return reason
-    reason = lights.unsupported(prepared.lights)
-    if reason:
-        return reason
-    return None
+    return programs.unsupported(prepared) or None
 
 
 def pack(prepared):
@@ -106,8 +101,12 @@ def _paths(n):
 
 
 def _shadows(n):
+    """The shadow rays of a bounce: the vertex each belongs to, whether it is traced (casts), the ray, its pending
+    contribution f |cos| Li w / pdf (n, 3), and for a light point on a textured emitter (whose Li is not in it yet)
+    emitter_prim (n,) its accelerator primitive (-1: none) and emitter_at (n, 5) its b1, b2 and wi."""
     return Shadows(vertex=np.zeros(n, np.int64), casts=np.zeros(n, bool), o=np.zeros((n, 3), np.float32),
-                   d=np.zeros((n, 3), np.float32), t_max=np.zeros(n, np.float32), contrib=np.zeros((n, 3)))
+                   d=np.zeros((n, 3), np.float32), t_max=np.zeros(n, np.float32), contrib=np.zeros((n, 3)),
+                   emitter_prim=np.full(n, -1, np.int64), emitter_at=np.zeros((n, 5)))
 
 
 def _outputs(acc, n):
@@ -214,8 +213,10 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
     textured = bool(prepared.textured.any())
     no_values = programs.none()
     layered = principled.TRANSPARENT in prepared.active_lobes
-    # untextured scenes without transparent shadows trace their own rays inside the compiled bounce (embree.py)
-    handle = None if (textured or layered or not FUSED) else embree.scene_handle(accel)
+    emitters = packed.lights.mesh.grid > 0            # textured emitters, whose Li NumPy evaluates between stages
+    # untextured scenes without transparent shadows or textured emitters trace their own rays inside the compiled
+    # bounce (embree.py)
+    handle = None if (textured or layered or emitters or not FUSED) else embree.scene_handle(accel)
     if handle is not None:
         accel.finish()
         f32, u32, address = embree.scratch()
@@ -232,7 +233,7 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
             traced[2] += 1
         else:
             n_next = _bounce_through_embreex(prepared, packed, cfg, cur, live, nxt, shadow, rec, out, textured,
-                                             layered, no_values)
+                                             layered, no_values, emitters)
         cur, nxt = nxt, cur
         live = n_next
         free = min(capacity - live, n - rows.next)
@@ -248,9 +249,11 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
 _NO_OCCLUSION, _NO_TRANSMIT = np.zeros(0, bool), np.zeros((0, 3))
 
 
-def _bounce_through_embreex(prepared, packed, cfg, cur, live, nxt, shadow, rec, out, textured, layered, no_values):
+def _bounce_through_embreex(prepared, packed, cfg, cur, live, nxt, shadow, rec, out, textured, layered, no_values,
+                            emitters=False):
     """One bounce with the rays handed to embreex in arrays: the closest hits, the shader programs at the textured
-    ones (programs.py), the compiled ``shade``, the shadow rays (through transparent layers by the NumPy core's
+    ones (programs.py), the compiled ``shade``, the textured emitters' Li at their light points (``emitters``: the
+    scene has textured emitters), the shadow rays (through transparent layers by the NumPy core's
     transmittance), the compiled ``shadows``. Returns the paths alive."""
     accel = prepared.accel
     hits = accel.intersect(cur.o[:live], cur.d[:live], cur.t_max[:live])
@@ -264,6 +267,8 @@ def _bounce_through_embreex(prepared, packed, cfg, cur, live, nxt, shadow, rec, 
     n_next, n_shadow = stages.shade(cfg, packed.geometry, packed.materials, packed.lights, cur, live,
                                     hits.prim, hits.t, hits.u, hits.v, hv, out, nxt, shadow, rec)
     if n_shadow:
+        if emitters:
+            _apply_emitter_radiance(prepared.lights, shadow, n_shadow)
         o, d, t_max = shadow.o[:n_shadow], shadow.d[:n_shadow], shadow.t_max[:n_shadow]
         if layered:                       # through transparent layers: the NumPy core's own transmittance
             stages.shadows(cfg, cur, shadow, n_shadow, _NO_OCCLUSION,
@@ -271,6 +276,21 @@ def _bounce_through_embreex(prepared, packed, cfg, cur, live, nxt, shadow, rec, 
         else:
             stages.shadows(cfg, cur, shadow, n_shadow, accel.occluded(o, d, t_max), _NO_TRANSMIT, out)
     return n_next
+
+
+def _apply_emitter_radiance(table, shadow, n):
+    """Multiply the pending contributions of the shadow rays toward textured emitters by Li, the program's Le at
+    the light point (LightTable.emitter_radiance: the NumPy core's own evaluation, each material's program run once
+    over its points, seen from -wi). ``shade`` left f |cos| w / pdf there (Li = 1), so the product is the NumPy
+    core's (f |cos| w / pdf) Li in the same order, bit for bit; V multiplies afterwards in ``shadows`` as there.
+    Points where Li = 0 (which the NumPy core does not trace) contribute 0 here."""
+    tex = np.flatnonzero(shadow.emitter_prim[:n] >= 0)
+    if len(tex) == 0:
+        return
+    at = shadow.emitter_at[tex]
+    b1, b2 = at[:, 0].astype(np.float32), at[:, 1].astype(np.float32)     # as mesh_emitters.sample returns them
+    Li = table.emitter_radiance(shadow.emitter_prim[tex], b1, b2, -at[:, 2:5])
+    shadow.contrib[tex] = shadow.contrib[tex] * Li
 
 
 def _transmittance(prepared, cur, shadow, o, d, t_max):

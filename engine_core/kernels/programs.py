@@ -17,8 +17,9 @@ become ``HitValues``:
 The surface point, normals and barycentrics come from geometry.surface_interaction on the same Embree answers the
 compiled stage reads, so a program sees what it sees in the NumPy core and the two backends shade the same values.
 Paths carry what some programs read: ray cones (the Bump node) and the ray state (the Light Path node), kept by the
-compiled stages as integrators/ray_state.py keeps them. Not covered here: textured emitters that the light table
-samples by their programs' values (kernels/lights.unsupported: the scene renders on the NumPy core).
+compiled stages as integrators/ray_state.py keeps them. Textured emitters' light points (the light table draws
+them by their programs' tabulated values, kernels/lights_mesh.py) get their radiance from the same NumPy programs,
+run by the wave loop between ``shade`` and ``shadows`` (kernels/path.py, LightTable.emitter_radiance).
 """
 from collections import namedtuple
 

@@ -7,7 +7,8 @@ The same estimator as integrators/path.py, vertex by vertex (its docstring state
                estimation's light points and shadow rays (pending their visibility), omega_{i+1} from the BSDF,
                beta *= f |cos| / p, Russian roulette; the surviving paths are written compacted, with their next rays
     shadows    after the occlusion query: the light strategy's estimate f |cos| Li V w / p of each vertex, added
-               to its path's radiance under Neumann term depth + 1
+               to its path's radiance under Neumann term depth + 1 (a textured emitter's Li applied to the pending
+               contribution in between, by the wave loop: kernels/path.py)
 
 Each path carries its own depth (path regeneration mixes depths in one wave), so the sample dimensions and the
 bounce limit are per row. Contributions are added to L in the NumPy core's order (crossed lights, world, suns,
@@ -180,14 +181,16 @@ def _record_first_hit(cfg, geo, out, rec, row, m, prim, tri, p, b1, b2, Le):
 @step
 def _light_sample(cfg, mt, la, rec, keys, base, p, offset, ng, n, side):
     """One of next-event estimation's light samples at a vertex (path._one_light_sample before its visibility):
-    (valid, shadow-ray origin, direction (float32 3-tuples), t_max, casts a shadow, f |cos| Li w / pdf)."""
+    (valid, shadow-ray origin, direction (float32 3-tuples), t_max, casts a shadow, f |cos| Li w / pdf, emitter,
+    wi). On a textured emitter (emitter = (primitive, b1, b2), lights.sample) Li is 1 here: the estimate waits
+    for the program's Le at that point, seen from -wi (kernels/path.py)."""
     pk, idx, path_key = keys
     u_select = ks.get1d(pk, idx, path_key, cfg.stratified_dims, base + DIM_LIGHT_SELECT)
     u0, u1 = ks.get2d(pk, idx, path_key, cfg.stratified_dims, base + DIM_LIGHT_POINT)
-    wi, dist, target, Li, pdf, is_delta, source = lights.sample(la, p, u_select, u0, u1)
+    wi, dist, target, Li, pdf, is_delta, source, emitter = lights.sample(la, p, u_select, u0, u1)
     o = kg.spawn_origin(p, offset, ng, wi)
     if not (consistent_side(wi, ng, side) and pdf > 0.0 and vec3.max3(Li) > 0.0):
-        return False, o, o, np.float32(0.0), False, (0.0, 0.0, 0.0)
+        return False, o, o, np.float32(0.0), False, (0.0, 0.0, 0.0), emitter, wi
     f, pdf_bsdf = bsdf.evaluate(mt, rec, wi)
     cos_x = abs(vec3.dot(n, wi))
     w = light_weight(cfg, pdf, pdf_bsdf, is_delta)
@@ -201,7 +204,7 @@ def _light_sample(cfg, mt, la, rec, keys, base, p, offset, ng, n, side):
         t_max = min(dist * (1.0 - 1e-6), _FAR)
     d32 = (np.float32(d[0]), np.float32(d[1]), np.float32(d[2]))
     return (True, o, d32, np.float32(t_max), lights.casts_shadow(la, source),
-            vec3.mul(vec3.scale(f, cos_x * w / pdf), Li))
+            vec3.mul(vec3.scale(f, cos_x * w / pdf), Li), emitter, wi)
 
 
 @step
@@ -213,15 +216,20 @@ def _light_base(dim, j):
 @step
 def _next_event(cfg, mt, la, rec, i, keys, dim, p, offset, ng, shadow, n_shadow):
     """Next-event estimation's light samples at vertex i (path.direct_light): each valid one becomes a shadow ray
-    with its pending contribution f |cos| Li w / pdf; returns the new shadow-ray count."""
+    with its pending contribution f |cos| Li w / pdf (on a textured emitter f |cos| w / pdf, and the point in
+    shadow.emitter_prim / emitter_at for the wave loop to apply Li); returns the new shadow-ray count."""
     n = bsdf.shading_normal(rec)
     side = bsdf.side_normal(rec)
     for j in range(cfg.n_light):
-        valid, o, d, t_max, casts, contrib = _light_sample(cfg, mt, la, rec, keys, _light_base(dim, j), p, offset,
-                                                           ng, n, side)
+        valid, o, d, t_max, casts, contrib, emitter, wi = _light_sample(cfg, mt, la, rec, keys, _light_base(dim, j),
+                                                                        p, offset, ng, n, side)
         if not valid:
             continue
         k = n_shadow
+        shadow.emitter_prim[k] = emitter[0]
+        if emitter[0] >= 0:
+            shadow.emitter_at[k, 0], shadow.emitter_at[k, 1] = emitter[1], emitter[2]
+            shadow.emitter_at[k, 2], shadow.emitter_at[k, 3], shadow.emitter_at[k, 4] = wi
         shadow.vertex[k] = i
         shadow.casts[k] = casts
         shadow.o[k, 0], shadow.o[k, 1], shadow.o[k, 2] = o
@@ -235,14 +243,15 @@ def _next_event(cfg, mt, la, rec, i, keys, dim, p, offset, ng, shadow, n_shadow)
 @step
 def _next_event_traced(cfg, mt, la, rec, cur, i, keys, dim, p, offset, ng, scene, f32, u32, address, out):
     """_next_event with each shadow ray traced at once (embree.occluded) and the estimate beta (1/M) sum_j
-    f |cos| Li V w / p added under term depth + 1, as ``shadows`` adds it; returns the shadow rays traced."""
+    f |cos| Li V w / p added under term depth + 1, as ``shadows`` adds it; returns the shadow rays traced. Not for
+    scenes with textured emitters, whose Li only NumPy evaluates (kernels/path.trace takes the array route)."""
     n = bsdf.shading_normal(rec)
     side = bsdf.side_normal(rec)
     total = (0.0, 0.0, 0.0)
     traced = 0
     for j in range(cfg.n_light):
-        valid, o, d, t_max, casts, contrib = _light_sample(cfg, mt, la, rec, keys, _light_base(dim, j), p, offset,
-                                                           ng, n, side)
+        valid, o, d, t_max, casts, contrib, _, _ = _light_sample(cfg, mt, la, rec, keys, _light_base(dim, j), p,
+                                                                 offset, ng, n, side)
         if not valid:
             continue
         traced += 1

@@ -4,6 +4,7 @@
     table.escaped(d)                          -> Escaped       the BSDF strategy's rays that leave the scene
     table.crossed(o, d, t_surface, camera)    -> Crossed       ... that pass through a Blender light on the way
     table.emitter_pdf(prim, dist2, n_y, wi, b1, b2)            ... that hit an emissive triangle: its light pdf
+    table.emitter_radiance(prim, b1, b2, wo)                   Le at drawn emitter points (textured: the program's)
     table.hittable, table.empty
 
 A path vertex draws one light source with probability proportional to its power: the emissive triangles as one
@@ -84,6 +85,11 @@ class LightTable:
         if light.any():
             casts[light] = self.lights.cast_shadow[source[light]]
         return casts
+
+    def emitter_radiance(self, prim, b1, b2, wo):
+        """Li (N, 3) at emitter points drawn by ``sample``: accelerator primitives ``prim`` at barycentrics b1, b2
+        (float32), seen from wo = -wi (_emitter_radiance; the compiled backend's light points on textured emitters)."""
+        return _emitter_radiance(self.emitters, prim, b1, b2, wo)
 
     def emitter_pdf(self, prim, dist2, n_y, wi, b1=None, b2=None):
         """Light-strategy pdf (N,) of BSDF rays that hit emissive triangles ``prim`` (_pdf_emitter_hit)."""
