@@ -98,6 +98,27 @@ def _light_path_scene():
     return scene
 
 
+def _textured_emitter_scene():
+    """A checker-emission panel (a shader program feeds Emission: 10 and 0.1 W sr^-1 m^-2, test_textured_emitters)
+    facing down over a diffuse floor, a rough metal sphere that reflects it (the BSDF strategy's hits on its cells,
+    MIS-weighted) and a small constant emitter beside it, under a dim world: its light points are drawn from the
+    panel's cells in the kernels and lit by the program in NumPy (kernels/path.py)."""
+    from test_textured_emitters import _checker_program
+    floor = np.array([[-3, -3, 0], [3, -3, 0], [3, 3, 0], [-3, 3, 0]], np.float64)
+    panel = np.array([[-0.6, -0.6, 1.6], [0.6, -0.6, 1.6], [0.6, 0.6, 1.6], [-0.6, 0.6, 1.6]], np.float64)
+    lamp = panel * [0.15, 0.15, 1.0] + [1.2, 0.0, -0.2]
+    sphere, ts = uv_sphere(0.45, (0.3, 0.2, 0.45), 24, 12)
+    positions = np.concatenate([floor, panel, lamp, sphere])
+    triangles = np.concatenate([[[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6], [8, 10, 9], [8, 11, 10]], ts + 12])
+    material_idx = np.concatenate([[0, 0, 1, 1, 2, 2], np.full(len(ts), 3)])
+    mats = Materials(albedo=[[0.7, 0.6, 0.5], [0, 0, 0], [0, 0, 0], [0, 0, 0]],
+                     emission=[[0, 0, 0], [0, 0, 0], [2, 2, 2], [0, 0, 0]],
+                     metal_f0=[[0, 0, 0], [0, 0, 0], [0, 0, 0], [0.9, 0.8, 0.6]],
+                     metal_f90=[[0, 0, 0], [0, 0, 0], [0, 0, 0], [1, 1, 1]], metal_alpha=[0.25, 0.25, 0.25, 0.2],
+                     programs=[None, _checker_program(), None, None])
+    return Scene(positions, triangles, material_idx, mats, world_radiance=[0.02, 0.02, 0.03])
+
+
 def _pose(position):
     m = np.eye(4)
     m[:3, 3] = position
@@ -112,6 +133,7 @@ SCENES = {
     "glass_metal_lights": (_glass_and_metal_scene, dict(eye=(0, -4, 1.5), target=(0, 0, 0.5), half_width=0.5)),
     "textured": (_textured_scene, dict(eye=(0, -4, 1.5), target=(0, 0, 0.5), half_width=0.5)),
     "light_path": (_light_path_scene, dict(eye=(0, -4, 1.5), target=(0, 0, 0.5), half_width=0.5)),
+    "textured_emitter": (_textured_emitter_scene, dict(eye=(0, -4, 1.0), target=(0, 0, 0.8), half_width=0.6)),
 }
 
 
@@ -139,6 +161,18 @@ def test_same_seed_same_image(name, estimator):
     numpy_film, _ = _render(name, "NUMPY", estimator=estimator)
     compiled_film, _ = _render(name, "COMPILED", estimator=estimator)
     _same_numbers(compiled_film, numpy_film, f"{name} {estimator}")
+
+
+def test_textured_emitter_radiance_negative_control(monkeypatch):
+    """The compiled backend with its textured emitters' light points left at Li = 1 (the program's Le never
+    applied, kernels/path.py) must not pass as the same image (measured: 54 % of pixels agree, the mean 33 % low)."""
+    from engine_core.lights import selection
+    monkeypatch.setattr(selection.LightTable, "emitter_radiance",
+                        lambda self, prim, b1, b2, wo: np.ones((len(prim), 3)))
+    numpy_film, _ = _render("textured_emitter", "NUMPY")
+    compiled_film, _ = _render("textured_emitter", "COMPILED")
+    with pytest.raises(AssertionError):
+        _same_numbers(compiled_film, numpy_film, "Li = 1")
 
 
 ALL_AOVS = ("Depth", "Position", "Normal", "UV", "Object Index", "Material Index", "Emission", "Environment",

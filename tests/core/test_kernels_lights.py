@@ -1,6 +1,7 @@
 """The compiled light table (engine_core/kernels/lights*.py) against the NumPy one (lights/selection.py) on the same
-inputs and uniform numbers, row by row, for every light kind; and a chi-square of the compiled sampling against its
-own pdf (an area light, a rotated world image) with negative controls."""
+inputs and uniform numbers, row by row, for every light kind and for textured emitters' cells; and a chi-square of
+the compiled sampling against its own pdf (an area light, a rotated world image, a textured emitter's cells) with
+negative controls."""
 import numpy as np
 import pytest
 
@@ -23,13 +24,14 @@ ATOL_WI = 1e-9       # unit directions
 # --- row loops (one compiled signature each) ---------------------------------------------------------------------
 
 @loop
-def _sample_rows(la, p, u, wi, dist, target, Li, pdf, delta, source):
+def _sample_rows(la, p, u, wi, dist, target, Li, pdf, delta, source, emitter, bary):
     for i in range(p.shape[0]):
-        w, t, y, L, q, dl, s = KL.sample(la, vec3.row(p, i), u[i, 0], u[i, 1], u[i, 2])
+        w, t, y, L, q, dl, s, e = KL.sample(la, vec3.row(p, i), u[i, 0], u[i, 1], u[i, 2])
         vec3.store(wi, i, w)
         vec3.store(target, i, y)
         vec3.store(Li, i, L)
         dist[i], pdf[i], delta[i], source[i] = t, q, dl, s
+        emitter[i], bary[i, 0], bary[i, 1] = e
 
 
 @loop
@@ -67,9 +69,9 @@ def _crossed_pdf_rows(la, k, o, d, out):
 
 
 @loop
-def _emitter_pdf_rows(la, prim, dist2, n_y, wi, out):
+def _emitter_pdf_rows(la, prim, dist2, n_y, wi, b1, b2, out):
     for i in range(prim.shape[0]):
-        out[i] = KL.emitter_pdf(la, prim[i], dist2[i], vec3.row(n_y, i), vec3.row(wi, i), 0.0, 0.0)
+        out[i] = KL.emitter_pdf(la, prim[i], dist2[i], vec3.row(n_y, i), vec3.row(wi, i), b1[i], b2[i])
 
 
 @loop
@@ -81,9 +83,19 @@ def _casts_rows(la, source, out):
 def compiled_sample(la, p, u):
     n = len(p)
     out = (np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n), np.zeros(n, bool),
-           np.zeros(n, np.int64))
+           np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros((n, 2)))
     _sample_rows(la, np.ascontiguousarray(p, np.float64), np.ascontiguousarray(u, np.float64), *out)
-    return dict(zip(("wi", "dist", "target", "Li", "pdf", "is_delta", "source"), out))
+    return dict(zip(("wi", "dist", "target", "Li", "pdf", "is_delta", "source", "emitter", "bary"), out))
+
+
+def compiled_emitter_pdf(la, prim, dist2, n_y, wi, b1=None, b2=None):
+    out = np.zeros(len(prim))
+    zero = np.zeros(len(prim), np.float32)
+    _emitter_pdf_rows(la, np.ascontiguousarray(prim, np.int64), np.ascontiguousarray(dist2, np.float64),
+                      np.ascontiguousarray(n_y, np.float64), np.ascontiguousarray(wi, np.float64),
+                      zero if b1 is None else np.ascontiguousarray(b1, np.float32),
+                      zero if b2 is None else np.ascontiguousarray(b2, np.float32), out)
+    return out
 
 
 def compiled_pdf(la, k, o, d):
@@ -179,7 +191,6 @@ def build_scenes():
     for name, world in worlds.items():
         lights = LightSet.empty() if name == "image" else _lights()
         table = selection.build(no_em if name == "black" else em, lights, world, scene_radius=3.0)
-        assert KL.unsupported(table) is None
         out.append((name, accel, table, KL.pack_lights(table, accel)))
     return out
 
@@ -260,6 +271,7 @@ def test_sample_matches_numpy(scenes):
         _close(got["Li"], ref.Li, RTOL, name + " Li", atol=1e-300)
         _close(got["dist"], ref.dist, RTOL, name + " dist", atol=1e-12)
         _close(got["target"], ref.target, 2.0 ** -23, name + " target")      # float32-rounded: one ulp
+        assert np.all(got["emitter"] == -1), name                           # no textured emitter here
         for source in np.unique(ref.source):                                # every source was drawn, some lit
             assert (ref.pdf[ref.source == source] > 0).any() or source == KL.GROUP_WORLD, (name, source)
 
@@ -355,8 +367,7 @@ def test_emitter_pdf_and_casts_shadow_match_numpy(scenes):
         dist2 = np.einsum("ij,ij->i", to_y, to_y)
         wi = to_y / np.sqrt(dist2)[:, None]
         n_y = accel.normals[prim] * np.where(np.einsum("ij,ij->i", accel.normals[prim], -wi) < 0, -1.0, 1.0)[:, None]
-        out = np.zeros(len(prim))
-        _emitter_pdf_rows(la, prim, dist2, np.ascontiguousarray(n_y), wi, out)
+        out = compiled_emitter_pdf(la, prim, dist2, n_y, wi)
         ref = table.emitter_pdf(prim, dist2, n_y, wi)
         _close(out, ref, RTOL, name + " emitter pdf")
         assert (out > 0).any() == table.has_emitters, name
@@ -366,11 +377,134 @@ def test_emitter_pdf_and_casts_shadow_match_numpy(scenes):
         assert np.array_equal(casts, table.casts_shadow(source)), name
 
 
-def test_unsupported_names_textured_emitters():
-    accel, em = _emitters()
-    em.textured = object()                               # any TexturedCells: its Li needs the shader programs
-    table = selection.build(em, LightSet.empty(), world_light.build_world([0, 0, 0]), scene_radius=1.0)
-    assert "textured" in KL.unsupported(table)
+# --- textured emitters (mesh_emitters.TexturedCells) ----------------------------------------------------------------
+
+def _textured(constant_light=True, lights=None, world=None):
+    """(accel, LightTable, LightArrays) of test_textured_emitters' checker square over a floor (plus a small constant
+    emitter): a mesh-only table unless lights or a world are given."""
+    from test_textured_emitters import _checker_program, _scene
+    scene = _scene(_checker_program(), constant_light=constant_light)
+    accel = Accel(scene.positions, scene.triangles, origin=np.zeros(3))
+    em = mesh_emitters.build(accel, scene.material_idx, scene.materials.emission, scene)
+    accel.finish()
+    assert em.textured is not None
+    table = selection.build(em, lights if lights is not None else LightSet.empty(),
+                            world if world is not None else world_light.build_world([0, 0, 0]), scene_radius=3.0)
+    return accel, table, KL.pack_lights(table, accel)
+
+
+def test_textured_cells_sampled_as_numpy_row_by_row():
+    """Mesh group alone (u_select is the group's own uniform): the compiled point on each textured emitter is
+    mesh_emitters.sample's (the same primitive and float32 barycentrics), its pdf the same, the flag set exactly on
+    textured primitives, Li = 1 there and the constant Le elsewhere."""
+    accel, table, la = _textured()
+    g = np.random.default_rng(31)
+    n = 20000
+    u = g.uniform(0, 1, (n, 3))
+    u[:50, 1:] = [[0.0, 0.0]] * 25 + [[1 - 1e-16, 1 - 1e-16]] * 25          # the unit square's corners
+    p = g.uniform([-2, -2, 0], [2, 2, 1.4], (n, 3))
+    got = compiled_sample(la, p, u)
+    prim, y, n_y, pdf_area, b1, b2 = mesh_emitters.sample(table.emitters, accel, u[:, 0], u[:, 1:],
+                                                          barycentrics=True)
+    textured = table.emitters.textured.row_of_prim[prim] >= 0
+    assert 0.2 < textured.mean() < 1.0
+    assert np.array_equal(got["emitter"], np.where(textured, prim, -1))
+    assert np.array_equal(got["bary"][textured].astype(np.float32), np.column_stack([b1, b2])[textured])
+    ref = table.sample(accel, p, u[:, 0], u[:, 1:])
+    _close(got["pdf"], ref.pdf, RTOL, "pdf")
+    _close(got["wi"], ref.wi, 0.0, "wi", atol=ATOL_WI)
+    _close(got["target"], ref.target, 2.0 ** -23, "target")
+    assert np.array_equal(got["Li"][textured], np.ones((textured.sum(), 3)))
+    assert np.array_equal(got["Li"][~textured], ref.Li[~textured])
+    # the deferred Li (kernels/path.py): the program at the compiled point, seen from -wi, is the NumPy sample's Li
+    tex = np.flatnonzero(textured)
+    bb = got["bary"][tex].astype(np.float32)
+    Li = table.emitter_radiance(prim[tex], bb[:, 0], bb[:, 1], -got["wi"][tex])
+    assert np.array_equal(Li, ref.Li[tex])
+
+
+def test_textured_sample_matches_numpy_in_full_table():
+    """With every Blender light kind and an image world in the table: source, pdf and points as the NumPy table."""
+    accel, table, la = _textured(lights=_lights(), world=world_light.build_world([0, 0, 0], _image()))
+    g = np.random.default_rng(32)
+    p0 = g.uniform(-2, 2, (300, 3))
+    u, row = _u_per_entry(table, len(p0), g)
+    p = p0[row]
+    ref = table.sample(accel, p, u[:, 0], u[:, 1:])
+    got = compiled_sample(la, p, u)
+    assert np.array_equal(got["source"], ref.source)
+    _close(got["pdf"], ref.pdf, _pdf_rtol(table, ref.source, ref.pdf), "pdf")
+    tex = np.flatnonzero(got["emitter"] >= 0)
+    assert len(tex) > 100 and np.all(ref.source[tex] == KL.GROUP_MESH)
+    bb = got["bary"][tex].astype(np.float32)
+    Li = got["Li"].copy()
+    Li[tex] = table.emitter_radiance(got["emitter"][tex], bb[:, 0], bb[:, 1], -got["wi"][tex])
+    _close(Li, ref.Li, RTOL, "Li", atol=1e-300)
+
+
+def test_textured_emitter_pdf_matches_pdf_area_at():
+    """The BSDF strategy's pdf on every primitive (floor, textured square, constant emitter) at float32
+    barycentrics, the corners and edges included: the NumPy table's (mesh_emitters.pdf_area_at's cell)."""
+    accel, table, la = _textured()
+    g = np.random.default_rng(33)
+    n = 20000
+    prim = g.integers(0, len(accel.tri_idx), n)
+    b = g.uniform(0, 1, (n, 2))
+    b = np.where(b.sum(axis=1, keepdims=True) > 1, 1 - b, b)
+    b[:30] = [[1.0, 0.0]] * 10 + [[0.0, 1.0]] * 10 + [[0.0, 0.0]] * 10
+    b[30:60, 1] = 1.0 - b[30:60, 0]
+    b = b.astype(np.float32)
+    v = accel.vertices[prim].astype(np.float64)
+    bf = b.astype(np.float64)
+    y = v[:, 0] * (1 - bf[:, :1] - bf[:, 1:]) + v[:, 1] * bf[:, :1] + v[:, 2] * bf[:, 1:]
+    to_y = y - g.uniform(-2, 2, (n, 3))
+    dist2 = np.einsum("ij,ij->i", to_y, to_y)
+    wi = to_y / np.sqrt(dist2)[:, None]
+    n_y = accel.normals[prim].astype(np.float64)
+    got = compiled_emitter_pdf(la, prim, dist2, n_y, wi, b[:, 0], b[:, 1])
+    ref = table.emitter_pdf(prim, dist2, n_y, wi, b[:, 0], b[:, 1])
+    _close(got, ref, RTOL, "emitter pdf")
+    textured = table.emitters.textured.row_of_prim[prim] >= 0
+    plain = table.emitter_pdf(prim, dist2, n_y, wi)                    # without the cell factor: differs
+    assert np.mean(np.isclose(got[textured], plain[textured], rtol=1e-6)) < 0.1
+
+
+def test_textured_cells_chi_square_and_negative_control():
+    """1e6 compiled samples of the checker square: the (triangle, cell) histogram against the compiled pdf's own
+    cell probabilities (emitter_pdf at each cell's centre x its area A_j / G^2, which sum to 1), and the position
+    inside each cell uniform; negative control: the same histogram against uniform cells per triangle fails."""
+    accel, table, la = _textured(constant_light=False)
+    cells, g = table.emitters.textured, table.emitters.textured.grid
+    n = 1_000_000
+    s = compiled_sample(la, np.tile([0.3, -0.2, 0.0], (n, 1)), np.random.default_rng(34).uniform(0, 1, (n, 3)))
+    assert np.all(s["emitter"] >= 0) and np.all(s["pdf"] > 0)
+    row = cells.row_of_prim[s["emitter"]]
+    u0, u1 = mesh_emitters.unwarp(s["bary"][:, 0], s["bary"][:, 1])
+    i, k = np.minimum((u0 * g).astype(int), g - 1), np.minimum((u1 * g).astype(int), g - 1)
+    observed = np.bincount(row * g * g + i * g + k, minlength=len(cells.pmf) * g * g)
+    prims = table.emitters.prim
+    ci, ck = (x.ravel() for x in np.meshgrid(np.arange(g), np.arange(g), indexing="ij"))
+    b1, b2 = (x.astype(np.float32) for x in mesh_emitters.warp((ci + 0.5) / g, (ck + 0.5) / g))
+    prim = np.repeat(prims, g * g)
+    n_y = accel.normals[prim].astype(np.float64)
+    pdf_area = compiled_emitter_pdf(la, prim, np.ones(len(prim)), n_y, n_y, np.tile(b1, len(prims)),
+                                    np.tile(b2, len(prims)))                # r = 1, cos = 1: p_mesh pdf_area
+    v = accel.vertices[prims].astype(np.float64)
+    area = 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+    p_cell = pdf_area * np.repeat(area, g * g) / (g * g)
+    order = np.argsort(cells.row_of_prim[prims])                           # the histogram's rows
+    p_cell = p_cell.reshape(len(prims), g * g)[order].ravel()
+    assert abs(p_cell.sum() - 1.0) < 1e-9, p_cell.sum()
+    stat, dof = chi2_cells(observed, n * p_cell)
+    assert stat < chi2_quantile(dof), (stat, dof)
+    flat = np.repeat(p_cell.reshape(-1, g * g).sum(axis=1) / (g * g), g * g)   # negative control
+    bad, bad_dof = chi2_cells(observed, n * flat)
+    assert bad > chi2_quantile(bad_dof), (bad, bad_dof)
+    q = 4                                                                  # inside a cell: uniform in (u0, u1)
+    fi = np.minimum(((u0 * g - i) * q).astype(int), q - 1)
+    fk = np.minimum(((u1 * g - k) * q).astype(int), q - 1)
+    stat, dof = chi2_cells(np.bincount(fi * q + fk, minlength=q * q), np.full(q * q, n / (q * q)))
+    assert stat < chi2_quantile(dof), (stat, dof)
 
 
 # --- chi-square of the compiled sampling against its own pdf -----------------------------------------------------

@@ -238,7 +238,7 @@ def _square_irradiance(half, h):
     return 0.5 * abs(np.sum(theta * c[:, 2] / np.linalg.norm(c, axis=1)))
 
 
-def _receiver(strategy):
+def _receiver(strategy, backend="AUTO"):
     """(image mean, analytic value, standard error of the mean) of the receiver under the gradient square."""
     half, h = 1.0, 0.5
     scene = _scene(_gradient_program(half), light_half=half, height=h)
@@ -246,13 +246,14 @@ def _receiver(strategy):
                             size=(16, 16))
     want = RHO / np.pi * 0.5 * (DARK + BRIGHT) * _square_irradiance(half, h)
     film, _ = render(scene, camera, RenderSettings(samples=256, max_bounces=0, stratified=False, seed=7,
-                                                   debug=DebugSwitches(strategy=strategy), threads=2))
+                                                   debug=DebugSwitches(strategy=strategy), threads=2,
+                                                   backend=backend))
     img = film.mean()[..., 0]
     return img.mean(), want, np.sqrt(np.sum(film.std_error()[..., 0] ** 2)) / img.size
 
 
 @pytest.mark.parametrize("strategy", ["MIS", "LIGHT"])
-def test_receiver_under_gradient_square_closed_form(strategy):
+def test_receiver_under_gradient_square_closed_form(strategy, backend):
     """A tiny patch of floor under the centre of a 2 x 2 m square at 0.5 m whose radiance runs linearly 0.1 -> 10
     in x: the odd part integrates to 0 by symmetry, so L_floor = rho / pi x 5.05 x E/L of the square, exactly."""
     mean, want, se = _receiver(strategy)
@@ -261,8 +262,9 @@ def test_receiver_under_gradient_square_closed_form(strategy):
 
 def test_receiver_closed_form_negative_control(monkeypatch):
     """Light sampling alone with a pdf that forgets the cell's P_c|j G^2 (the uniform-point pdf, points still
-    drawn by luminance) overweights the dark side: the closed form must fail."""
+    drawn by luminance) overweights the dark side: the closed form must fail. On the NumPy core, which the patch
+    reaches (the compiled sampler's twin is held to it row by row: test_kernels_lights.py)."""
     real = mesh_emitters._sample_cell
     monkeypatch.setattr(mesh_emitters, "_sample_cell", lambda *args: real(*args)[:2] + (1.0,))
-    mean, want, se = _receiver("LIGHT")
+    mean, want, se = _receiver("LIGHT", backend="NUMPY")
     assert abs(mean - want) > z_quantile() * se + 1e-4 * want, (mean, want, se)
