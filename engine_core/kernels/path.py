@@ -12,9 +12,9 @@ throughout. Scenes with shader programs, transparent shadows or textured emitter
 the queries), or an embreex whose scene handle cannot be read, take the array route instead: intersect (embreex)
 -> shader programs at the textured hits (programs.py) -> shade (compiled) -> the textured emitters' Li at their
 light points (NumPy, multiplied into the pending contributions) -> occluded or the transmittance through
-transparent layers -> shadows (compiled). Then the free slots are refilled with the next rows' camera rays. A stop request (time
-limit, cancel) ends the refills; the paths in flight finish, and ``started`` tells the caller which rows were
-traced.
+transparent layers -> shadows (compiled). Then the free slots are refilled with the next rows' camera rays. A
+stop request (time limit, cancel) ends the refills; the paths in flight finish, and ``started`` tells the caller
+which rows were traced.
 """
 from collections import namedtuple
 
