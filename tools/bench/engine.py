@@ -267,8 +267,18 @@ def bench_throughput(scene, camera, args):
             forked = min((timed_render(scene, camera, ec.RenderSettings(threads=args.threads, workers="PROCESSES",
                                                                          **base))[1:] for _ in range(args.repeats)),
                          key=lambda r: r[0].seconds)                   # (stats, utilisation)
-        with RayRecorder(accel_mod.Accel) as rec:      # threads: the recorder sees every query in this process
-            ec.render(scene, camera, ec.RenderSettings(threads=args.threads, workers="THREADS", **base))
+        # threads: the recorder sees every query in this process; the compiled backend's fused bounce traces its
+        # rays inside the kernels (kernels/embree.py), so this one render sends the same rays through Accel
+        kernel_path = importlib.import_module(f"{PKG}.engine_core.kernels.path") if backend == "COMPILED" else None
+        fused = kernel_path.FUSED if kernel_path else None
+        with RayRecorder(accel_mod.Accel) as rec:
+            if kernel_path:
+                kernel_path.FUSED = False
+            try:
+                ec.render(scene, camera, ec.RenderSettings(threads=args.threads, workers="THREADS", **base))
+            finally:
+                if kernel_path:
+                    kernel_path.FUSED = fused
         if scene_raw is None:
             scene_raw = raw_scene(rec.accels[0].vertices)
             replay(scene_raw, rec.batches[:4], 1)                       # warm-up
@@ -347,10 +357,12 @@ def throughput_section(results, args, warm=None):
         ("**Engine / raw throughput** (target ≥ 50 %)", lambda r: f"**{eng(r) / raw(r):.1%}**"),
         ("Raw replay agrees with the engine's answers (finite rays)", lambda r: f"{r['raw'][n_t][2]:.4%}"),
         ("Engine thread-seconds inside Embree run() / raw replay thread-seconds",
-         lambda r: f"{r['best'][n_t][0].embree_seconds:.3f} / {r['raw'][n_t][1]:.3f} = "
-                   f"{r['best'][n_t][0].embree_seconds / max(r['raw'][n_t][1], 1e-9):.2f}"),
+         lambda r: (f"{r['best'][n_t][0].embree_seconds:.3f} / {r['raw'][n_t][1]:.3f} = "
+                    f"{r['best'][n_t][0].embree_seconds / max(r['raw'][n_t][1], 1e-9):.2f}")
+         if r['best'][n_t][0].embree_seconds > 0 else "— (rays traced inside the compiled bounce)"),
         (f"Embree share of engine time ({n_t} threads: thread-s / (threads x wall))",
-         lambda r: f"{r['best'][n_t][0].embree_seconds / (n_t * r['best'][n_t][0].seconds):.1%}"),
+         lambda r: f"{r['best'][n_t][0].embree_seconds / (n_t * r['best'][n_t][0].seconds):.1%}"
+         if r['best'][n_t][0].embree_seconds > 0 else "—"),
         ("Engine time outside Embree per ray (wall, ns)",
          lambda r: f"{(r['best'][n_t][0].seconds - r['raw'][n_t][0]) / max(r['rays_recorded'], 1) * 1e9:.0f}"),
         ("Raw embreex rays/s, 1 thread", lambda r: f"{r['rays_recorded'] / r['raw'][1][0]:,.0f}"),

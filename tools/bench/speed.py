@@ -38,6 +38,12 @@ def measure_scene(name, backends, samples, threads, time_limit):
     return out
 
 
+def _share(embree_seconds, seconds):
+    """Embree's share of the time, or a dash where the rays were traced inside the compiled bounce (its time in
+    Embree is not measured there: kernels/embree.py; engine.md replays the same rays through embreex)."""
+    return f"{embree_seconds / seconds:.1%}" if embree_seconds > 0 else "— (traced in the kernels)"
+
+
 def scene_table(name, r, backends, samples, threads, time_limit):
     pixels = r["pixels"]
     cy = r["Cycles"]
@@ -57,9 +63,9 @@ def scene_table(name, r, backends, samples, threads, time_limit):
         row(f"**Thread scaling 1 -> {threads}** (paths/s ratio; target ≥ 1.8 compiled)",
             lambda k: f"**{pps(k['n']) / pps(k['one']):.2f}**"),
         row("Paths/s, 1 thread", lambda k: f"{pps(k['one']):,.0f}"),
-        row("Embree share of wall time, 1 thread", lambda k: f"{k['one'].embree_seconds / k['one'].seconds:.1%}"),
+        row("Embree share of wall time, 1 thread", lambda k: _share(k['one'].embree_seconds, k['one'].seconds)),
         row(f"Embree thread-seconds / ({threads} x wall), {threads} threads",
-            lambda k: f"{k['n'].embree_seconds / (threads * k['n'].seconds):.1%}"),
+            lambda k: _share(k['n'].embree_seconds, threads * k['n'].seconds)),
         row("Rays per path (closest hit + shadow)", lambda k: f"{k['n'].rays / k['n'].paths:.2f}"),
         row("Kajiya rays/s", lambda k: f"{k['n'].rays / k['n'].seconds:,.0f}"),
         row("**Closest-hit rays per Embree call** (RenderStats.rays_per_query: wave occupancy)",
