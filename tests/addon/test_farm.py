@@ -149,3 +149,26 @@ def test_bad_scene_fails_naming_the_frame(exported, client, tmp_path):
     with pytest.raises(farm_driver.FarmError, match=r"frame 2 \(samples"):
         farm_driver.run_job(bad, job, tmp_path, client, SPLITS, retries=1)
     assert not (tmp_path / "frame_0002.exr").exists()
+
+
+def test_noise_threshold_halts_a_frame(exported, client, tmp_path):
+    """A frame whose merged relative error reaches the scene's noise threshold gets no further splits: with a
+    threshold every estimate meets, each frame stops after its first split that gives 2 samples a pixel (the first
+    point the error is measured), and its image is exactly render() at that many samples; with none, all of them."""
+    import dataclasses
+    job, manifest, _ = _fresh(exported, tmp_path)
+    halting = json.loads(json.dumps(manifest))
+    for f in FRAMES:
+        halting["frames"][str(f)]["noise_threshold"] = 1e9
+    splits = 4                                                   # 2 samples each
+    done = farm_driver.run_job(halting, job, tmp_path / "halted", client, splits)
+    for f in FRAMES:
+        film, samples, _ = done[f]
+        assert samples == SAMPLES // splits, (f, samples)
+        info = manifest["frames"][str(f)]
+        scene, camera, settings, _ = farm.load_frame(farm.FrameFile(f, str(job / "scene"), info["geometry"],
+                                                                    info["rest"]))
+        ref, _ = render(scene, camera, dataclasses.replace(settings, samples=samples))
+        assert np.array_equal(film.mean(), ref.mean()) and np.array_equal(film.count, ref.count)
+    full = farm_driver.run_job(manifest, job, tmp_path / "full", client, splits)
+    assert all(samples == SAMPLES for _, samples, _ in full.values())       # the control: no threshold, no halt
