@@ -28,9 +28,9 @@ def _job(client, manifest, job, out, splits):
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="bench farm")
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--size", type=int, default=64)
+    ap.add_argument("--size", type=int, default=128)
     ap.add_argument("--frames", type=int, default=4)
-    ap.add_argument("--spp", type=int, default=32)
+    ap.add_argument("--spp", type=int, default=128)
     ap.add_argument("--splits", type=int, default=4)
     args = ap.parse_args(argv)
     if args.quick:
