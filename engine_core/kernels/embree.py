@@ -34,8 +34,10 @@ def _library():
     except ImportError:
         return None
     base = os.path.dirname(os.path.dirname(embreex.__file__))
-    for pattern in (os.path.join(base, "embreex.libs", "libembree4*"), os.path.join(base, "embreex", "*embree4*"),
-                    os.path.join(base, "embreex", ".dylibs", "libembree4*")):
+    # Linux (auditwheel): embreex.libs/libembree4-<hash>.so.4; Windows (delvewheel): embreex.libs/embree4.dll;
+    # macOS (delocate): embreex/.dylibs/libembree4.4.dylib
+    for pattern in (os.path.join(base, "embreex.libs", "*embree4*"), os.path.join(base, "embreex", ".dylibs",
+                                                                                   "libembree4*")):
         found = sorted(p for p in glob.glob(pattern) if not p.endswith((".py", ".pyc")))
         if found:
             return found[0]
