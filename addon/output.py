@@ -20,22 +20,9 @@ def write_combined(result, film, window=(0, 0)):
     world is seen; with a transparent film it is the fraction of samples that hit geometry."""
     w, h = result.resolution_x, result.resolution_y
     x0, y0 = window
-    rgb = film.mean()[::-1]                                   # film rows run top down, Blender's bottom up
-    rgba = np.ones((h, w, 4), np.float32)
-    rgba[..., :3] = rgb[y0:y0 + h, x0:x0 + w]
-    if "Alpha" in film.passes:
-        rgba[..., 3] = film.pass_mean("Alpha")[::-1][y0:y0 + h, x0:x0 + w, 0]
+    rgba = film.combined_rgba()[::-1][y0:y0 + h, x0:x0 + w]   # film rows run top down, Blender's bottom up
     combined = result.layers[0].passes["Combined"]
     combined.rect.foreach_set(np.ascontiguousarray(rgba).ravel())
-
-
-def pass_pixels(film, name):
-    """(H, W, C) float array of a named pass from the film (top row first)."""
-    if name == "Std Error":
-        return film.std_error()
-    if name == "Sample Count":
-        return film.sample_count()[..., None]
-    return film.pass_mean(name)
 
 
 def write_passes(result, film, specs, window=(0, 0)):
@@ -44,5 +31,5 @@ def write_passes(result, film, specs, window=(0, 0)):
     x0, y0 = window
     layer = result.layers[0]
     for spec in specs:
-        pixels = pass_pixels(film, spec.name)[::-1][y0:y0 + h, x0:x0 + w]
+        pixels = film.pass_pixels(spec.name)[::-1][y0:y0 + h, x0:x0 + w]
         layer.passes[spec.name].rect.foreach_set(np.ascontiguousarray(pixels, np.float32).ravel())

@@ -249,15 +249,27 @@ _HANDLE_OFFSET = 16            # CPython object header (refcount, type); embreex
 _embree_lib = []
 
 
+def embree_library():
+    """The path of the libembree4 embreex loaded, where each platform's wheel puts it, or None: Linux (auditwheel)
+    embreex.libs/libembree4-<hash>.so.4, Windows (delvewheel) embreex.libs/embree4.dll, macOS (delocate)
+    embreex/.dylibs/libembree4.4.dylib."""
+    base = os.path.dirname(os.path.dirname(embreex.__file__))
+    for pattern in (os.path.join(base, "embreex.libs", "*embree4*"), os.path.join(base, "embreex", ".dylibs",
+                                                                                   "libembree4*")):
+        found = sorted(glob.glob(pattern))
+        if found:
+            return found[0]
+    return None
+
+
 def _embree():
     """ctypes handle on the libembree4 embreex loaded (the same library, so handles are shared), or None."""
     if not _embree_lib:
         lib = None
         try:
-            libs = os.path.join(os.path.dirname(os.path.dirname(embreex.__file__)), "embreex.libs")
-            found = sorted(glob.glob(os.path.join(libs, "libembree4*")))
+            found = embree_library()
             if found and rtcs.EmbreeScene.__basicsize__ == 40 and rtc.EmbreeDevice.__basicsize__ == 24:
-                lib = ctypes.CDLL(found[0])
+                lib = ctypes.CDLL(found)
                 vp, uint, size = ctypes.c_void_p, ctypes.c_uint, ctypes.c_size_t
                 for name, res, args in (("rtcNewGeometry", vp, [vp, ctypes.c_int]),
                                         ("rtcSetSharedGeometryBuffer", None,

@@ -158,25 +158,6 @@ def merge(width, height, batches, results):
     return film
 
 
-def pass_pixels(film, name):
-    """(H, W, C) float64 pixels of a pass as the add-on writes it (addon/output.pass_pixels): Std Error, Sample
-    Count, or the pass's per-pixel mean."""
-    if name == "Std Error":
-        return film.std_error()
-    if name == "Sample Count":
-        return film.sample_count()[..., None]
-    return film.pass_mean(name)
-
-
-def combined_rgba(film):
-    """(H, W, 4) float32 Combined, top row first: the mean, alpha 1 or the Alpha pass (a transparent film)."""
-    rgba = np.ones((film.height, film.width, 4), np.float32)
-    rgba[..., :3] = film.mean()
-    if "Alpha" in film.passes:
-        rgba[..., 3] = film.pass_mean("Alpha")[..., 0]
-    return rgba
-
-
 def split_plan(samples, splits):
     """[(s0, s1)] ``splits`` near-equal consecutive sample ranges covering [0, samples) (none empty)."""
     splits = max(1, min(int(splits), int(samples)))

@@ -138,6 +138,23 @@ class Film:
         value = self._totals()["pass:" + name]
         return (value / c).reshape(self.height, self.width, value.shape[1])
 
+    def pass_pixels(self, name):
+        """(H, W, C) float64 pixels of a named pass as the passes are written (top row first): Std Error, Sample
+        Count, or the pass's per-pixel mean."""
+        if name == "Std Error":
+            return self.std_error()
+        if name == "Sample Count":
+            return self.sample_count()[..., None]
+        return self.pass_mean(name)
+
+    def combined_rgba(self):
+        """(H, W, 4) float32 Combined, top row first: the mean, alpha 1 or the Alpha pass (a transparent film)."""
+        rgba = np.ones((self.height, self.width, 4), np.float32)
+        rgba[..., :3] = self.mean()
+        if "Alpha" in self.passes:
+            rgba[..., 3] = self.pass_mean("Alpha")[..., 0]
+        return rgba
+
     def sample_count(self):
         """(H, W) samples per pixel."""
         return self.count.reshape(self.height, self.width).astype(np.float64)

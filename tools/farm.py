@@ -104,12 +104,11 @@ def write_exr(path, film, info, samples):
     names), stamped like addon/engine.py, written beside ``path`` and renamed into place."""
     import numpy as np
     import OpenEXR
-    from engine_core import farm
     layer = info["layer"]
-    rgba = farm.combined_rgba(film)
+    rgba = film.combined_rgba()
     channels = {f"{layer}.Combined.{c}": np.ascontiguousarray(rgba[..., i]) for i, c in enumerate("RGBA")}
     for name, letters in info["passes"]:
-        pixels = farm.pass_pixels(film, name)
+        pixels = film.pass_pixels(name)
         for i, c in enumerate(letters):
             channels[f"{layer}.{name}.{c}"] = np.ascontiguousarray(pixels[..., i], np.float32)
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage,
@@ -251,14 +250,10 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     import render_files
-    info = render_files.inspect_blend(args.blend)
-    if info.problem:
-        say(f"cannot open {args.blend}: {info.problem}")
-        return BAD_INPUT
     out_dir = pathlib.Path(args.out_dir).resolve()
-    problem = render_files.output_problem([out_dir / "frame.exr"])
+    _, problem = render_files.preflight(args.blend, [out_dir / "frame.exr"], f"to {args.out_dir}")
     if problem:
-        say(f"cannot write to {args.out_dir}: {problem}")
+        say(problem)
         return BAD_INPUT
     job_dir = out_dir / ".kajiya-farm"
     cmd = [sys.executable, str(HERE / "farm_blender.py"), "export", str(pathlib.Path(args.blend).resolve()),

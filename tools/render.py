@@ -39,15 +39,11 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     # everything that can be checked without Blender is, before bpy starts
-    info = render_files.inspect_blend(args.blend)
-    if info.problem:
-        say(f"cannot open {args.blend}: {info.problem}")
-        return BAD_INPUT
     stem = pathlib.Path(args.out_stem).resolve()
     exr, png = pathlib.Path(f"{stem}.exr"), pathlib.Path(f"{stem}.png")
-    problem = render_files.output_problem([exr, png])
+    info, problem = render_files.preflight(args.blend, [exr, png], f"{args.out_stem}.exr")
     if problem:
-        say(f"cannot write {args.out_stem}.exr: {problem}")
+        say(problem)
         return BAD_INPUT
 
     import bpy

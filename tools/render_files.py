@@ -139,6 +139,19 @@ def output_problem(finals):
     return None
 
 
+def preflight(blend, finals, output_label):
+    """What can be checked before Blender starts: (BlendInfo of ``blend``, the line saying why the command cannot
+    run, or None): ``blend`` cannot be opened (inspect_blend), or the outputs ``finals`` cannot be written
+    (output_problem; the line names them as ``output_label``)."""
+    info = inspect_blend(blend)
+    if info.problem:
+        return info, f"cannot open {blend}: {info.problem}"
+    problem = output_problem(finals)
+    if problem:
+        return info, f"cannot write {output_label}: {problem}"
+    return info, None
+
+
 def _blocking_file(folder):
     """The first existing ancestor of ``folder`` (or itself) that is not a directory."""
     for p in (folder, *folder.parents):

@@ -15,37 +15,17 @@ A ray and its hit live in a scratch RTCRayHit (``scratch()``: 128 bytes, 64-byte
 float32 and as uint32 words: the ray's org 0-2, tnear 3, dir 4-6, time 7, tfar 8, mask 9, id 10, flags 11; the
 hit's Ng 12-14, u 15, v 16, primID 17, geomID 18, instID 19 (instPrimID 20 when Embree has instance arrays).
 """
-import ctypes
-import glob
-import os
-
 import numpy as np
 
+from ..accel import embree_library
 from .jit import step
 
 _INVALID = 0xFFFFFFFF
 SCRATCH_WORDS = 32
 
 
-def _library():
-    """The path of the libembree4 embreex loaded, or None."""
-    try:
-        import embreex
-    except ImportError:
-        return None
-    base = os.path.dirname(os.path.dirname(embreex.__file__))
-    # Linux (auditwheel): embreex.libs/libembree4-<hash>.so.4; Windows (delvewheel): embreex.libs/embree4.dll;
-    # macOS (delocate): embreex/.dylibs/libembree4.4.dylib
-    for pattern in (os.path.join(base, "embreex.libs", "*embree4*"), os.path.join(base, "embreex", ".dylibs",
-                                                                                   "libembree4*")):
-        found = sorted(p for p in glob.glob(pattern) if not p.endswith((".py", ".pyc")))
-        if found:
-            return found[0]
-    return None
-
-
 def _load():
-    path = _library()
+    path = embree_library()
     if path is None:
         return False
     try:

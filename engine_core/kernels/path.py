@@ -43,7 +43,6 @@ Paths = namedtuple("Paths", "row depth o d t_max beta pdf_prev delta_prev final 
 Shadows = namedtuple("Shadows", "vertex casts o d t_max contrib emitter_prim emitter_at")
 Outputs = namedtuple("Outputs", "L terms alpha environment emission_aov first first_cols first_hit")
 Packed = namedtuple("Packed", "geometry materials lights")
-RAY_FIELDS = ("flags",) + ray_state.COUNTERS      # a path's ray state (the Light Path node), Paths.ray_<name>
 
 
 def unsupported(prepared, settings):
@@ -97,7 +96,7 @@ def _paths(n):
                  pdf_prev=np.zeros(n), delta_prev=np.zeros(n, bool), final=np.zeros(n, bool), mis_t=np.zeros(n),
                  eta_scale=np.zeros(n), pixel_key=np.zeros(n, np.uint32), index=np.zeros(n, np.uint32),
                  path_key=np.zeros(n, np.uint32), width=np.zeros(n), spread=np.zeros(n),
-                 **{f"ray_{name}": np.zeros(n, np.int32) for name in RAY_FIELDS})
+                 **{f"ray_{name}": np.zeros(n, np.int32) for name in programs.RAY_FIELDS})
 
 
 def _shadows(n):

@@ -56,9 +56,12 @@ def unsupported(prepared):
     return None
 
 
+RAY_FIELDS = ("flags",) + ray_state.COUNTERS      # a path's ray state (the Light Path node), Paths.ray_<name>
+
+
 def ray_state_of(paths, slots):
     """The ray state (integrators/ray_state.py) of the paths in ``slots``, from Paths.ray_<name>."""
-    return {name: getattr(paths, f"ray_{name}")[slots] for name in ("flags",) + ray_state.COUNTERS}
+    return {name: getattr(paths, f"ray_{name}")[slots] for name in RAY_FIELDS}
 
 
 def hit_values(prepared, params, paths, live, hits, footprint=None, light_path=False):

@@ -264,7 +264,7 @@ def _next_event_traced(cfg, mt, la, rec, cur, i, keys, dim, p, offset, ng, scene
     return traced
 
 
-_NO_VALUES_3 = (0.0, 0.0, 0.0)
+_ZERO = (0.0, 0.0, 0.0)
 
 
 @step
@@ -287,7 +287,7 @@ def _vertex(cfg, geo, mt, la, hv, cur, i, o, d, prim, t, u, v, out, rec):
         _crossed(cfg, la, out, cur, i, row, depth, o, d, np.float64(t) if prim >= 0 else np.inf)
     if prim < 0:
         _escaped(cfg, la, out, cur, i, row, depth, d)
-        return False, _NO_VALUES_3, _NO_VALUES_3, _NO_VALUES_3, 0, keys
+        return False, _ZERO, _ZERO, _ZERO, 0, keys
     wo = vec3.neg(d)
     p, p_error, ng, ns, front = kg.surface(geo.vertices, geo.normals, geo.corner_normals, geo.smooth, prim, u, v,
                                            wo)
