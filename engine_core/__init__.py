@@ -8,6 +8,7 @@ The public API is ``__all__`` below: the only names the add-on imports (tests/co
 ``addon/`` import of anything deeper), so modules under engine_core/ may move without touching the add-on.
 
     scene, in world space    Scene, Camera, Materials, Instances, PANORAMAS (camera projections by Blender's name),
+                             Placements, Prototype (copies of object-space meshes), place (writes them out)
                              LOBE_RGB, LOBE_SCALARS (the Materials fields of every lobe: scene.LOBE_FIELDS)
     lights                   blender_light (one light from Blender's type, power and matrix), LightSet,
                              LIGHT_KINDS, build_world (the world light)
@@ -35,6 +36,7 @@ from .nodes import compile_program, expr
 from .nodes.hashes import hash_uint
 from .nodes.inputs import LIGHT_PATH_OUTPUTS
 from .nodes.textures import Image, TiledImage
+from .placement import Placements, Prototype, place
 from .render import DebugSwitches, RenderSettings, RenderStats, render
 from .scene import LOBE_RGB, LOBE_SCALARS, Camera, Instances, Materials, Scene
 from .vec import LUMINANCE
@@ -43,7 +45,7 @@ __all__ = [
     "AOV_CHANNELS", "Camera", "DebugSwitches", "Film", "Image", "Instances", "LIGHT_KINDS", "LIGHT_PATH_OUTPUTS", "LOBE_RGB",
     "LOBE_SCALARS", "LUMINANCE",
     "LightSet",
-    "Materials", "PANORAMAS", "RenderSettings", "RenderStats", "Scene", "TiledImage", "blender_light",
-    "bounce_pass_names", "build_world", "compile_program", "expr", "hash_uint", "kernels_warm", "render",
-    "resolve_backend", "set_kernel_cache_dir", "warm_kernels",
+    "Materials", "PANORAMAS", "Placements", "Prototype", "RenderSettings", "RenderStats", "Scene", "TiledImage", "blender_light",
+    "bounce_pass_names", "build_world", "compile_program", "expr", "hash_uint", "kernels_warm", "place",
+    "render", "resolve_backend", "set_kernel_cache_dir", "warm_kernels",
 ]

@@ -99,10 +99,13 @@ def _take_rows(table, idx, chunk=1 << 20):
 
 
 class Accel:
-    """An Embree BVH over the scene's valid triangles, in the frame ``world - origin``."""
+    """An Embree BVH over the scene's valid triangles, in the frame ``world - origin``; with ``placements``
+    (placement.Placements) also over their copies, as Embree instances (Instanced): that accelerator is traced by
+    the compiled kernels only (kernels/embree.py: a hit carries the copy), never by intersect and occluded."""
 
-    def __init__(self, positions, triangles, origin):
+    def __init__(self, positions, triangles, origin, placements=None):
         self.origin = np.asarray(origin, np.float64)          # (3,) world position of the frame's origin
+        self.instanced = None         # Instanced: the placed copies (their Embree scenes and arrays), or None
         positions = np.asarray(positions, np.float64).reshape(-1, 3)
         # one spare row: Embree reads a shared vertex buffer 16 bytes at a time (its last 4 bytes are padding)
         padded = np.zeros((len(positions) + 1, 3), np.float32)
@@ -115,27 +118,35 @@ class Accel:
         self._scene = None
         self._build = None            # the thread committing the BVH (shared buffers), joined by finish()
         corners = np.ascontiguousarray(tris, np.int32)        # (T, 3) vertex ids as Embree reads them
-        if len(tris) and _embree() is not None:
+        if placements is not None and _embree() is None:
+            raise RuntimeError("placed copies need Embree's C API, which this embreex does not expose")
+        if len(tris) and _embree() is not None and placements is None:
             # Speculatively over every triangle: usually all are valid, and then the BVH builds while NumPy
             # judges them (the same buffers, so the same BVH); otherwise it is dropped and rebuilt below.
             self._scene, self._build = _embree_scene(padded, corners)
         # Validity and normals from the float32 vertices Embree sees, so the side of a surface is judged
         # consistently and a triangle that collapses in float32 is dropped too.
         n, length, extent, finite_tri = _triangle_geometry(rebased, finite, tris)
-        self.scene_extent = robust_extent(rebased[finite])
+        if placements is not None:
+            from .instanced import Instanced      # (it builds on this module's Embree helpers)
+            self.instanced = Instanced(placements, self.origin)
+        self.scene_extent = robust_extent(rebased[finite] if self.instanced is None else
+                                          np.concatenate([rebased[finite], self.instanced.xf[:, :, 3]]))
         far = finite_tri & (extent > FAR_ABSOLUTE)
         valid = finite_tri & ~far & (length > 0.0)
         outlier = valid & (extent > OUTLIER_RATIO * max(self.scene_extent, 1e-30))
-        self.n_nonfinite = int(np.count_nonzero(~finite_tri))  # a vertex NaN, inf or beyond float32's range
-        self.n_far = int(np.count_nonzero(far))                # dropped: beyond float32 intersection
+        placed = self.instanced
+        self.n_nonfinite = int(np.count_nonzero(~finite_tri)) + (0 if placed is None else placed.n_nonfinite)
+        self.n_far = int(np.count_nonzero(far)) + (0 if placed is None else placed.n_far)
         self.n_outliers = int(np.count_nonzero(outlier))       # kept, left out of the scene's bounds
-        self.far_extent = float(extent[far | outlier].max()) if self.n_far + self.n_outliers else 0.0
+        self.far_extent = max(float(extent[far | outlier].max()) if np.any(far | outlier) else 0.0,
+                              0.0 if placed is None else placed.far_extent)
         every = bool(valid.all())                              # the usual case: no copies through a mask
         self.tri_idx = np.flatnonzero(valid)                   # (T',) int64, scene triangle of each Embree prim
         self.in_bounds = ~outlier[valid]                       # (T',) bool: counts for the scene's bounds
         self.positions = rebased                               # (V, 3) float32, rebased (the Embree vertices)
         self.prim_corners = corners if every else corners[valid]   # (T', 3) int32 vertex ids of each prim
-        self.n_dropped = int(len(tris) - len(self.tri_idx))
+        self.n_dropped = int(len(tris) - len(self.tri_idx)) + (0 if placed is None else placed.n_dropped)
         self.rays = 0                 # rays traced so far (closest-hit and shadow)
         self.bad_rays = 0             # non-finite rays kept from Embree
         self.seconds = 0.0            # thread-seconds spent inside Embree's run()
@@ -145,9 +156,12 @@ class Accel:
         if self._scene is not None and not every:              # the speculative BVH holds dropped triangles
             self.finish()
             self._scene = self._build = None
-        if self._scene is None and len(self.tri_idx):
-            self._scene, self._build = _embree_scene(padded, self.prim_corners)
-        self.handle = _scene_handle(self._scene)   # the RTCScene, for compiled single-ray queries (kernels/embree)
+        if placed is not None:
+            self.handle, self._build = placed.build(padded, self.prim_corners)
+        else:
+            if self._scene is None and len(self.tri_idx):
+                self._scene, self._build = _embree_scene(padded, self.prim_corners)
+            self.handle = _scene_handle(self._scene)   # the RTCScene, for compiled queries (kernels/embree)
         # while Embree builds (it releases the GIL), the per-primitive arrays the estimator reads
         self.vertices = _take_rows(rebased, self.prim_corners)  # (T', 3, 3) float32, rebased
         if every:
@@ -170,6 +184,7 @@ class Accel:
         Returns Hits with prim = -1 on a miss. ``t_max`` may be a scalar or (N,) array (default: infinity).
         """
         n = len(o)
+        self._not_instanced()
         if self._scene is None or n == 0:
             return Hits.misses(n)
         self.finish()
@@ -189,6 +204,7 @@ class Accel:
     def occluded(self, o, d, t_max):
         """True where anything blocks o + t d for t in (0, t_max); (N,) bool."""
         n = len(o)
+        self._not_instanced()
         if self._scene is None or n == 0:
             return np.zeros(n, bool)
         self.finish()
@@ -198,6 +214,10 @@ class Accel:
         r = self._scene.run(o, d, dists=far, query="OCCLUDED")
         self._count(n, start)
         return (r != -1) if ok is None else (r != -1) & ok
+
+    def _not_instanced(self):
+        if self.instanced is not None and self.handle is not None:       # embreex's run() would not see the copies, nor tell which was hit
+            raise RuntimeError("an accelerator with placed copies is traced by the compiled kernels only")
 
     def count_traced(self, hit_rays, shadow_rays, queries):
         """Count rays traced outside intersect and occluded (compiled single-ray queries, kernels/embree.py): the

@@ -40,6 +40,8 @@ class DebugSwitches:
     strategy: str = "MIS"      # MIS; LIGHT = light sampling alone (strategy-agreement tests); BSDF = use_nee False
     prune: bool = True         # run only the stages the scene needs (False: every stage; the same image: a test)
     nan: bool = False          # raise NonFiniteSample at the first non-finite sample (pixel and sample ids)
+    instancing: bool = True    # placed copies as Embree instances where the compiled kernels trace (False: always
+                               #   written out as triangles; the reference the instanced render is tested against)
 
 
 @dataclass
@@ -152,24 +154,36 @@ class PreparedScene:
         return self.materials.textured
 
 
-def prepare(scene, camera, prune=True):
-    """Build the accelerator (camera-relative) and the arrays the estimator reads."""
-    accel = Accel(scene.positions, scene.triangles, origin=camera.position)
+def prepare(scene, camera, prune=True, instanced=False):
+    """Build the accelerator (camera-relative) and the arrays the estimator reads. ``instanced``: keep the scene's
+    placed copies as Embree instances (only the compiled kernels trace those: render() asks where they will run),
+    but for emissive prototypes, which the light table samples as world-space triangles; otherwise every copy is
+    written out (placement.place)."""
+    if scene.placements is not None:
+        scene = scene.flattened(_emissive_prototypes(scene) if instanced else None)
+    accel = Accel(scene.positions, scene.triangles, origin=camera.position, placements=scene.placements)
     emitters = mesh_emitters.build(accel, scene.material_idx, scene.materials.emission, scene, camera)
     normals = None
     if scene.normals is not None:    # per accelerator primitive (no copy when none was dropped)
-        normals = geometry.shading_normals(accel, scene.normals if accel.n_dropped == 0 else
-                                           scene.normals[accel.tri_idx])
+        normals = geometry.shading_normals(accel, scene.normals if len(accel.tri_idx) == len(scene.triangles)
+                                           else scene.normals[accel.tri_idx])
     world = scene.world if scene.world is not None else world_light.build_world(scene.world_radiance)
     lights = scene.lights if scene.lights is not None else LightSet.empty()
     lights = dataclasses.replace(lights, position=lights.position - accel.origin)   # world -> the BVH's frame
     table = selection.build(emitters, lights, world, scene_radius=_scene_radius(accel))
-    used = np.flatnonzero(np.bincount(scene.material_idx)) if len(scene.material_idx) else np.zeros(0, np.int64)
+    used = scene.used_materials()
     accel.finish()                   # the BVH, built meanwhile: before any worker traces (or forks)
     return PreparedScene(accel=accel, lights=table, material_idx=scene.material_idx, materials=scene.materials,
                      active_lobes=principled.active_lobes(scene.materials, used, prune),
                      corner_normals=normals, object_index=scene.object_index, uvs=scene.uvs,
                      attributes=scene.attributes, instances=scene.instances, camera=camera)
+
+
+def _emissive_prototypes(scene):
+    """(P,) bool: prototypes with an emissive material (constant or textured emission)."""
+    m = scene.materials
+    emissive = (m.emission.max(axis=1) > 0.0) | m.textured_emission if len(m.albedo) else np.zeros(0, bool)
+    return np.array([bool(emissive[p.material_idx].any()) for p in scene.placements.prototypes], bool)
 
 
 def _scene_radius(accel):
@@ -182,6 +196,8 @@ def _scene_radius(accel):
         v = accel.positions if used.all() else accel.positions[used]
     else:
         v = accel.vertices[accel.in_bounds].reshape(-1, 3)
+    if accel.instanced is not None and len(accel.instanced.proto):
+        v = np.concatenate([v, accel.instanced.box_corners()])
     if len(v) == 0:
         return 1.0
     lo = np.array([v[:, k].min() for k in range(3)])    # per column: the values of min(axis=0), faster
@@ -373,7 +389,7 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     """
     start = time.perf_counter()
     settings = normalized(settings)
-    prepared = prepare(scene, camera, settings.debug.prune)
+    prepared = prepare(scene, camera, settings.debug.prune, _instanced(scene, settings))
     backend, note = _backend(prepared, settings)
     return _render_prepared(prepared, camera, settings, backend, note, start, should_stop, on_progress,
                             progress_interval)
@@ -494,12 +510,27 @@ def _wave_paths(settings, camera, backend):
     return max(min(target, -(-total // MIN_WAVES)), MIN_WAVE_PATHS)
 
 
+def _requested(settings):
+    """The backend asked for: the setting, or for AUTO $KAJIYA_BACKEND (a studio's or the test suite's choice for
+    every render of the process)."""
+    if settings.backend == "AUTO":
+        return os.environ.get("KAJIYA_BACKEND", "AUTO").upper()
+    return settings.backend
+
+
+def _instanced(scene, settings):
+    """Whether the scene's placed copies stay Embree instances: the render runs on the compiled kernels, and they
+    trace this scene's rays themselves (kernels/path.can_instance)."""
+    if scene.placements is None or not settings.debug.instancing:
+        return False
+    backend, _ = kernels.resolve(_requested(settings))
+    return backend == "COMPILED" and kernels.load()[0].can_instance(scene, settings.debug.prune)
+
+
 def _backend(prepared, settings):
     """(backend, note): COMPILED with the kernels' arrays packed into ``prepared``, or NUMPY and why (kernels/).
     A scene feature the compiled stages do not model renders on the NumPy core, whatever was asked."""
-    requested = settings.backend
-    if requested == "AUTO":          # a studio's or the test suite's choice for every render of the process
-        requested = os.environ.get("KAJIYA_BACKEND", "AUTO").upper()
+    requested = _requested(settings)
     backend, note = kernels.resolve(requested)
     if backend == "COMPILED":
         compiled, _ = kernels.load()

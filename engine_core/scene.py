@@ -3,9 +3,12 @@
 World space is Blender's (meters, right-handed, z up). Radiance is in Blender's units: an emitter of strength 1 and
 color 1 seen directly gives a pixel value of 1 (W·sr⁻¹·m⁻² per unit of Blender's "strength").
 """
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from .placement import face_normals, place
 
 
 # The lobes' fields of Materials, one table (bsdfs/principled.py LOBES order): per lobe its RGB weights, the first
@@ -216,6 +219,8 @@ class Scene:
     attributes: dict = None          # name -> (T, 3, k) float32 per-corner data the shader programs read
                                      #   ("uv:<map>", "color:<name>", "attr:<name>"; mesh export), or None
     instances: object = None         # Instances (object space, Object Info) when a shader program reads them
+    placements: object = None        # placement.Placements: copies of object-space meshes beside the triangles
+                                     #   above (traced as Embree instances where the backend can, else written out)
 
     def __post_init__(self):
         self.positions = np.asarray(self.positions, np.float64).reshape(-1, 3)
@@ -237,10 +242,53 @@ class Scene:
         n_mat = len(self.materials.albedo)
         if len(self.material_idx) and (self.material_idx.min() < 0 or self.material_idx.max() >= n_mat):
             raise ValueError("material index out of range")
+        if self.placements is not None:
+            if self.attributes is not None or self.instances is not None:
+                raise ValueError("placements cannot carry per-corner attributes or Instances: write them out")
+            rows = self.placements.materials()
+            if len(rows) and (rows.min() < 0 or rows.max() >= n_mat):
+                raise ValueError("material index of a prototype out of range")
+
+    def used_materials(self):
+        """(K,) int64 the material rows the scene's triangles and placed prototypes use."""
+        used = np.unique(self.material_idx) if len(self.material_idx) else np.zeros(0, np.int64)
+        if self.placements is not None:
+            used = np.union1d(used, self.placements.materials())
+        return used
+
+    def flattened(self, prototypes=None):
+        """This scene with the copies of ``prototypes`` ((P,) bool, default all) written out as triangles after the
+        scene's own (placement.place), the other copies left placed."""
+        if self.placements is None:
+            return self
+        n_proto = len(self.placements.prototypes)
+        chosen = np.ones(n_proto, bool) if prototypes is None else np.asarray(prototypes, bool)
+        written, kept = self.placements.subset(chosen), self.placements.subset(~chosen)
+        if written is None:
+            return dataclasses.replace(self, placements=kept)
+        extra = place(written.prototypes, written.proto, written.world)
+        n_tri = len(self.triangles)
+
+        def corners(own, theirs, fill):       # per-triangle arrays: one part without them gets ``fill``
+            if own is None and theirs is None:
+                return None
+            own = fill(self.positions[None], self.triangles)[0] if own is None else own
+            theirs = fill(extra["positions"][None], extra["triangles"])[0] if theirs is None else theirs
+            return np.concatenate([own.astype(theirs.dtype, copy=False), theirs])
+
+        zeros_uv = lambda positions, tri: np.zeros((1, len(tri), 3, 2), np.float32)
+        own_index = np.zeros(n_tri) if self.object_index is None else self.object_index
+        return dataclasses.replace(
+            self, positions=np.concatenate([self.positions, extra["positions"]]),
+            triangles=np.concatenate([self.triangles, extra["triangles"] + len(self.positions)]),
+            material_idx=np.concatenate([self.material_idx, extra["material_idx"]]),
+            normals=corners(self.normals, extra["normals"], face_normals),
+            object_index=np.concatenate([own_index, extra["object_index"]]),
+            uvs=corners(self.uvs, extra["uvs"], zeros_uv), placements=kept)
 
     def features(self):
         """What the scene needs modelled: counts of the materials and emitters its triangles use."""
-        used = np.unique(self.material_idx) if len(self.material_idx) else np.zeros(0, np.int64)
+        used = self.used_materials()
         emission = self.materials.emission[used]
         emissive_tri = np.isin(self.material_idx, used[emission.max(axis=1) > 0]) if len(used) else np.zeros(0)
         return {
@@ -252,6 +300,7 @@ class Scene:
             "lights": 0 if self.lights is None else len(self.lights),
             **self._textured(used),
             "light_kinds": {} if self.lights is None else self._light_kinds(),
+            "placed": 0 if self.placements is None else len(self.placements.proto),
         }
 
     def _textured(self, used):
@@ -271,6 +320,8 @@ class Scene:
         parts = [f"{f['diffuse']} diffuse"] + [f"{f[k]} {k}" for k in ("glossy", "glass", "transparent") if f[k]]
         if f["emissive"]:
             parts.append(f"{f['emissive']} emissive ({f['emitter_triangles']} triangles)")
+        if f["placed"]:
+            parts.append(f"{f['placed']:,} placed copies of {len(np.unique(self.placements.proto))} meshes")
         if f["textured"]:
             parts.append(f"{f['textured']} textured ({', '.join(f['nodes'])})")
         for kind, count in f["light_kinds"].items():

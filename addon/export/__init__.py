@@ -39,5 +39,5 @@ def export_scene(b_depsgraph, width, height, test_break=None, progress=None):
                   material_idx=geometry.material_idx, materials=table.to_core(), normals=geometry.normals,
                   world_radiance=core_world.radiance, world=core_world, lights=core_lights,
                   object_index=geometry.object_index, uvs=geometry.uvs, attributes=geometry.attributes,
-                  instances=geometry.instances)
+                  instances=geometry.instances, placements=geometry.placements)
     return scene, core_camera, report

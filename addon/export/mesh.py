@@ -5,8 +5,10 @@ Export runs in two steps. Recording lists the placements (prototype, world matri
 reads each prototype's mesh once: geometry-nodes instances come in bulk from the GeometrySet attributes
 (instances.py, Blender 4.3+), everything else from one light loop over
 ``depsgraph.object_instances``. Placing then transforms each prototype's arrays for all of its instances at once,
-in chunks of about CHUNK_TRIANGLES triangles, into arrays allocated once. Both routes give the same arrays, bit for
-bit (a test): the bulk route multiplies the nested matrices in float32 in Blender's own order.
+in chunks of about CHUNK_TRIANGLES triangles, into arrays allocated once (the core's placement.place). Both routes
+give the same arrays, bit for bit (a test): the bulk route multiplies the nested matrices in float32 in Blender's
+own order. Meshes placed many times are not written out but handed to the core as Placements (_copies): one
+object-space copy each and a matrix per instance, which the compiled backend traces as Embree instances.
 """
 import time
 from array import array
@@ -14,14 +16,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...engine_core import Placements, Prototype, place
 from . import attributes
 from .instances import GEOMETRY_TYPES, record_bulk
 CHECK_EVERY = 4096               # depsgraph instances between two test_break() calls (and progress checks)
 READS_PER_CHECK = 64             # mesh reads (to_mesh and foreach_get, ~0.1 ms each and more) between two calls
-CHUNK_TRIANGLES = 1 << 18        # triangles placed per NumPy batch: temporaries stay under glibc's 32 MB mmap
-                                 #   threshold, so they are reused instead of faulted in afresh every batch
+CHUNK_TRIANGLES = 1 << 18        # triangles placed per NumPy batch (placement.CHUNK_TRIANGLES)
 PROGRESS_SECONDS = 0.5           # at most two progress messages a second
 BULK = True                      # geometry-nodes instances through GeometrySet attributes where Blender has them
+INSTANCE_MIN_TRIANGLES = 1 << 18  # meshes placed more than once stay placed (Scene.placements) when their copies
+                                  #   make this many triangles; below it, writing them out costs little
 
 
 @dataclass
@@ -37,19 +41,7 @@ class MeshArrays:
     attributes: dict = None          # name -> (T, 3, k) float32 corner data the shader programs read (zeros on
                                      #   meshes without it): "uv:<map>", "color:<name>", "attr:<name>"
     instances: object = None         # core Instances, when a shader program reads object space or Object Info
-
-
-@dataclass
-class _ObjectMesh:
-    co: np.ndarray             # (V, 3) float32 object space
-    tri: np.ndarray            # (T, 3) int32
-    slot: np.ndarray           # (T,) int32 material slot
-    slot_rows: np.ndarray      # (S,) int64 MaterialTable row per slot
-    normals: np.ndarray        # (T, 3, 3) float32 object-space corner normals, None for a flat-shaded mesh
-    uvs: np.ndarray            # (T, 3, 2) float32 active UV map per corner, None without a UV map
-    pass_index: float = 0.0    # the object's pass_index (a geometry-nodes instance reports its host's)
-    corners: dict = None       # name -> (T, 3, k) float32: the attributes its materials' programs read
-    texspace: tuple = None     # (location (3,), size (3,)) float64 texture space, object space (Generated)
+    placements: object = None        # core Placements: repeated meshes kept in object space (_copies)
 
 
 def _read_mesh(b_obj, table):
@@ -64,7 +56,7 @@ def _read_mesh(b_obj, table):
 
 
 def _mesh_arrays(b_mesh, slot_materials, pass_index, table):
-    """_ObjectMesh of a Mesh with these slot materials, or None if it has no faces."""
+    """The core Prototype (object space) of a Mesh with these slot materials, or None if it has no faces."""
     b_mesh.calc_loop_triangles()
     nv, nt = len(b_mesh.vertices), len(b_mesh.loop_triangles)
     if nt == 0:
@@ -98,8 +90,9 @@ def _mesh_arrays(b_mesh, slot_materials, pass_index, table):
     corners = attributes.read(b_mesh, needs, tri, loops if domain == 'CORNER' or uv_layer is not None else None,
                               warn=getattr(table.report, "warn", None))
     texspace = attributes.texspace(b_mesh, co.reshape(-1, 3)) if "instances" in needs else None
-    return _ObjectMesh(co.reshape(-1, 3), tri.reshape(-1, 3), slot, slot_rows, normals, uvs, float(pass_index),
-                       corners, texspace)
+    material_idx = slot_rows[np.clip(slot, 0, len(slot_rows) - 1)]
+    return Prototype(co.reshape(-1, 3), tri.reshape(-1, 3), material_idx, normals, uvs, float(pass_index), corners,
+                     texspace)
 
 
 def _prototype_key(b_obj):
@@ -182,17 +175,47 @@ def export_meshes(b_depsgraph, table, report, test_break=None, progress=None):
             placed = None
         if placed is None:
             placed = _record_loop(b_depsgraph, protos, tick)
-        geometry = _place(protos.meshes, *placed[:2], tick)
+        copies = None if table.needs() else _copies(protos.meshes, *placed[:2])
+        if copies is None:
+            geometry = _place(protos.meshes, *placed[:2], tick)
+        else:
+            written, copies = copies
+            geometry = _place(protos.meshes, placed[0][written], placed[1][written], tick) or _empty()
+            geometry.placements = copies
         if geometry is not None and "instances" in table.needs():
             geometry.instances = _instances(protos.meshes, *placed)
     except _Cancelled:
         report.cancelled = True
         geometry = None
     if geometry is None:
-        return MeshArrays(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64), np.zeros((0, 3, 3)))
+        return _empty()
     report.n_instances = len(placed[0])
-    report.n_triangles = len(geometry.triangles)
+    report.n_triangles = len(geometry.triangles) + (0 if geometry.placements is None else
+                                                    geometry.placements.n_triangles)
     return geometry
+
+
+def _empty():
+    return MeshArrays(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64), np.zeros((0, 3, 3)))
+
+
+def _copies(meshes, proto, world):
+    """(written (N,) bool, core Placements) when the scene has enough repeated meshes to keep them placed: the
+    meshes placed more than once whose copies would make at least INSTANCE_MIN_TRIANGLES triangles, in object
+    space with a matrix per copy (the core traces them as Embree instances where it can, and writes them out
+    where it cannot: engine_core/placement.py); the rest is written out here. None: write out everything."""
+    if len(proto) == 0:
+        return None
+    counts = np.bincount(proto, minlength=len(meshes))
+    repeated = counts >= 2
+    n_tri = np.array([len(m.triangles) for m in meshes], np.int64)
+    if not repeated.any() or int((counts * n_tri)[repeated].sum()) < INSTANCE_MIN_TRIANGLES:
+        return None
+    kept = np.flatnonzero(repeated)
+    renumber = np.full(len(meshes), -1, np.int64)
+    renumber[kept] = np.arange(len(kept))
+    written = ~repeated[proto]
+    return written, Placements([meshes[p] for p in kept], renumber[proto[~written]], world[~written])
 
 
 def _record_loop(b_depsgraph, protos, tick):
@@ -238,132 +261,25 @@ def _instances(meshes, proto, world, random_id, color):
     placement, in the triangles' order. Random is Blender's per-instance random_id read as the unsigned 32-bit
     integer Cycles takes (bpy gives it signed) and scaled to [0, 1]."""
     from ...engine_core import Instances
-    n_tri = np.array([len(m.tri) for m in meshes], np.int64)[proto]
+    n_tri = np.array([len(m.triangles) for m in meshes], np.int64)[proto]
     m = np.zeros((len(proto), 4, 4))
     m[:, :3] = world
     m[:, 3, 3] = 1.0
     det = np.linalg.det(m[:, :3, :3])
     m[det == 0.0, :3, :3] += np.eye(3) * 1e-12            # a zero scale: object space is degenerate anyway
     inverse = np.linalg.inv(m)[:, :3]
-    spaces = [m_.texspace or attributes.texspace(None, m_.co) for m_ in meshes]
+    spaces = [m_.texspace or attributes.texspace(None, m_.positions) for m_ in meshes]
     loc = np.array([t[0] for t in spaces])[proto]
     size = np.array([t[1] for t in spaces])[proto]
     return Instances(of_triangle=np.repeat(np.arange(len(proto)), n_tri), object_from_world=inverse,
                      texspace_location=loc, texspace_size=size, location=world[:, :, 3].astype(np.float64),
                      color=color[:, :3].astype(np.float64), alpha=color[:, 3].astype(np.float64),
                      random=np.mod(np.asarray(random_id, np.float64), 4294967296.0) / 4294967295.0,
-                     pass_index=np.array([m_.pass_index for m_ in meshes], np.float64)[proto])
+                     pass_index=np.array([m_.object_index for m_ in meshes], np.float64)[proto])
 
 
 def _place(meshes, proto, world, tick):
     """MeshArrays of the placements (proto (N,), world (N, 3, 4) float32) in their order, or None if there are
-    none. Each prototype is transformed for a batch of its instances at once (broadcast over (k, V, 3))."""
-    if len(proto) == 0:
-        return None
-    n_vert = np.array([len(m.co) for m in meshes], np.int64)[proto]
-    n_tri = np.array([len(m.tri) for m in meshes], np.int64)[proto]
-    v_off, t_off = np.cumsum(n_vert) - n_vert, np.cumsum(n_tri) - n_tri
-    used = np.unique(proto)
-    smooth = any(meshes[p].normals is not None for p in used)
-    textured = any(meshes[p].uvs is not None for p in used)
-    V, T = int(n_vert.sum()), int(n_tri.sum())
-    out = MeshArrays(np.empty((V, 3)), np.empty((T, 3), np.int64), np.empty(T, np.int64),
-                     np.empty((T, 3, 3), np.float32) if smooth else None, np.empty(T),
-                     np.empty((T, 3, 2), np.float32) if textured else None)
-    widths = {}
-    for p in used:
-        for name, values in (meshes[p].corners or {}).items():
-            widths[name] = max(widths.get(name, 0), values.shape[2])
-    if widths:
-        out.attributes = {name: np.zeros((T, 3, k), np.float32) for name, k in widths.items()}
-    order = np.argsort(proto, kind="stable")
-    bounds = np.searchsorted(proto[order], used, side="right")
-    done, total = 0, len(proto)
-    for p, lo, hi in zip(used, np.r_[0, bounds[:-1]], bounds):
-        mesh = meshes[p]
-        step = max(1, CHUNK_TRIANGLES // len(mesh.tri))
-        for c0 in range(lo, hi, step):
-            tick(lambda: f"Exporting: placing {total:,} instances, {100 * done // total} %")
-            idx = order[c0:min(c0 + step, hi)]
-            _place_batch(mesh, world[idx].astype(np.float64), v_off[idx], t_off[idx], out)
-            done += len(idx)
-    return out
-
-
-def _place_batch(mesh, m, v_off, t_off, out):
-    """Write k instances of one mesh (world matrices m (k, 3, 4) float64, first vertex and triangle rows v_off,
-    t_off (k,)) into ``out``: per instance the same arithmetic as one 2-D product each, so the same bits.
-    Consecutive instances (the usual case) are written in place, without temporaries."""
-    k, nv, nt = len(m), len(mesh.co), len(mesh.tri)
-    linear = m[:, :, :3]
-    co = mesh.co.astype(np.float64)
-    if k == 1 or (np.all(np.diff(v_off) == nv) and np.all(np.diff(t_off) == nt)):
-        v_rows, t_rows = slice(v_off[0], v_off[0] + k * nv), slice(t_off[0], t_off[0] + k * nt)
-        pos = out.positions[v_rows].reshape(k, nv, 3)
-        np.matmul(co, linear.transpose(0, 2, 1), out=pos)
-        pos += m[:, None, :, 3]
-        np.add(mesh.tri, v_off[:, None, None], out=out.triangles[t_rows].reshape(k, nt, 3))
-    else:                               # instances of several meshes interleaved: scatter
-        v_rows = (v_off[:, None] + np.arange(nv)).ravel()
-        t_rows = (t_off[:, None] + np.arange(nt)).ravel()
-        pos = np.matmul(co, linear.transpose(0, 2, 1)) + m[:, None, :, 3]                # (k, V, 3)
-        out.positions[v_rows] = pos.reshape(-1, 3)
-        out.triangles[t_rows] = (mesh.tri + v_off[:, None, None]).reshape(-1, 3)
-    out.material_idx[t_rows] = np.tile(mesh.slot_rows[np.clip(mesh.slot, 0, len(mesh.slot_rows) - 1)], k)
-    out.object_index[t_rows] = mesh.pass_index
-    if out.normals is not None:         # flat meshes beside smooth ones: their corners take the face normal
-        out.normals[t_rows] = (_face_normals(pos, mesh.tri) if mesh.normals is None
-                               else _transform_normals(mesh.normals, linear)).reshape(-1, 3, 3)
-    if out.uvs is not None:
-        out.uvs[t_rows] = 0.0 if mesh.uvs is None else np.broadcast_to(mesh.uvs, (k, nt, 3, 2)).reshape(-1, 3, 2)
-    for name, values in (mesh.corners or {}).items():
-        w = values.shape[2]
-        if name.startswith("tangent:"):         # object-space directions: by the linear part, the sign by its det
-            values = _transform_tangents(values, linear)
-        out.attributes[name][t_rows, :, :w] = np.broadcast_to(values, (k, nt, 3, w)).reshape(-1, 3, w)
-
-
-def _transform_tangents(values, linear):
-    """Object-space corner tangents (T, 3, 4: unit direction, bitangent sign) to world space for each ``linear``
-    (k, 3, 3): (k, T, 3, 4), the direction mapped and renormalised, the sign times sign(det) (a mirroring
-    instance: the world-space cross product n x t turns with the handedness, the object-space one did not)."""
-    t = np.einsum("kij,tcj->ktci", linear, values[..., :3].astype(np.float64))
-    length = np.sqrt(np.einsum("ktci,ktci->ktc", t, t))[..., None]
-    t = np.where(length > 0.0, t / np.where(length > 0.0, length, 1.0), 0.0)
-    det = np.sign(np.linalg.det(linear))[:, None, None, None]
-    sign = np.broadcast_to(values[None, ..., 3:], t.shape[:3] + (1,)) * np.where(det == 0.0, 1.0, det)
-    return np.concatenate([t, sign], axis=-1).astype(np.float32)
-
-
-def _transform_normals(normals, linear):
-    """Object-space unit normals (T, 3, 3) to world space by the inverse transpose of each ``linear`` (k, 3, 3)
-    float64: (k, T, 3, 3) float32 of unit length. A rotation with uniform scale keeps their lengths equal, so one
-    scalar renormalises them; a singular matrix (a zero scale: the geometry is flat anyway) leaves them as they are
-    (also below about 1e-100, where the determinant underflows)."""
-    inverse = np.broadcast_to(np.eye(3), linear.shape).copy()
-    invertible = np.linalg.det(linear) != 0.0
-    if invertible.any():
-        inverse[invertible] = np.linalg.inv(linear[invertible])
-    normal_matrix = inverse.transpose(0, 2, 1)
-    n = np.matmul(normals.reshape(-1, 3), inverse.astype(np.float32))                              # (k, 3T, 3)
-    gram = np.matmul(normal_matrix, normal_matrix.transpose(0, 2, 1))
-    scale2 = gram[:, 0, 0]
-    uniform = (scale2 > 0.0) & np.isclose(gram, scale2[:, None, None] * np.eye(3), rtol=1e-6, atol=0.0).all((1, 2))
-    if uniform.any():
-        n[uniform] /= np.sqrt(scale2[uniform]).astype(np.float32)[:, None, None]
-    if not uniform.all():
-        rest = n[~uniform]
-        length = np.sqrt(np.einsum("kij,kij->ki", rest, rest))[..., None]
-        rest /= np.where(length > 0.0, length, 1.0)
-        n[~uniform] = rest
-    return n.reshape(len(linear), -1, 3, 3)
-
-
-def _face_normals(positions, tri):
-    """(k, T, 3, 3) float32: each triangle's unit geometric normal at its three corners (flat shading), for the
-    world positions (k, V, 3) of k copies of one mesh."""
-    v = positions[:, tri].reshape(-1, 3, 3)
-    n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    n = (n / np.where(length > 0.0, length, 1.0)).astype(np.float32)
-    return np.repeat(n[:, None, :], 3, axis=1).reshape(len(positions), -1, 3, 3)
+    none: the core's placement.place, in batches of CHUNK_TRIANGLES triangles."""
+    arrays = place(meshes, proto, world, tick, chunk=CHUNK_TRIANGLES)
+    return None if arrays is None else MeshArrays(**arrays)

@@ -82,6 +82,13 @@ def intersect(scene, f32, u32, address, o, d, t_max):
 
 
 @step
+def copy_of(u32):
+    """The placed copy the last ``intersect`` hit (RTCHit.instPrimID: its row in the instance array), or -1 for
+    the scene's own triangles (instID invalid: no instance on the way)."""
+    return np.int64(-1) if u32[19] == _INVALID else np.int64(u32[20])
+
+
+@step
 def occluded(scene, f32, u32, address, o, d, t_max):
     """Whether anything blocks o + t d for t in [0, t_max] (accel.Accel.occluded)."""
     _ray(f32, u32, o, d, t_max)

@@ -6,7 +6,7 @@ import numpy as np
 
 from ..geometry import GAMMA7, _REL_FLOOR, _SAFETY
 from . import vec3
-from .jit import kernel
+from .jit import kernel, step
 
 
 @kernel
@@ -22,16 +22,82 @@ def surface(vertices, normals, corner_normals, smooth, prim, b1, b2, wo):
     t0 = (w * vertices[prim, 0, 0], w * vertices[prim, 0, 1], w * vertices[prim, 0, 2])
     t1 = (u * vertices[prim, 1, 0], u * vertices[prim, 1, 1], u * vertices[prim, 1, 2])
     t2 = (v * vertices[prim, 2, 0], v * vertices[prim, 2, 1], v * vertices[prim, 2, 2])
+    p, p_error = _interpolated(t0, t1, t2)
+    c0, c1, c2 = _ZERO, _ZERO, _ZERO
+    if smooth:
+        c0, c1, c2 = vec3.row(corner_normals[prim], 0), vec3.row(corner_normals[prim], 1), \
+            vec3.row(corner_normals[prim], 2)
+    return _oriented(p, p_error, vec3.row(normals, prim), smooth, c0, c1, c2, u, v, w, wo)
+
+
+@kernel
+def instance_surface(vertices, normals, corner_normals, smooth, row, xf, copy, b1, b2, wo):
+    """``surface`` for a hit on a placed copy (accel's Instanced): row the prototype's triangle in its object-space
+    arrays, xf (N', 3, 4) float32 the copies' rebased world_from_object matrices (M | t), copy the one hit.
+
+    The corners are moved to world space in float64 (M v + t) and the hit interpolated there, as on written-out
+    triangles. ng is cof(M) n, the normal of the moved triangle with its winding (a mirroring copy turns it, as the
+    cross product of its world-space edges would); corner normals move by cof(M) too (the inverse transpose up to
+    the scale, which normalising removes; their side is ng's). Embree intersects in object space after moving the
+    ray there in float32, so p_error also bounds that rounding: a few float32 ulps of |p| + |t|.
+    """
+    m = xf[copy]
+    a = (np.float64(m[0, 0]), np.float64(m[1, 0]), np.float64(m[2, 0]))     # the columns of M
+    b = (np.float64(m[0, 1]), np.float64(m[1, 1]), np.float64(m[2, 1]))
+    c = (np.float64(m[0, 2]), np.float64(m[1, 2]), np.float64(m[2, 2]))
+    t = (np.float64(m[0, 3]), np.float64(m[1, 3]), np.float64(m[2, 3]))
+    u, v = np.float64(b1), np.float64(b2)
+    w = 1.0 - u - v
+    p0 = _moved(a, b, c, t, vertices[row, 0])
+    p1 = _moved(a, b, c, t, vertices[row, 1])
+    p2 = _moved(a, b, c, t, vertices[row, 2])
+    p, p_error = _interpolated(vec3.scale(p0, w), vec3.scale(p1, u), vec3.scale(p2, v))
+    reach = _F32_ULPS * (max(abs(p[0]), max(abs(p[1]), abs(p[2]))) + max(abs(t[0]), max(abs(t[1]), abs(t[2]))))
+    p_error = (p_error[0] + reach, p_error[1] + reach, p_error[2] + reach)
+    bc, ca, ab = vec3.cross(b, c), vec3.cross(c, a), vec3.cross(a, b)       # the columns of cof(M)
+    ng = vec3.normalize(_cofactor(bc, ca, ab, vec3.row(normals, row)))
+    c0, c1, c2 = _ZERO, _ZERO, _ZERO
+    if smooth:
+        c0 = vec3.normalize(_cofactor(bc, ca, ab, vec3.row(corner_normals[row], 0)))
+        c1 = vec3.normalize(_cofactor(bc, ca, ab, vec3.row(corner_normals[row], 1)))
+        c2 = vec3.normalize(_cofactor(bc, ca, ab, vec3.row(corner_normals[row], 2)))
+    return _oriented(p, p_error, ng, smooth, c0, c1, c2, u, v, w, wo)
+
+
+_ZERO = (0.0, 0.0, 0.0)
+_F32_ULPS = 4.0 * 2.0 ** -24      # four float32 roundings of a coordinate, relative
+
+
+@step
+def _moved(a, b, c, t, corner):
+    x, y, z = np.float64(corner[0]), np.float64(corner[1]), np.float64(corner[2])
+    return (a[0] * x + b[0] * y + c[0] * z + t[0], a[1] * x + b[1] * y + c[1] * z + t[1],
+            a[2] * x + b[2] * y + c[2] * z + t[2])
+
+
+@step
+def _cofactor(bc, ca, ab, n):
+    return (bc[0] * n[0] + ca[0] * n[1] + ab[0] * n[2], bc[1] * n[0] + ca[1] * n[1] + ab[1] * n[2],
+            bc[2] * n[0] + ca[2] * n[1] + ab[2] * n[2])
+
+
+@step
+def _interpolated(t0, t1, t2):
+    """p = t0 + t1 + t2 (the weighted corners) and its error bound per axis (geometry.py)."""
     p = vec3.add(vec3.add(t0, t1), t2)
     p_error = (GAMMA7 * (abs(t0[0]) + abs(t1[0]) + abs(t2[0])), GAMMA7 * (abs(t0[1]) + abs(t1[1]) + abs(t2[1])),
                GAMMA7 * (abs(t0[2]) + abs(t1[2]) + abs(t2[2])))
-    ng = vec3.row(normals, prim)
+    return p, p_error
+
+
+@step
+def _oriented(p, p_error, ng, smooth, c0, c1, c2, u, v, w, wo):
+    """(p, p_error, ng, ns, front): ng turned to wo's side, ns the corner normals interpolated on its side."""
     front = vec3.dot(ng, wo) >= 0.0
     if not front:
         ng = vec3.neg(ng)
     ns = ng
     if smooth:
-        c0, c1, c2 = corner_normals[prim, 0], corner_normals[prim, 1], corner_normals[prim, 2]
         n = (w * c0[0] + u * c1[0] + v * c2[0], w * c0[1] + u * c1[1] + v * c2[1],
              w * c0[2] + u * c1[2] + v * c2[2])
         n = vec3.normalize(n)

@@ -36,7 +36,9 @@ FUSED = True          # trace inside the compiled bounce where embree.py can (Fa
 Config = namedtuple("Config", "n_light strategy_light clamp_direct clamp_indirect transparent has_emitters hittable "
                               "max_bounces whitted use_nee stratified_dims lobe_choice rr_depth origin eye forward")
 Geometry = namedtuple("Geometry", "vertices normals corner_normals smooth tri_idx material_idx emission emissive "
-                                  "object_index pass_index uvs")
+                                  "object_index pass_index uvs placed copy_proto copy_xf proto_base proto_vertices "
+                                  "proto_normals proto_corner_normals proto_smooth proto_material proto_object_index "
+                                  "proto_uvs")
 Paths = namedtuple("Paths", "row depth o d t_max beta pdf_prev delta_prev final mis_t eta_scale "
                             "pixel_key index path_key width spread ray_flags ray_bounce ray_diffuse ray_glossy "
                             "ray_transmission ray_transparent")
@@ -65,9 +67,39 @@ def pack(prepared):
                    object_index=np.zeros(0) if prepared.object_index is None else
                    np.ascontiguousarray(prepared.object_index, np.float64),
                    pass_index=np.ascontiguousarray(prepared.materials.pass_index, np.float64),
-                   uvs=np.zeros((1, 3, 2)) if prepared.uvs is None else np.ascontiguousarray(prepared.uvs, np.float64))
+                   uvs=np.zeros((1, 3, 2)) if prepared.uvs is None else np.ascontiguousarray(prepared.uvs, np.float64),
+                   **_placed(accel.instanced))
     mt = bsdf.pack_materials(prepared.materials, prepared.active_lobes, prepared.lambertian)
     return Packed(geo, mt, lights.pack_lights(prepared.lights, accel))
+
+
+def _placed(placed):
+    """The Geometry fields of the placed copies (accel's Instanced), or one-row stand-ins of the same types."""
+    if placed is None:
+        return dict(placed=False, copy_proto=np.zeros(1, np.int64), copy_xf=np.zeros((1, 3, 4), np.float32),
+                    proto_base=np.zeros(2, np.int64), proto_vertices=np.zeros((1, 3, 3), np.float32),
+                    proto_normals=np.zeros((1, 3)), proto_corner_normals=np.zeros((1, 3, 3)), proto_smooth=False,
+                    proto_material=np.zeros(1, np.int64), proto_object_index=np.zeros(1),
+                    proto_uvs=np.zeros((1, 3, 2)))
+    smooth = placed.corner_normals is not None
+    return dict(placed=True, copy_proto=placed.proto, copy_xf=placed.xf, proto_base=placed.base,
+                proto_vertices=np.ascontiguousarray(placed.vertices, np.float32),
+                proto_normals=np.ascontiguousarray(placed.normals, np.float64),
+                proto_corner_normals=placed.corner_normals if smooth else np.zeros((1, 3, 3)), proto_smooth=smooth,
+                proto_material=placed.material, proto_object_index=placed.object_index,
+                proto_uvs=np.zeros((1, 3, 2)) if placed.uvs is None else placed.uvs)
+
+
+def can_instance(scene, prune=True):
+    """Whether a scene's placed copies can stay Embree instances here: the bounce traces its own rays (kernels/
+    embree.py) for this scene, i.e. it has no shader programs and no transparent lobes (which take the array route
+    through embreex, whose run() cannot see instances)."""
+    if not (FUSED and embree.AVAILABLE):
+        return False
+    used = scene.used_materials()
+    if scene.materials.textured[used].any() if len(used) else False:
+        return False
+    return principled.TRANSPARENT not in principled.active_lobes(scene.materials, used, prune)
 
 
 def config(prepared, settings, sampler, request):
@@ -216,6 +248,8 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
     # untextured scenes without transparent shadows or textured emitters trace their own rays inside the compiled
     # bounce (embree.py)
     handle = None if (textured or layered or emitters or not FUSED) else embree.scene_handle(accel)
+    if accel.instanced is not None and handle is None and (len(accel.instanced.proto) or len(accel.tri_idx)):
+        raise RuntimeError("placed copies need the compiled bounce's own rays (render.prepare: instanced=False)")
     if handle is not None:
         accel.finish()
         f32, u32, address = embree.scratch()

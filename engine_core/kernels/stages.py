@@ -146,8 +146,10 @@ def _put(first, row, col, value):
 
 
 @step
-def _record_first_hit(cfg, geo, out, rec, row, m, prim, tri, p, b1, b2, Le):
-    """The camera ray's own surface: data passes, emission seen directly, lobe colours (path._record_first_hit)."""
+def _record_first_hit(cfg, out, rec, row, m, pass_index, object_index, uvs, uv_row, p, b1, b2, Le):
+    """The camera ray's own surface: data passes, emission seen directly, lobe colours (path._record_first_hit).
+    object_index: the surface's object pass index (-1: the scene has none); uvs[uv_row] its triangle's UVs (uvs
+    of one row: the scene has none)."""
     col = out.first_cols
     first = out.first
     _put(first, row, col[0], vec3.add(p, cfg.origin))
@@ -155,15 +157,15 @@ def _record_first_hit(cfg, geo, out, rec, row, m, prim, tri, p, b1, b2, Le):
     n = bsdf.shading_normal(rec)
     _put(first, row, col[2], n)
     _put(first, row, col[3], n)
-    if col[4] >= 0 and geo.object_index.shape[0] > 0:
-        _put(first, row, col[4], (geo.object_index[tri],))
-    _put(first, row, col[5], (geo.pass_index[m],))
+    if col[4] >= 0 and object_index >= 0.0:
+        _put(first, row, col[4], (object_index,))
+    _put(first, row, col[5], (pass_index[m],))
     if col[6] >= 0:                                   # (0, 0, 1) on meshes without a UV map
         st = (0.0, 0.0)
-        if geo.uvs.shape[0] > 1:
+        if uvs.shape[0] > 1:
             u, v = np.float64(b1), np.float64(b2)
             w = 1.0 - u - v
-            uv = geo.uvs[tri]
+            uv = uvs[uv_row]
             st = (w * uv[0, 0] + u * uv[1, 0] + v * uv[2, 0], w * uv[0, 1] + u * uv[1, 1] + v * uv[2, 1])
         _put(first, row, col[6], (st[0], st[1], 1.0))
     if col[7] >= 0 or col[8] >= 0 or col[9] >= 0 or col[10] >= 0:
@@ -276,9 +278,10 @@ def _ray_of(cur, i):
 
 
 @step
-def _vertex(cfg, geo, mt, la, hv, cur, i, o, d, prim, t, u, v, out, rec):
+def _vertex(cfg, geo, mt, la, hv, cur, i, o, d, prim, copy, t, u, v, out, rec):
     """Path i's vertex up to next-event estimation (the NumPy core's stages 'escaped' to 'surface' and the BSDF):
     the lights crossed, the world escaped to, the hit's emission, the BSDF record in ``rec``, the first-hit passes.
+    ``copy``: the placed copy hit (accel's Instanced; prim is then its prototype's triangle), or -1.
     Returns (shaded, p, offset, ng, dim, keys): shaded False where the path ends here."""
     row = cur.row[i]
     depth = cur.depth[i]
@@ -289,25 +292,39 @@ def _vertex(cfg, geo, mt, la, hv, cur, i, o, d, prim, t, u, v, out, rec):
         _escaped(cfg, la, out, cur, i, row, depth, d)
         return False, _ZERO, _ZERO, _ZERO, 0, keys
     wo = vec3.neg(d)
-    p, p_error, ng, ns, front = kg.surface(geo.vertices, geo.normals, geo.corner_normals, geo.smooth, prim, u, v,
-                                           wo)
-    m = geo.material_idx[geo.tri_idx[prim]]
+    if copy >= 0:                                 # a placed copy: its prototype's triangle, moved
+        proto = geo.copy_proto[copy]
+        r = geo.proto_base[proto] + prim
+        p, p_error, ng, ns, front = kg.instance_surface(geo.proto_vertices, geo.proto_normals,
+                                                        geo.proto_corner_normals, geo.proto_smooth, r,
+                                                        geo.copy_xf, copy, u, v, wo)
+        m = geo.proto_material[r]
+        smooth = geo.proto_smooth
+        object_index, uvs, uv_row = geo.proto_object_index[proto], geo.proto_uvs, r
+    else:
+        p, p_error, ng, ns, front = kg.surface(geo.vertices, geo.normals, geo.corner_normals, geo.smooth, prim, u,
+                                               v, wo)
+        tri = geo.tri_idx[prim]
+        m = geo.material_idx[tri]
+        smooth = geo.smooth
+        object_index = geo.object_index[tri] if geo.object_index.shape[0] > 0 else -1.0
+        uvs, uv_row = geo.uvs, tri
     k = hv.slot[i] if hv.active else -1           # the hit's row of shader-program values, or -1
     Le = vec3.row(hv.emission, k) if k >= 0 and hv.has_emission else vec3.row(geo.emission, m)
-    if geo.emissive[m]:
+    if geo.emissive[m] and copy < 0:              # (prototypes are never emissive: render.prepare writes them out)
         _emission(cfg, la, out, cur, i, row, depth, Le, prim, t, ng, wo, u, v)
     if depth == cfg.max_bounces + 1 or (cfg.whitted and cur.final[i]):
         return False, p, p, ng, 0, keys
     if k < 0:
-        bsdf.setup(mt, m, ns, ng, wo, front, geo.smooth, rec)
+        bsdf.setup(mt, m, ns, ng, wo, front, smooth, rec)
     else:
         nc = vec3.row(hv.coat_normal, k) if hv.has_coat_normal else (0.0, 0.0, 0.0)
         if hv.has_normal:                                 # a normal map: shaded as smooth, bump shadowing
             bsdf.setup_row(hv.params, k, vec3.row(hv.normal, k), ns, nc, ng, wo, front, True, rec)
         else:
-            bsdf.setup_row(hv.params, k, ns, ns, nc, ng, wo, front, geo.smooth, rec)
+            bsdf.setup_row(hv.params, k, ns, ns, nc, ng, wo, front, smooth, rec)
     if depth == 0 and out.first_hit:
-        _record_first_hit(cfg, geo, out, rec, row, m, prim, geo.tri_idx[prim], p, u, v, Le)
+        _record_first_hit(cfg, out, rec, row, m, geo.pass_index, object_index, uvs, uv_row, p, u, v, Le)
     return True, p, kg.spawn_offset(p, p_error, ng), ng, DIM_BOUNCE + DIMS_PER_BOUNCE * depth, keys
 
 
@@ -324,7 +341,7 @@ def shade(cfg, geo, mt, la, cur, n_live, hit_prim, hit_t, hit_u, hit_v, hv, out,
         if not (kg.is_finite3(o) and kg.is_finite3(d)):       # the NaN firewall on rays
             out.L[cur.row[i], 0] = np.nan
             continue
-        shaded, p, offset, ng, dim, keys = _vertex(cfg, geo, mt, la, hv, cur, i, o, d, hit_prim[i], hit_t[i],
+        shaded, p, offset, ng, dim, keys = _vertex(cfg, geo, mt, la, hv, cur, i, o, d, hit_prim[i], -1, hit_t[i],
                                                    hit_u[i], hit_v[i], out, rec)
         if not shaded:
             continue
@@ -352,7 +369,9 @@ def bounce(cfg, geo, mt, la, cur, n_live, hv, scene, f32, u32, address, out, nxt
         prim, t, u, v = embree.intersect(scene, f32, u32, address, (cur.o[i, 0], cur.o[i, 1], cur.o[i, 2]),
                                          (cur.d[i, 0], cur.d[i, 1], cur.d[i, 2]), cur.t_max[i])
         n_hit += 1
-        shaded, p, offset, ng, dim, keys = _vertex(cfg, geo, mt, la, hv, cur, i, o, d, prim, t, u, v, out, rec)
+        copy = embree.copy_of(u32) if geo.placed else -1
+        shaded, p, offset, ng, dim, keys = _vertex(cfg, geo, mt, la, hv, cur, i, o, d, prim, copy, t, u, v, out,
+                                                   rec)
         if not shaded:
             continue
         if cfg.use_nee and bsdf.has_rough(rec):
