@@ -25,7 +25,6 @@ _RTC_BUFFER_TYPE_INDEX, _RTC_BUFFER_TYPE_VERTEX, _RTC_BUFFER_TYPE_TRANSFORM = 0,
 _RTC_FORMAT_UINT, _RTC_FORMAT_UINT3, _RTC_FORMAT_FLOAT3 = 0x5001, 0x5003, 0x9003
 _RTC_FORMAT_FLOAT3X4_ROW_MAJOR = 0x9134
 _RTC_SCENE_FLAG_ROBUST = 2
-_BOX = np.array([[i & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], np.float64)   # a box's corners in [0, 1]^3
 
 
 def _api():
@@ -118,14 +117,14 @@ class Instanced:
                 lo[p], hi[p] = v.min(axis=0), v.max(axis=0)
         return lo, hi
 
-    def box_corners(self):
-        """(N' * 8, 3) float32 the corners of every copy's bounding box in the accelerator's frame (the scene's
-        bounds for the light selection)."""
-        lo, hi = self._lo[self.proto], self._hi[self.proto]                 # (N', 3)
-        local = lo[:, None] + _BOX[None] * (hi - lo)[:, None]                # (N', 8, 3)
+    def bounds(self):
+        """(lo, hi) (3,) float64 a box holding every copy in the accelerator's frame: each copy's box moved as its
+        centre M c + t and half extent |M| h (the smallest box around the moved box), two products per copy."""
+        centre, half = 0.5 * (self._lo + self._hi)[self.proto], 0.5 * (self._hi - self._lo)[self.proto]
         xf = self.xf.astype(np.float64)
-        world = np.einsum("nij,nkj->nki", xf[:, :, :3], local) + xf[:, None, :, 3]
-        return world.reshape(-1, 3).astype(np.float32)
+        moved = np.einsum("nij,nj->ni", xf[:, :, :3], centre) + xf[:, :, 3]
+        reach = np.einsum("nij,nj->ni", np.abs(xf[:, :, :3]), half)
+        return (moved - reach).min(axis=0), (moved + reach).max(axis=0)
 
     def build(self, padded, corners):
         """(RTCScene handle, build thread) of the top-level scene: the scene's own triangles (padded vertices,

@@ -196,12 +196,17 @@ def _scene_radius(accel):
         v = accel.positions if used.all() else accel.positions[used]
     else:
         v = accel.vertices[accel.in_bounds].reshape(-1, 3)
-    if accel.instanced is not None and len(accel.instanced.proto):
-        v = np.concatenate([v, accel.instanced.box_corners()])
-    if len(v) == 0:
+    placed = accel.instanced is not None and len(accel.instanced.proto) > 0
+    if len(v) == 0 and not placed:
         return 1.0
-    lo = np.array([v[:, k].min() for k in range(3)])    # per column: the values of min(axis=0), faster
-    hi = np.array([v[:, k].max() for k in range(3)])
+    if len(v):
+        lo = np.array([v[:, k].min() for k in range(3)])    # per column: the values of min(axis=0), faster
+        hi = np.array([v[:, k].max() for k in range(3)])
+    if placed:                       # the placed copies: a box around each moved box, its corners as points
+        c_lo, c_hi = accel.instanced.bounds()
+        lo, hi = (c_lo, c_hi) if len(v) == 0 else (np.minimum(lo, c_lo), np.maximum(hi, c_hi))
+        v = np.concatenate([v, np.array([[(c_lo, c_hi)[i >> k & 1][k] for k in range(3)] for i in range(8)],
+                                        np.float32)])
     center = (0.5 * (lo.astype(np.float64) + hi)).astype(np.float32)
     offset = v - center
     return max(float(np.sqrt(np.max(np.einsum("ij,ij->i", offset, offset)))), 1e-6)

@@ -166,10 +166,25 @@ def test_collection_instances_of_one_mesh_keep_object_materials(kajiya):
     assert set(names[centroid_x < 1.5]) == {"red"} and set(names[centroid_x > 1.5]) == {"blue"}
 
 
-def test_geometry_nodes_cubes_and_cones_render(kajiya, tmp_path):
+@pytest.fixture(params=["written", "placed"])
+def placed(request, monkeypatch):
+    """Both ways a repeated mesh reaches the core: written out as triangles (the default below 2^18 triangles of
+    copies) and kept placed (Scene.placements: Embree instances on the compiled backend)."""
+    from kajiya.addon.export import mesh
+    if request.param == "placed":
+        monkeypatch.setattr(mesh, "INSTANCE_MIN_TRIANGLES", 0)
+    return request.param == "placed"
+
+
+def test_geometry_nodes_cubes_and_cones_render(kajiya, tmp_path, placed):
     """Top view (orthographic, white world, 8 px per unit): each cube is blue and fills the corners of its 2x2
     square; each cone is red and leaves them to the world (its base has radius 1)."""
     _instancer(4)
+    scene, _, _ = _export()
+    assert (scene.placements is not None) == placed
+    if placed:                          # both meshes kept, two copies each, none written out
+        assert len(scene.triangles) == 0 and sorted(np.bincount(scene.placements.proto)) == [2, 2]
+        assert sorted(len(p.triangles) for p in scene.placements.prototypes) == [12, 62]
     truth = {round(x): kind for x, kind, *_ in _blender_instances()}
     b_scene = bpy.context.scene
     cam = b_scene.camera
@@ -302,7 +317,27 @@ def test_five_thousand_instances_of_two_meshes_are_blenders(kajiya, monkeypatch)
     assert (loop_report.n_objects, loop_report.n_instances) == (report.n_objects, report.n_instances)
 
 
-def test_five_thousand_instances_render_where_cycles_does(kajiya, tmp_path):
+def test_five_thousand_instances_kept_placed_are_the_written_out_ones(kajiya, monkeypatch):
+    """Kept placed (Scene.placements), the 5000 copies write out (Scene.flattened) to the very triangles the
+    exporter writes: the same rows of vertex positions, materials and normals, bit for bit, in another order
+    (the copies of each mesh after the rest)."""
+    from kajiya.addon.export import mesh
+    _many_instancer()
+    written, _, report = _export()
+    monkeypatch.setattr(mesh, "INSTANCE_MIN_TRIANGLES", 0)
+    kept, _, kept_report = _export()
+    assert written.placements is None and len(kept.placements.proto) == GRID[0] * GRID[1]
+    assert len(kept.triangles) == 12 and kept_report.n_triangles == report.n_triangles     # the cube object itself
+    flat = kept.flattened()
+
+    def rows(scene):
+        corners = scene.positions[scene.triangles].reshape(-1, 9)
+        table = np.column_stack([corners, scene.material_idx, scene.normals.reshape(-1, 9)])
+        return table[np.lexsort(table.T[::-1])]
+    np.testing.assert_array_equal(rows(flat), rows(written))
+
+
+def test_five_thousand_instances_render_where_cycles_does(kajiya, tmp_path, placed):
     """Black instances on a white world seen from above: Kajiya covers the pixels Cycles covers."""
     from kajiya_testing import render_cycles
     _many_instancer()
