@@ -307,20 +307,30 @@ def trace_wave(prepared, camera, settings, wave, stop=None):
         passes[name] = per_pixel(acc.terms[:, i])
     if request.transparent:
         passes["Alpha"] = per_pixel(acc.alpha[:, None])
+    L_sum, count = per_pixel(acc.L), per_pixel(counted.astype(np.int64))
     b = max(1, settings.error_batches)
+    if b == 1:                        # one batch: its sums are the pixel's (the same additions in the same order)
+        batch_sum, batch_count = L_sum[:, None], count[:, None]
+    else:
+        batch_sum, batch_count = _batch_sums(acc.L, counted, sample, wave, b, per_pixel if run else None)
+    return WaveResult(L_sum, per_pixel(acc.L * acc.L), count, passes or None, batch_sum, batch_count, n_bad,
+                      paths=len(pixel) if started is None else int(np.count_nonzero(started)))
+
+
+def _batch_sums(L, counted, sample, wave, b, tree_sum):
+    """(batch_sum (n_pix, B, 3), batch_count (n_pix, B)) of a wave's samples, sample s in batch s mod B: along the
+    film's tree (``tree_sum``: L in its batch's column, 0 elsewhere) or, for adaptive rounds, in sample order."""
+    n_pix = len(wave.pixels)
     in_batch = (sample % np.uint64(b)).astype(np.int64)
     slot = np.repeat(np.arange(n_pix), wave.count) * b + in_batch                          # s in s mod B
-    if run:                           # the batch sums along the same tree: L in its batch's column, 0 elsewhere
-        one_hot = np.zeros((len(pixel), b, 3))
-        one_hot[np.arange(len(pixel)), in_batch] = acc.L
-        batch_sum = per_pixel(one_hot)
+    if tree_sum is not None:
+        one_hot = np.zeros((len(L), b, 3))
+        one_hot[np.arange(len(L)), in_batch] = L
+        batch_sum = tree_sum(one_hot)
     else:
-        batch_sum = np.stack([np.bincount(slot, acc.L[:, c], n_pix * b) for c in range(3)], axis=1)
+        batch_sum = np.stack([np.bincount(slot, L[:, c], n_pix * b) for c in range(3)], axis=1)
         batch_sum = batch_sum.reshape(n_pix, b, 3)
-    batch_count = np.bincount(slot, counted, n_pix * b).astype(np.int64).reshape(n_pix, b)
-    return WaveResult(per_pixel(acc.L), per_pixel(acc.L * acc.L), per_pixel(counted.astype(np.int64)),
-                      passes or None, batch_sum, batch_count, n_bad,
-                      paths=len(pixel) if started is None else int(np.count_nonzero(started)))
+    return batch_sum, np.bincount(slot, counted, n_pix * b).astype(np.int64).reshape(n_pix, b)
 
 
 def _tree_run(wave):

@@ -128,7 +128,8 @@ def _world(rec, w):
 
 def _schlick(f0, f90, cos):
     c = np.clip(1.0 - cos, 0.0, 1.0)[:, None]
-    return f0 + (f90 - f0) * (c ** 5)
+    c2 = c * c
+    return f0 + (f90 - f0) * (c2 * c2 * c)        # (1 - cos)^5 as products: the kernels' order, no pow()
 
 
 def valid_reflection_normal(ns, ng, wo):

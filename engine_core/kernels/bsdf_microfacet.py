@@ -154,7 +154,9 @@ def f0_from_eta(eta):
 @kernel
 def schlick(f0, f90, cos):
     """f0 + (f90 - f0)(1 - cos)^5 per channel, cos clipped (principled._schlick)."""
-    x = math.pow(min(max(1.0 - cos, 0.0), 1.0), 5.0)
+    c = min(max(1.0 - cos, 0.0), 1.0)
+    c2 = c * c
+    x = c2 * c2 * c                               # principled._schlick's products (pow() cost 5 % of a bounce)
     return (f0[0] + (f90[0] - f0[0]) * x, f0[1] + (f90[1] - f0[1]) * x, f0[2] + (f90[2] - f0[2]) * x)
 
 

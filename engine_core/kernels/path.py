@@ -16,6 +16,7 @@ transparent layers -> shadows (compiled). Then the free slots are refilled with 
 stop request (time limit, cancel) ends the refills; the paths in flight finish, and ``started`` tells the caller
 which rows were traced.
 """
+import threading
 from collections import namedtuple
 
 import numpy as np
@@ -131,6 +132,22 @@ def _paths(n):
                  **{f"ray_{name}": np.zeros(n, np.int32) for name in programs.RAY_FIELDS})
 
 
+_THREAD = threading.local()
+
+
+def _buffers(capacity, n_shadow):
+    """(cur, nxt, shadow, rec): this thread's slot records, reused by its next waves of the same sizes (fresh zeroed
+    arrays of tens of MB per wave were 4 % of a Cornell box render). Reuse cannot change an image: a slot's fields
+    are written (camera rows, scatter, shadow rays) before anything reads them, and the fields only some programs
+    read (cones, ray state) are written for every slot whenever a program reads them."""
+    key = (capacity, n_shadow)
+    held = getattr(_THREAD, "buffers", None)
+    if held is None or held[0] != key:
+        held = (key, _paths(capacity), _paths(capacity), _shadows(n_shadow), np.zeros(bsdf.REC_SIZE))
+        _THREAD.buffers = held
+    return held[1:]
+
+
 def _shadows(n):
     """The shadow rays of a bounce: the vertex each belongs to, whether it is traced (casts), the ray, its pending
     contribution f |cos| Li w / pdf (n, 3), and for a light point on a textured emitter (whose Li is not in it yet)
@@ -234,9 +251,7 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
     packed = prepared.kernels
     cfg = config(prepared, settings, sampler, request)
     capacity = max(1, min(n, int(settings.wave_size)))
-    cur, nxt = _paths(capacity), _paths(capacity)
-    shadow = _shadows(capacity * max(1, cfg.n_light))
-    rec = np.zeros(bsdf.REC_SIZE)
+    cur, nxt, shadow, rec = _buffers(capacity, capacity * max(1, cfg.n_light))
     rows = _CameraRows(camera, settings.seed, pixel, sample, sampler, prepared.accel.origin, acc.L,
                        cones=prepared.uses_footprint, light_path=prepared.uses_light_path)
     live = rows.fill(cur, 0, capacity)
