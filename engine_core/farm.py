@@ -4,7 +4,7 @@ No bpy and no Blender: a worker needs numpy and embreex (numba when present). to
 tools/farm_blender.py (the bpy export) use it; Dask is only the transport, imported by the driver.
 
     save_frame   the core Scene, Camera and RenderSettings of one frame -> two blobs named by their sha256: the
-                 geometry (positions, triangles, normals, UVs, attributes, instances) and the rest (materials,
+                 geometry (positions, triangles, normals, UVs, attributes, instances, placements) and the rest (materials,
                  lights, world, camera, settings, passes). A frame whose geometry did not change names the blob the
                  previous frame wrote: nothing is written or read again (workers cache loaded blobs by hash).
     render_split samples [s0, s1) of a frame on this worker -> a SplitResult of float64 sums per block of the
@@ -26,9 +26,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .film import Film  # noqa: F401  (the driver's merge target)
-from .render import prepare, render_samples
+from .render import instanced, prepare, render_samples
 
-GEOMETRY = ("positions", "triangles", "material_idx", "normals", "uvs", "attributes", "object_index", "instances")
+GEOMETRY = ("positions", "triangles", "material_idx", "normals", "uvs", "attributes", "object_index", "instances",
+            "placements")
 _BLOBS = {}          # sha256 -> unpickled blob, this process's cache (a worker renders many splits of a frame)
 _PREPARED = {}       # (geometry sha, rest sha) -> (PreparedScene, Camera, RenderSettings): the last frame only
 
@@ -123,7 +124,8 @@ def render_split(frame_file, s0, s1, threads=1):
         t1 = time.perf_counter()
         settings = dataclasses.replace(settings, threads=threads, workers="THREADS", time_limit=0.0)
         _PREPARED.clear()
-        _PREPARED[key] = (prepare(scene, camera, settings.debug.prune), camera, settings)
+        _PREPARED[key] = (prepare(scene, camera, settings.debug.prune, instanced(scene, settings)), camera,
+                          settings)
     else:
         t1 = t0
     prepared, camera, settings = _PREPARED[key]

@@ -404,7 +404,7 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     """
     start = time.perf_counter()
     settings = normalized(settings)
-    prepared = prepare(scene, camera, settings.debug.prune, _instanced(scene, settings))
+    prepared = prepare(scene, camera, settings.debug.prune, instanced(scene, settings))
     backend, note = _backend(prepared, settings)
     return _render_prepared(prepared, camera, settings, backend, note, start, should_stop, on_progress,
                             progress_interval)
@@ -533,7 +533,7 @@ def _requested(settings):
     return settings.backend
 
 
-def _instanced(scene, settings):
+def instanced(scene, settings):
     """Whether the scene's placed copies stay Embree instances: the render runs on the compiled kernels, and they
     trace this scene's rays themselves (kernels/path.can_instance)."""
     if scene.placements is None or not settings.debug.instancing:

@@ -252,3 +252,20 @@ def test_flattened_scene_is_place_of_every_copy():
     assert "30 placed copies of 2 meshes" in scene.describe()
     some = scene.flattened(np.array([True, False]))
     assert len(some.placements.proto) == np.sum(pl.proto == 1) and np.all(some.placements.proto == 1)
+
+
+def test_farm_splits_of_a_placed_scene_equal_render(tmp_path):
+    """The farm keeps the copies placed through its files (placements are geometry) and renders them as render()
+    does (as instances here): two splits merge to render()'s film bit for bit."""
+    from engine_core import farm
+    scene = placed_scene(60)
+    camera = look_at_camera(size=(24, 18), **CAMERA)
+    settings = RenderSettings(samples=8, seed=3, backend="COMPILED")
+    reference, _ = render(scene, camera, settings)
+    frame = farm.save_frame(tmp_path, 1, scene, camera, settings)
+    loaded, *_ = farm.load_frame(frame)
+    assert len(loaded.placements.proto) == 60 and len(loaded.triangles) == 2
+    results = [farm.render_split(frame, 0, 4), farm.render_split(frame, 4, 8)]
+    assert render_module.instanced(loaded, settings)
+    merged = farm.merge(camera.width, camera.height, settings.error_batches, results)
+    np.testing.assert_array_equal(merged.mean(), reference.mean())
