@@ -216,7 +216,8 @@ class Accel:
         return (r != -1) if ok is None else (r != -1) & ok
 
     def _not_instanced(self):
-        if self.instanced is not None and self.handle is not None:       # embreex's run() would not see the copies, nor tell which was hit
+        # embreex's run() would neither see the copies nor tell which one was hit
+        if self.instanced is not None and self.handle is not None:
             raise RuntimeError("an accelerator with placed copies is traced by the compiled kernels only")
 
     def count_traced(self, hit_rays, shadow_rays, queries):

@@ -14,6 +14,7 @@ frame in float64 before the float32 cast, as the vertices are.
 """
 import ctypes
 import threading
+from collections import namedtuple
 
 import numpy as np
 from embreex import rtcore as rtc
@@ -40,30 +41,51 @@ def _api():
     return lib
 
 
+Judged = namedtuple("Judged", "padded corners vertices normals valid n_nonfinite")
+
+
+def judge(proto):
+    """Judged: one prototype's triangles in object space by accel.Accel's rules: padded (V + 1, 3) float32 vertices,
+    corners (T', 3) int32 and vertices (T', 3, 3) float32 of the valid ones, their unit normals (T', 3) float64,
+    valid (T,) bool, and how many were not finite."""
+    positions = np.asarray(proto.positions, np.float64).reshape(-1, 3)
+    padded = np.zeros((len(positions) + 1, 3), np.float32)
+    with np.errstate(over="ignore", invalid="ignore"):
+        padded[:-1] = positions
+    finite = np.isfinite(padded[:-1]).all(axis=1)
+    padded[:-1][~finite] = 0.0
+    tris = np.asarray(proto.triangles, np.int64).reshape(-1, 3)
+    n, length, extent, finite_tri = _triangle_geometry(padded[:-1], finite, tris)
+    valid = finite_tri & (extent <= FAR_ABSOLUTE) & (length > 0.0)
+    corners = np.ascontiguousarray(tris[valid], np.int32)
+    return Judged(padded, corners, padded[corners], n[valid] / length[valid][:, None], valid,
+                  int(np.count_nonzero(~finite_tri)))
+
+
 class Instanced:
     """The placed copies of an Accel, in its frame: per prototype its valid triangles (rows base[p] .. base[p+1]
     of the row arrays), per kept copy its prototype and rebased matrix."""
 
     def __init__(self, placements, origin):
         protos = placements.prototypes
-        n_proto = len(protos)
-        rows = [self._judge(p) for p in protos]
-        self.blas_input = [(padded, corners) for padded, corners, *_ in rows]
-        count = np.array([len(c) for _, c, *_ in rows], np.int64)
+        rows = [judge(p) for p in protos]
+        self.blas_input = [(r.padded, r.corners) for r in rows]
+        count = np.array([len(r.corners) for r in rows], np.int64)
         self.base = np.concatenate([[0], np.cumsum(count)])                # (P + 1,)
-        self.vertices = np.concatenate([v for *_, v, _, _ in rows]) if count.sum() else np.zeros((0, 3, 3), np.float32)
-        self.normals = np.concatenate([n for *_, n, _ in rows]) if count.sum() else np.zeros((0, 3))
-        valid = [ok for *_, ok in rows]
+        any_valid = bool(count.sum())
+        self.vertices = np.concatenate([r.vertices for r in rows]) if any_valid else np.zeros((0, 3, 3), np.float32)
+        self.normals = np.concatenate([r.normals for r in rows]) if any_valid else np.zeros((0, 3))
+        valid = [r.valid for r in rows]
         self.material = np.concatenate([p.material_idx[ok] for p, ok in zip(protos, valid)]).astype(np.int64) \
-            if count.sum() else np.zeros(0, np.int64)                       # (R,) material row per valid triangle
+            if any_valid else np.zeros(0, np.int64)                         # (R,) material row per valid triangle
         smooth = any(p.normals is not None for p in protos)
         self.corner_normals = None                                         # (R, 3, 3) object space, or None
-        if smooth and count.sum():
+        if smooth and any_valid:
             self.corner_normals = np.concatenate([
-                p.normals[ok] if p.normals is not None else np.repeat(n[:, None], 3, axis=1)
-                for p, ok, (*_, n, _) in zip(protos, valid, rows)]).astype(np.float64)
+                p.normals[r.valid] if p.normals is not None else np.repeat(r.normals[:, None], 3, axis=1)
+                for p, r in zip(protos, rows)]).astype(np.float64)
         self.uvs = None                                                    # (R, 3, 2), or None
-        if any(p.uvs is not None for p in protos) and count.sum():
+        if any(p.uvs is not None for p in protos) and any_valid:
             self.uvs = np.concatenate([p.uvs[ok] if p.uvs is not None else np.zeros((int(ok.sum()), 3, 2))
                                        for p, ok in zip(protos, valid)]).astype(np.float64)
         self.object_index = np.array([p.object_index for p in protos], np.float64)      # (P,)
@@ -80,7 +102,8 @@ class Instanced:
         far = finite & (reach > FAR_ABSOLUTE)
         keep = finite & ~far & (det != 0.0) & has
         n_tri = np.array([len(p.triangles) for p in protos], np.int64)[placements.proto]
-        self.n_nonfinite = int(n_tri[~finite].sum())
+        own_nonfinite = np.array([r.n_nonfinite for r in rows], np.int64)[placements.proto]   # prototypes' own
+        self.n_nonfinite = int(n_tri[~finite].sum() + own_nonfinite[keep].sum())    # each triangle counted once
         self.n_far = int(n_tri[far].sum())
         self.far_extent = float(reach[far].max()) if far.any() else 0.0    # m, the largest dropped copy's size
         self.n_dropped = int(n_tri.sum() - count[placements.proto][keep].sum())
@@ -91,22 +114,6 @@ class Instanced:
         self.scene_index = np.ascontiguousarray(np.cumsum(count > 0)[self.proto] - 1, np.uint32)  # BVH per copy
         self._lo, self._hi = lo, hi
         self._owned = None
-
-    @staticmethod
-    def _judge(proto):
-        """(padded (V + 1, 3) float32, corners (T', 3) int32, vertices (T', 3, 3) float32, unit normals (T', 3)
-        float64, valid (T,) bool) of one prototype's valid triangles in object space (accel.Accel's rules)."""
-        positions = np.asarray(proto.positions, np.float64).reshape(-1, 3)
-        padded = np.zeros((len(positions) + 1, 3), np.float32)
-        with np.errstate(over="ignore", invalid="ignore"):
-            padded[:-1] = positions
-        finite = np.isfinite(padded[:-1]).all(axis=1)
-        padded[:-1][~finite] = 0.0
-        tris = np.asarray(proto.triangles, np.int64).reshape(-1, 3)
-        n, length, extent, finite_tri = _triangle_geometry(padded[:-1], finite, tris)
-        valid = finite_tri & (extent <= FAR_ABSOLUTE) & (length > 0.0)
-        corners = np.ascontiguousarray(tris[valid], np.int32)
-        return padded, corners, padded[corners], n[valid] / length[valid][:, None], valid
 
     def _boxes(self, protos):
         """(lo, hi) (P, 3) float64 each prototype's bounding box over its valid triangles (zeros without any)."""
@@ -133,7 +140,7 @@ class Instanced:
         lib = _api()
         device = rtc.EmbreeDevice()
         dev = ctypes.c_void_p.from_address(id(device) + _HANDLE_OFFSET).value
-        keep = [device, padded, corners, self.xf, self.scene_index]
+        held = [device, padded, corners, self.xf, self.scene_index]
         top = lib.rtcNewScene(dev)
         lib.rtcSetSceneFlags(top, _RTC_SCENE_FLAG_ROBUST)
         scenes = []
@@ -145,18 +152,18 @@ class Instanced:
                 lib.rtcSetSceneFlags(scene, _RTC_SCENE_FLAG_ROBUST)
                 _attach(lib, scene, _triangles(lib, dev, v, c))
                 scenes.append(scene)
-                keep += [v, c]
+                held += [v, c]
         array = None
         if len(self.proto) and scenes:
             array = lib.rtcNewGeometry(dev, _RTC_GEOMETRY_TYPE_INSTANCE_ARRAY)
             table = (ctypes.c_void_p * len(scenes))(*scenes)
-            keep.append(table)
+            held.append(table)
             lib.rtcSetGeometryInstancedScenes(array, table, len(scenes))
             lib.rtcSetSharedGeometryBuffer(array, _RTC_BUFFER_TYPE_INDEX, 0, _RTC_FORMAT_UINT,
                                            self.scene_index.ctypes.data, 0, 4, len(self.proto))
             lib.rtcSetSharedGeometryBuffer(array, _RTC_BUFFER_TYPE_TRANSFORM, 0, _RTC_FORMAT_FLOAT3X4_ROW_MAJOR,
                                            self.xf.ctypes.data, 0, 48, len(self.proto))
-        self._owned = _Owned(lib, top, scenes, keep)
+        self._owned = _Owned(lib, top, scenes, held)
         if array is None and not len(corners):
             return None, None
         build = _BuildInstances(lib, top, scenes, array, self._owned)

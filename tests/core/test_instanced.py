@@ -10,7 +10,7 @@ pytest.importorskip("numba")
 
 from engine_core import DebugSwitches, Materials, Placements, Prototype, RenderSettings, Scene, place, render  # noqa
 from engine_core.accel import Accel                                  # noqa: E402
-from engine_core.instanced import Instanced                          # noqa: E402
+from engine_core.instanced import judge                              # noqa: E402
 from engine_core.kernels import embree, path                         # noqa: E402
 from engine_core.kernels import geometry as kg                       # noqa: E402
 from engine_core.kernels.jit import loop                             # noqa: E402
@@ -96,7 +96,7 @@ def _hits(scene, origin):
     pl = scene.placements
     sizes = np.array([len(p.triangles) for p in pl.prototypes])
     first = len(scene.triangles) + np.concatenate([[0], np.cumsum(sizes[pl.proto])])[:-1]
-    valid = [np.flatnonzero(Instanced._judge(p)[4]) for p in pl.prototypes]
+    valid = [np.flatnonzero(judge(p).valid) for p in pl.prototypes]
     keep = np.flatnonzero(_kept(pl))
     tri = np.full(n, -1)
     on_copy = (prim >= 0) & (copy >= 0)
@@ -237,6 +237,13 @@ def test_bad_copies_are_dropped_and_counted():
     assert stats.triangles_nonfinite >= sizes[3] and stats.triangles_far >= sizes[8]
     placed = Accel(scene.positions, scene.triangles, np.zeros(3), placements=scene.placements)
     assert placed.instanced.n_copies_dropped == 3 and len(placed.instanced.proto) == 37
+    cube = scene.placements.prototypes[1]                     # a NaN vertex of a prototype: counted per copy
+    cube.positions = cube.positions.copy()
+    cube.positions[0] = np.nan
+    placed = Accel(scene.positions, scene.triangles, np.zeros(3), placements=scene.placements)
+    kept_cubes = np.sum(scene.placements.proto[[i for i in range(40) if i not in (3, 5, 8)]] == 1)
+    bad = int(np.sum(np.isin(cube.triangles, 0).any(axis=1)))
+    assert placed.instanced.n_nonfinite == sizes[3] + bad * kept_cubes       # the NaN copy's, the cubes'
 
 
 def test_flattened_scene_is_place_of_every_copy():
