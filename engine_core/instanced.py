@@ -156,6 +156,9 @@ class Instanced:
         array = None
         if len(self.proto) and scenes:
             array = lib.rtcNewGeometry(dev, _RTC_GEOMETRY_TYPE_INSTANCE_ARRAY)
+            if not array:
+                raise RuntimeError(f"this Embree has no instance arrays (error {lib.rtcGetDeviceError(dev)}): "
+                                   "placed copies cannot be traced as instances")
             table = (ctypes.c_void_p * len(scenes))(*scenes)
             held.append(table)
             lib.rtcSetGeometryInstancedScenes(array, table, len(scenes))
@@ -166,7 +169,7 @@ class Instanced:
         self._owned = _Owned(lib, top, scenes, held)
         if array is None and not len(corners):
             return None, None
-        build = _BuildInstances(lib, top, scenes, array, self._owned)
+        build = _BuildInstances(lib, dev, top, scenes, array, self._owned)
         build.start()
         return top, build
 
@@ -205,9 +208,9 @@ class _Owned:
 class _BuildInstances(threading.Thread):
     """Commit the prototypes' BVHs, then the instance array, then the top-level scene (Embree's order)."""
 
-    def __init__(self, lib, top, scenes, array, owned):
+    def __init__(self, lib, dev, top, scenes, array, owned):
         super().__init__(daemon=True)
-        self.lib, self.top, self.scenes, self.array, self.error = lib, top, scenes, array, None
+        self.lib, self.dev, self.top, self.scenes, self.array, self.error = lib, dev, top, scenes, array, None
         owned.build = self
 
     def run(self):
@@ -218,5 +221,8 @@ class _BuildInstances(threading.Thread):
                 self.lib.rtcCommitGeometry(self.array)
                 _attach(self.lib, self.top, self.array)
             self.lib.rtcCommitScene(self.top)
+            code = self.lib.rtcGetDeviceError(self.dev)        # (ctypes raises nothing for Embree's errors)
+            if code:
+                self.error = RuntimeError(f"Embree failed to build the placed copies (RTCError {code})")
         except Exception as exc:      # reported by Accel.finish()
             self.error = exc

@@ -28,6 +28,22 @@ class Prototype:
     corners: dict = None       # name -> (T, 3, k) float32 corner data shader programs read (tangents: object space)
     texspace: tuple = None     # (location (3,), size (3,)) float64 texture space (Generated coordinates), or None
 
+    def check(self, k=0):
+        """Raise ValueError where the arrays disagree (Embree would read out of bounds); non-finite normals -> 0."""
+        self.triangles = np.asarray(self.triangles, np.int32).reshape(-1, 3)
+        self.material_idx = np.asarray(self.material_idx, np.int64).reshape(-1)
+        n_tri, n_vert = len(self.triangles), len(self.positions)
+        if n_tri and (self.triangles.min() < 0 or self.triangles.max() >= n_vert):
+            raise ValueError(f"prototype {k}: vertex index out of range")
+        if len(self.material_idx) != n_tri:
+            raise ValueError(f"prototype {k}: {len(self.material_idx)} material rows for {n_tri} triangles")
+        for name, shape in (("normals", (3, 3)), ("uvs", (3, 2))):
+            value = getattr(self, name)
+            if value is not None and np.shape(value) != (n_tri,) + shape:
+                raise ValueError(f"prototype {k}: {name} of shape {np.shape(value)} for {n_tri} triangles")
+        if self.normals is not None and not np.isfinite(self.normals).all():
+            self.normals = np.where(np.isfinite(self.normals), self.normals, 0.0).astype(np.float32)
+
 
 @dataclass
 class Placements:
@@ -43,6 +59,8 @@ class Placements:
             raise ValueError(f"{len(self.world)} matrices for {len(self.proto)} placements")
         if len(self.proto) and (self.proto.min() < 0 or self.proto.max() >= len(self.prototypes)):
             raise ValueError("placement of a prototype out of range")
+        for k, p in enumerate(self.prototypes):
+            p.check(k)
 
     @property
     def n_triangles(self):
@@ -91,7 +109,7 @@ def place(prototypes, proto, world, tick=None, chunk=CHUNK_TRIANGLES):
     done, total = 0, len(proto)
     for p, lo, hi in zip(used, np.r_[0, bounds[:-1]], bounds):
         mesh = prototypes[p]
-        step = max(1, chunk // len(mesh.triangles))
+        step = max(1, chunk // max(len(mesh.triangles), 1))
         for c0 in range(lo, hi, step):
             if tick is not None:
                 tick(lambda: f"Exporting: placing {total:,} instances, {100 * done // total} %")

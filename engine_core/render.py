@@ -406,6 +406,9 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     settings = normalized(settings)
     prepared = prepare(scene, camera, settings.debug.prune, instanced(scene, settings))
     backend, note = _backend(prepared, settings)
+    if backend != "COMPILED" and prepared.accel.instanced is not None:     # (instanced() said it would be)
+        prepared = prepare(scene, camera, settings.debug.prune, False)
+        backend, note = _backend(prepared, settings)
     return _render_prepared(prepared, camera, settings, backend, note, start, should_stop, on_progress,
                             progress_interval)
 

@@ -290,11 +290,12 @@ class Scene:
         """What the scene needs modelled: counts of the materials and emitters its triangles use."""
         used = self.used_materials()
         emission = self.materials.emission[used]
-        emissive_tri = np.isin(self.material_idx, used[emission.max(axis=1) > 0]) if len(used) else np.zeros(0)
+        emissive_rows = used[emission.max(axis=1) > 0] if len(used) else used
+        emissive_tri = np.isin(self.material_idx, emissive_rows) if len(used) else np.zeros(0)
         return {
             **self.materials.lobe_counts(used),
             "emissive": int(np.sum(emission.max(axis=1) > 0)) if len(used) else 0,
-            "emitter_triangles": int(np.sum(emissive_tri)),
+            "emitter_triangles": int(np.sum(emissive_tri)) + self._placed_emitter_triangles(emissive_rows),
             "world": bool(self.world_radiance.max() > 0) if self.world is None else not self.world.black,
             "environment_image": self.world is not None and self.world.image is not None,
             "lights": 0 if self.lights is None else len(self.lights),
@@ -302,6 +303,13 @@ class Scene:
             "light_kinds": {} if self.lights is None else self._light_kinds(),
             "placed": 0 if self.placements is None else len(self.placements.proto),
         }
+
+    def _placed_emitter_triangles(self, emissive_rows):
+        """Triangles of emissive materials the placed copies make (each copy's)."""
+        if self.placements is None or not len(emissive_rows):
+            return 0
+        per_proto = np.array([np.isin(p.material_idx, emissive_rows).sum() for p in self.placements.prototypes])
+        return int(per_proto[self.placements.proto].sum())
 
     def _textured(self, used):
         """How many used materials run a shader program, and the node labels those programs evaluate."""

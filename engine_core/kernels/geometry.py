@@ -39,7 +39,8 @@ def instance_surface(vertices, normals, corner_normals, smooth, row, xf, copy, b
     triangles. ng is cof(M) n, the normal of the moved triangle with its winding (a mirroring copy turns it, as the
     cross product of its world-space edges would); corner normals move by cof(M) too (the inverse transpose up to
     the scale, which normalising removes; their side is ng's). Embree intersects in object space after moving the
-    ray there in float32, so p_error also bounds that rounding: a few float32 ulps of |p| + |t|.
+    ray there in float32, so p_error also bounds that rounding: a few float32 ulps of |p| + |t|, times the
+    matrix's condition number.
     """
     m = xf[copy]
     a = (np.float64(m[0, 0]), np.float64(m[1, 0]), np.float64(m[2, 0]))     # the columns of M
@@ -52,9 +53,17 @@ def instance_surface(vertices, normals, corner_normals, smooth, row, xf, copy, b
     p1 = _moved(a, b, c, t, vertices[row, 1])
     p2 = _moved(a, b, c, t, vertices[row, 2])
     p, p_error = _interpolated(vec3.scale(p0, w), vec3.scale(p1, u), vec3.scale(p2, v))
-    reach = _F32_ULPS * (max(abs(p[0]), max(abs(p[1]), abs(p[2]))) + max(abs(t[0]), max(abs(t[1]), abs(t[2]))))
-    p_error = (p_error[0] + reach, p_error[1] + reach, p_error[2] + reach)
     bc, ca, ab = vec3.cross(b, c), vec3.cross(c, a), vec3.cross(a, b)       # the columns of cof(M)
+    # Embree's float32 inverse of M moves the ray: its rounding grows with M's condition |M| |M^-1| (inf-norms;
+    # M^-1 = cof(M)^T / det), 1 to 3 for a turn and a uniform scale, more for a shear
+    norm_m = max(abs(a[0]) + abs(b[0]) + abs(c[0]), max(abs(a[1]) + abs(b[1]) + abs(c[1]),
+                                                        abs(a[2]) + abs(b[2]) + abs(c[2])))
+    norm_cof = max(_norm1(bc), max(_norm1(ca), _norm1(ab)))
+    det = abs(vec3.dot(a, bc))
+    condition = norm_m * norm_cof / det if det > 0.0 else 1.0
+    reach = _F32_ULPS * condition * (max(abs(p[0]), max(abs(p[1]), abs(p[2])))
+                                     + max(abs(t[0]), max(abs(t[1]), abs(t[2]))))
+    p_error = (p_error[0] + reach, p_error[1] + reach, p_error[2] + reach)
     ng = vec3.normalize(_cofactor(bc, ca, ab, vec3.row(normals, row)))
     c0, c1, c2 = _ZERO, _ZERO, _ZERO
     if smooth:
@@ -66,6 +75,11 @@ def instance_surface(vertices, normals, corner_normals, smooth, row, xf, copy, b
 
 _ZERO = (0.0, 0.0, 0.0)
 _F32_ULPS = 4.0 * 2.0 ** -24      # four float32 roundings of a coordinate, relative
+
+
+@step
+def _norm1(x):
+    return abs(x[0]) + abs(x[1]) + abs(x[2])
 
 
 @step

@@ -93,14 +93,15 @@ def _placed(placed):
 
 def can_instance(scene, prune=True):
     """Whether a scene's placed copies can stay Embree instances here: the bounce traces its own rays (kernels/
-    embree.py) for this scene, i.e. it has no shader programs and no transparent lobes (which take the array route
-    through embreex, whose run() cannot see instances)."""
-    if not (FUSED and embree.AVAILABLE):
+    embree.py) for this scene, i.e. trace() takes the fused route: no shader program on any material row and no
+    transparent lobe (those take the array route through embreex, whose run() cannot see instances), and Embree's
+    C API is reachable (accel builds the instances through it)."""
+    from ..accel import _embree
+    if not (FUSED and embree.AVAILABLE and _embree() is not None):
         return False
-    used = scene.used_materials()
-    if scene.materials.textured[used].any() if len(used) else False:
+    if scene.materials.textured.any():            # any row, as trace() asks: a program anywhere takes the array route
         return False
-    return principled.TRANSPARENT not in principled.active_lobes(scene.materials, used, prune)
+    return principled.TRANSPARENT not in principled.active_lobes(scene.materials, scene.used_materials(), prune)
 
 
 def config(prepared, settings, sampler, request):

@@ -33,7 +33,7 @@ def _materials(emissive=False):
 
 def _copies(n=300, seed=1):
     """(proto (n,), world (n, 3, 4) float32): random turns about z, scales 0.5-1.5, every 5th copy stretched
-    along its z, every 7th mirrored, on a 10 m square."""
+    along its z, every 7th mirrored, every 3rd sheared, on a 10 m square (a little above the ground)."""
     rng = np.random.default_rng(seed)
     world = np.zeros((n, 3, 4), np.float32)
     for i in range(n):
@@ -43,6 +43,10 @@ def _copies(n=300, seed=1):
             m = m @ np.diag([1.0, -1.0, 1.0])
         if i % 5 == 0:
             m = m @ np.diag([1.0, 1.0, 2.0])
+        if i % 3 == 0:                            # sheared: a stretch between two turns (a scaled parent's child)
+            b = rng.uniform(0, 2 * np.pi)
+            turn = np.array([[1, 0, 0], [0, np.cos(b), -np.sin(b)], [0, np.sin(b), np.cos(b)]])
+            m = m @ np.diag([1.0, 0.6, 1.0]) @ turn
         world[i, :, :3] = m
         world[i, :, 3] = (rng.uniform(-5, 5), rng.uniform(-5, 5), 0.4)
     return rng.integers(0, 2, n), world
@@ -122,7 +126,8 @@ def test_instanced_hits_are_the_written_out_triangles():
     same = tri == want_tri
     assert same.mean() > 0.999, same.mean()
     both = same & hit
-    np.testing.assert_allclose(t[both], want.t[both], rtol=2e-5, atol=1e-5)
+    err = np.abs(t[both] - want.t[both]) / np.maximum(want.t[both], 1.0)      # Embree's t, moved ray vs moved
+    assert np.mean(err < 2e-5) > 0.9999 and err.max() < 1e-3, (np.mean(err < 2e-5), err.max())   # triangle
     assert placed.instanced.n_copies_dropped == 0 and len(placed.instanced.proto) == len(scene.placements.proto)
 
 
@@ -211,16 +216,46 @@ def test_placed_scene_falls_back_to_written_out_triangles():
     glass = placed_scene(60)
     glass.materials.transparent[1] = 0.5
     assert not path.can_instance(glass) and path.can_instance(scene)
+    unused = placed_scene(60)                     # a shader program on a row no triangle uses: the array route
+    unused.materials = Materials(albedo=np.r_[unused.materials.albedo, [[0.5, 0.5, 0.5]]],
+                                 emission=np.zeros((4, 3)), programs=[None, None, None, _program()])
+    assert not path.can_instance(unused)
+    for other in (glass, unused):                 # rendered as asked, written out: the written-out image
+        a, _ = _film(other, True, samples=4)
+        b, _ = _film(other, False, samples=4)
+        np.testing.assert_array_equal(a.mean(), b.mean())
     prepared = render_module.prepare(scene, look_at_camera(**CAMERA), instanced=True)
     assert prepared.accel.instanced is not None and len(prepared.accel.instanced.proto) == 60
     lit = placed_scene(60, emissive=True)
     prepared = render_module.prepare(lit, look_at_camera(**CAMERA), instanced=True)
     cubes = int(np.sum(lit.placements.proto == 1))
+    assert lit.features()["emitter_triangles"] == 12 * cubes                      # the copies' emitters counted
     assert len(prepared.accel.instanced.proto) == 60 - cubes                      # the spheres stay placed
     assert len(prepared.accel.tri_idx) == 2 + 12 * cubes                          # the emitting cubes written out
     a, _ = _film(lit, True, samples=128, seed=1, error_batches=16)
     b, _ = _film(lit, False, samples=128, seed=2, error_batches=16)
     assert _z_pass(a, b) >= 0.98 and abs(a.mean().mean() / b.mean().mean() - 1.0) < 0.01
+
+
+def _program():
+    from engine_core.nodes import apply, compile_program, const
+    position = apply("input.position", width=3)
+    return compile_program({"albedo": apply("tex.checker", position, const([0.8, 0.7, 0.2], 3),
+                                            const([0.1, 0.3, 0.6], 3), np.float64(2.0), width=3, output="color")})
+
+
+def test_bad_prototypes_are_refused():
+    """Placements check their prototypes' arrays: an index out of range (Embree would read past the vertices) and
+    arrays of another length raise."""
+    sv, st = uv_sphere(0.3, (0, 0, 0), 8, 4)
+    for kw in (dict(triangles=np.r_[st, [[0, 1, len(sv)]]]), dict(triangles=np.r_[st, [[-1, 0, 1]]]),
+               dict(material_idx=np.zeros(3, int))):
+        args = dict(positions=sv.astype(np.float32), triangles=st, material_idx=np.zeros(len(st), int))
+        args.update(kw)
+        if "triangles" in kw:
+            args["material_idx"] = np.zeros(len(args["triangles"]), int)
+        with pytest.raises(ValueError):
+            Placements([Prototype(**args)], np.zeros(2, int), np.zeros((2, 3, 4), np.float32))
 
 
 def test_bad_copies_are_dropped_and_counted():
