@@ -181,8 +181,7 @@ def prepare(scene, camera, prune=True, instanced=False):
 
 def _emissive_prototypes(scene):
     """(P,) bool: prototypes with an emissive material (constant or textured emission)."""
-    m = scene.materials
-    emissive = (m.emission.max(axis=1) > 0.0) | m.textured_emission if len(m.albedo) else np.zeros(0, bool)
+    emissive = scene.materials.emissive
     return np.array([bool(emissive[p.material_idx].any()) for p in scene.placements.prototypes], bool)
 
 
@@ -406,9 +405,6 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     settings = normalized(settings)
     prepared = prepare(scene, camera, settings.debug.prune, instanced(scene, settings))
     backend, note = _backend(prepared, settings)
-    if backend != "COMPILED" and prepared.accel.instanced is not None:     # (instanced() said it would be)
-        prepared = prepare(scene, camera, settings.debug.prune, False)
-        backend, note = _backend(prepared, settings)
     return _render_prepared(prepared, camera, settings, backend, note, start, should_stop, on_progress,
                             progress_interval)
 

@@ -123,6 +123,11 @@ class Materials:
         return self._programs_with()
 
     @property
+    def emissive(self):
+        """(M,) bool: rows that emit, by a constant or a program's per-hit emission."""
+        return (self.emission.max(axis=1) > 0.0) | self.textured_emission if len(self.albedo) else np.zeros(0, bool)
+
+    @property
     def textured_emission(self):
         """(M,) bool: rows whose shader program sets the emission per hit (their row holds 0)."""
         return self._programs_with("emission")

@@ -63,8 +63,7 @@ def pack(prepared):
                    normals=np.ascontiguousarray(accel.normals, np.float64), corner_normals=corner, smooth=smooth,
                    tri_idx=np.ascontiguousarray(accel.tri_idx, np.int64),
                    material_idx=np.ascontiguousarray(prepared.material_idx, np.int64), emission=emission,
-                   emissive=np.ascontiguousarray((emission.max(axis=1) > 0.0) | prepared.materials.textured_emission)
-                   if len(emission) else np.zeros(0, bool),
+                   emissive=np.ascontiguousarray(prepared.materials.emissive),
                    object_index=np.zeros(0) if prepared.object_index is None else
                    np.ascontiguousarray(prepared.object_index, np.float64),
                    pass_index=np.ascontiguousarray(prepared.materials.pass_index, np.float64),
@@ -97,11 +96,16 @@ def can_instance(scene, prune=True):
     transparent lobe (those take the array route through embreex, whose run() cannot see instances), and Embree's
     C API is reachable (accel builds the instances through it)."""
     from ..accel import _embree
-    if not (FUSED and embree.AVAILABLE and _embree() is not None):
+    if not (embree.AVAILABLE and _embree() is not None):
         return False
-    if scene.materials.textured.any():            # any row, as trace() asks: a program anywhere takes the array route
-        return False
-    return principled.TRANSPARENT not in principled.active_lobes(scene.materials, scene.used_materials(), prune)
+    return fused(scene.materials, principled.active_lobes(scene.materials, scene.used_materials(), prune))
+
+
+def fused(materials, active_lobes):
+    """Whether trace() runs the whole bounce in one compiled call (stages.bounce, its own Embree queries): no shader
+    program on any material row (textured emitters have one too) and no transparent lobe, whose shadows take the
+    NumPy core's transmittance; otherwise the array route through embreex."""
+    return FUSED and not materials.textured.any() and principled.TRANSPARENT not in active_lobes
 
 
 def config(prepared, settings, sampler, request):
@@ -261,9 +265,8 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
     no_values = programs.none()
     layered = principled.TRANSPARENT in prepared.active_lobes
     emitters = packed.lights.mesh.grid > 0            # textured emitters, whose Li NumPy evaluates between stages
-    # untextured scenes without transparent shadows or textured emitters trace their own rays inside the compiled
-    # bounce (embree.py)
-    handle = None if (textured or layered or emitters or not FUSED) else embree.scene_handle(accel)
+    # scenes without shader programs or transparent lobes trace their own rays inside the compiled bounce
+    handle = embree.scene_handle(accel) if fused(prepared.materials, prepared.active_lobes) else None
     if accel.instanced is not None and handle is None and (len(accel.instanced.proto) or len(accel.tri_idx)):
         raise RuntimeError("placed copies need the compiled bounce's own rays (render.prepare: instanced=False)")
     if handle is not None:

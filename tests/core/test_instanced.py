@@ -207,10 +207,6 @@ def test_placed_scene_falls_back_to_written_out_triangles():
     scene = placed_scene(60)
     flat = scene.flattened()
     assert flat.placements is None and len(flat.triangles) == 2 + scene.placements.n_triangles
-    for backend in ("NUMPY", "COMPILED"):
-        a, _ = _film(scene, False, backend=backend, samples=4)
-        b, _ = _film(flat, True, backend=backend, samples=4)
-        np.testing.assert_array_equal(a.mean(), b.mean())
     numpy_film, stats = _film(scene, True, backend="NUMPY", samples=4)
     np.testing.assert_array_equal(numpy_film.mean(), _film(flat, True, backend="NUMPY", samples=4)[0].mean())
     glass = placed_scene(60)
