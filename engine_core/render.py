@@ -260,23 +260,33 @@ def trace_wave(prepared, camera, settings, wave, stop=None):
     Returns a WaveResult of per-pixel sums in the order of wave.pixels: L and L² (float64), valid sample counts,
     other passes, batch sums and counts. A pixel's run is summed in sample order, whatever else the wave holds.
     The NaN firewall: a sample whose radiance is not finite is dropped (its pixel does not count it) and counted.
+    The compiled backend's per-path arrays live in a workspace held for the wave (kernels/path.workspace).
     """
+    if prepared.kernels is None:
+        return _trace_wave(prepared, camera, settings, wave, stop)
+    compiled, _ = kernels.load()
+    with compiled.workspace():
+        return _trace_wave(prepared, camera, settings, wave, stop)
+
+
+def _trace_wave(prepared, camera, settings, wave, stop):
     n_pix = len(wave.pixels)
     start = np.cumsum(wave.count) - wave.count                          # (n_pix,) row of each run's first path
-    pixel = np.repeat(wave.pixels, wave.count)
-    sample = (np.repeat(wave.first - start, wave.count) + np.arange(int(wave.count.sum()))).astype(np.uint64)
     sampler = Sampler(stratified=settings.stratified, stratified_dims=STRATIFIED_DIMS,
                       batches=settings.error_batches)
     request = _pass_request(settings, camera, prepared.accel.origin)
-    started = None
+    started, compiled = None, None
     if prepared.kernels is not None:                 # the compiled backend (kernels/): its own keys and camera rows
         compiled, _ = kernels.load()
+        pixel, sample = compiled.wave_rows(wave)     # the same rows as below, in memory reused wave after wave
         acc, started, inside = compiled.trace(prepared, camera, settings, pixel, sample, sampler, request, stop)
         if started.all():
             started = None
         else:                                        # a stop request ended the refills: those rows never ran
             _drop_rows(acc, ~started)
     else:
+        pixel = np.repeat(wave.pixels, wave.count)
+        sample = (np.repeat(wave.first - start, wave.count) + np.arange(int(wave.count.sum()))).astype(np.uint64)
         keys = sampler.keys(settings.seed, pixel, sample)
         u_camera = camera_sample(sampler, keys, camera)
         o, d, t_max, inside = camera_rays(camera, pixel, u_camera, prepared.accel.origin)
@@ -296,23 +306,36 @@ def trace_wave(prepared, camera, settings, wave, stop=None):
     counted = finite if started is None else finite & started      # the samples each pixel now has
 
     run = _tree_run(wave)
+    sums = compiled.run_sums if prepared.kernels is not None and run else None
 
-    def per_pixel(x):                                                    # (N, C) -> (n_pix, C) run sums
+    def per_pixel(x, square=False):                                      # (N, C) -> (n_pix, C) run sums
+        """The run sums of x (or x * x), new arrays: the compiled backend's Accumulator is reused by the next
+        wave."""
+        if sums is not None and x.dtype == np.float64 and x.ndim == 2 and x.flags.c_contiguous:
+            return sums(x, run, square)          # the same additions in one compiled pass (kernels/sums.py)
+        if square:
+            x = x * x
         if run:                       # one node of the film's tree: the pairwise sum of its halves (film.py)
-            return _pairwise(x.reshape((n_pix, run) + x.shape[1:]))
+            return np.array(_pairwise(x.reshape((n_pix, run) + x.shape[1:])))
         return np.add.reduceat(x, start, axis=0)
     passes = {name: per_pixel(value) for name, value in acc.aov.items()}
-    for i, name in enumerate(bounce_pass_names(request.bounces)):
-        passes[name] = per_pixel(acc.terms[:, i])
+    if request.bounces:
+        terms = per_pixel(acc.terms.reshape(len(acc.terms), -1)).reshape(n_pix, request.bounces, 3)
+        for i, name in enumerate(bounce_pass_names(request.bounces)):
+            passes[name] = terms[:, i]
     if request.transparent:
         passes["Alpha"] = per_pixel(acc.alpha[:, None])
-    L_sum, count = per_pixel(acc.L), per_pixel(counted.astype(np.int64))
+    L_sum = per_pixel(acc.L)
+    if run:
+        count = np.count_nonzero(counted.reshape(n_pix, run), axis=1).astype(np.int64)
+    else:
+        count = np.add.reduceat(counted.astype(np.int64), start)
     b = max(1, settings.error_batches)
     if b == 1:                        # one batch: its sums are the pixel's (the same additions in the same order)
         batch_sum, batch_count = L_sum[:, None], count[:, None]
     else:
         batch_sum, batch_count = _batch_sums(acc.L, counted, sample, wave, b, per_pixel if run else None)
-    return WaveResult(L_sum, per_pixel(acc.L * acc.L), count, passes or None, batch_sum, batch_count, n_bad,
+    return WaveResult(L_sum, per_pixel(acc.L, square=True), count, passes or None, batch_sum, batch_count, n_bad,
                       paths=len(pixel) if started is None else int(np.count_nonzero(started)))
 
 

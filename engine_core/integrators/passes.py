@@ -54,6 +54,23 @@ class Accumulator:
         if "Depth" in self.aov:
             self.aov["Depth"][:] = BACKGROUND_DEPTH
 
+    def first_rows(self, n):
+        """An Accumulator of this one's first n rows (views of its arrays, n <= its rows), set to the values a new
+        one starts with: for a caller that reuses one Accumulator's memory wave after wave."""
+        acc = Accumulator.__new__(Accumulator)
+        acc.request = self.request
+        acc.L = self.L[:n]
+        acc.L.fill(0.0)
+        acc.alpha = self.alpha[:n]
+        acc.alpha.fill(1.0)
+        acc.terms = None if self.terms is None else self.terms[:n]
+        if acc.terms is not None:
+            acc.terms.fill(0.0)
+        acc.aov = {name: value[:n] for name, value in self.aov.items()}
+        for name, value in acc.aov.items():
+            value.fill(BACKGROUND_DEPTH if name == "Depth" else 0.0)
+        return acc
+
     def add(self, rows, value, term):
         """L[rows] += value, filed under Neumann term ``term`` (the number of reflections it took)."""
         self.L[rows] += value

@@ -18,6 +18,7 @@ which rows were traced.
 """
 import threading
 from collections import namedtuple
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -28,7 +29,7 @@ from ..integrators.path import check_estimator
 from ..integrators.shadows import transmittance
 from ..integrators.passes import AOV_CHANNELS, Accumulator
 from ..vec import finite_rows
-from . import bsdf, embree, lights, programs, stages
+from . import bsdf, embree, lights, programs, stages, sums
 from . import camera as kcamera
 
 WARM = False          # set once warm() has compiled (or loaded) every kernel in this process
@@ -137,20 +138,53 @@ def _paths(n):
                  **{f"ray_{name}": np.zeros(n, np.int32) for name in programs.RAY_FIELDS})
 
 
-_THREAD = threading.local()
+class _Workspace:
+    """One worker's wave memory, each part reused while its sizes fit: the slot records (``_buffers``), the
+    Accumulator (``_accumulator``), the rows' pixel and sample indices (``wave_rows``)."""
+    buffers = accumulator = rows = None
+
+
+_THREAD = threading.local()      # .workspace: the one this thread's wave holds (``workspace``)
+_IDLE = []                       # workspaces no wave holds, kept for the next waves and renders
+_IDLE_LOCK = threading.Lock()
+KEEP_IDLE = 2                    # idle workspaces kept (tens of MB each); more are dropped when a wave ends
+
+
+@contextmanager
+def workspace():
+    """Hold a workspace for one wave in this thread (render.trace_wave holds it until it has the wave's sums): an
+    idle one, or a new one. Wave-sized arrays allocated fresh come back from the system as new pages, each zeroed
+    by the kernel when first written: about 4 % of a Cornell box render when every wave allocated its own, and a
+    render's threads are new (workers.Pool), so without the idle ones each render would allocate again."""
+    with _IDLE_LOCK:
+        held = _IDLE.pop() if _IDLE else _Workspace()
+    previous = getattr(_THREAD, "workspace", None)
+    _THREAD.workspace = held
+    try:
+        yield held
+    finally:
+        _THREAD.workspace = previous
+        with _IDLE_LOCK:
+            if len(_IDLE) < KEEP_IDLE:
+                _IDLE.append(held)
+
+
+def _held():
+    """The workspace this thread holds, or (outside ``workspace``) one for this call alone."""
+    held = getattr(_THREAD, "workspace", None)
+    return held if held is not None else _Workspace()
 
 
 def _buffers(capacity, n_shadow):
-    """(cur, nxt, shadow, rec): this thread's slot records, reused by its next waves of the same sizes (fresh zeroed
-    arrays of tens of MB per wave were 4 % of a Cornell box render). Reuse cannot change an image: a slot's fields
-    are written (camera rows, scatter, shadow rays) before anything reads them, and the fields only some programs
-    read (cones, ray state) are written for every slot whenever a program reads them."""
+    """(cur, nxt, shadow, rec): the slot records of the held workspace, reused by the next waves of the same sizes.
+    Reuse cannot change an image: a slot's fields are written (camera rows, scatter, shadow rays) before anything
+    reads them, and the fields only some programs read (cones, ray state) are written for every slot whenever a
+    program reads them."""
     key = (capacity, n_shadow)
-    held = getattr(_THREAD, "buffers", None)
-    if held is None or held[0] != key:
-        held = (key, _paths(capacity), _paths(capacity), _shadows(n_shadow), np.zeros(bsdf.REC_SIZE))
-        _THREAD.buffers = held
-    return held[1:]
+    ws = _held()
+    if ws.buffers is None or ws.buffers[0] != key:
+        ws.buffers = (key, _paths(capacity), _paths(capacity), _shadows(n_shadow), np.zeros(bsdf.REC_SIZE))
+    return ws.buffers[1:]
 
 
 def _shadows(n):
@@ -162,8 +196,47 @@ def _shadows(n):
                    emitter_prim=np.full(n, -1, np.int64), emitter_at=np.zeros((n, 5)))
 
 
-def _outputs(acc, n):
-    """The Accumulator's arrays as the stages write them; the first-hit passes as column views of one matrix."""
+def _accumulator(n, request):
+    """(acc, out): an Accumulator for a wave of n paths and its arrays as the stages write them (``_outputs``), in
+    the held workspace's memory (refilled with the starting values, not allocated). Nothing outlives the wave:
+    render.trace_wave keeps only new per-pixel sums of them."""
+    key = (request.bounces, tuple(request.aovs))
+    ws = _held()
+    if ws.accumulator is None or ws.accumulator[0] != key or len(ws.accumulator[1].L) < n:
+        whole = Accumulator(n, request)
+        ws.accumulator = (key, whole, np.zeros((n, _first_width(whole))))
+    acc = ws.accumulator[1].first_rows(n)
+    return acc, _outputs(acc, n, ws.accumulator[2][:n])
+
+
+def wave_rows(wave):
+    """(pixel (N,) int64, sample (N,) uint64) of the wave's rows (render.trace_wave's layout), in the held
+    workspace's arrays (kernels/sums.py)."""
+    n = int(wave.count.sum())
+    ws = _held()
+    if ws.rows is None or len(ws.rows[0]) < n:
+        ws.rows = (np.empty(n, np.int64), np.empty(n, np.uint64))
+    pixel, sample = ws.rows[0][:n], ws.rows[1][:n]
+    sums.wave_rows(np.asarray(wave.pixels, np.int64), np.asarray(wave.first, np.int64),
+                   np.asarray(wave.count, np.int64), pixel, sample)
+    return pixel, sample
+
+
+def run_sums(x, run, square=False):
+    """(N, C) float64 C-ordered -> (N / run, C): each consecutive run of ``run`` rows (a power of two) summed as
+    render._pairwise sums it, of x or of x * x (``square``), in one compiled pass (kernels/sums.py)."""
+    out = np.empty((len(x) // run, x.shape[1]))
+    sums.tree_sums(x, int(run), bool(square), out, np.empty(64))
+    return out
+
+
+def _first_width(acc):
+    return sum(AOV_CHANNELS[name] for name in stages.FIRST_HIT if name in acc.aov)
+
+
+def _outputs(acc, n, first=None):
+    """The Accumulator's arrays as the stages write them; the first-hit passes as column views of one matrix
+    (``first``, (n, their channels), or a new one)."""
     empty = np.zeros((0, 3))
     terms = acc.terms if acc.terms is not None else np.zeros((n, 0, 3))
     names = [name for name in stages.FIRST_HIT if name in acc.aov]
@@ -171,7 +244,7 @@ def _outputs(acc, n):
     for name in names:
         cols[stages.FIRST_HIT.index(name)] = width
         width += AOV_CHANNELS[name]
-    first = np.zeros((n, width))
+    first = np.zeros((n, width)) if first is None else first
     for name in names:
         c = cols[stages.FIRST_HIT.index(name)]
         first[:, c:c + AOV_CHANNELS[name]] = acc.aov[name]      # initial values (Depth: the background's)
@@ -251,8 +324,7 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
     (N,) bool, inside (N,) bool); the same outputs as integrators.path.radiance for the rows started, the keys
     those of ``sampler``. ``stop()`` True ends the refills (the paths in flight finish)."""
     n = len(pixel)
-    acc = Accumulator(n, request)
-    out = _outputs(acc, n)
+    acc, out = _accumulator(n, request)
     packed = prepared.kernels
     cfg = config(prepared, settings, sampler, request)
     capacity = max(1, min(n, int(settings.wave_size)))
