@@ -525,6 +525,8 @@ def _render_prepared(prepared, camera, settings, backend, note, start, should_st
                 last_report, shown_any = now, True
                 _fill_sample_stats(stats, film, planner)
                 on_progress(film, _fraction(stats, settings, planner), stats)
+    if backend == "COMPILED":
+        kernels.load()[0].trim_idle()
     film.finish()
     _fill_sample_stats(stats, film, planner)
     if film.batches > 1 and film.samples_min >= film.batches:

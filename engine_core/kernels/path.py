@@ -147,7 +147,7 @@ class _Workspace:
 _THREAD = threading.local()      # .workspace: the one this thread's wave holds (``workspace``)
 _IDLE = []                       # workspaces no wave holds, kept for the next waves and renders
 _IDLE_LOCK = threading.Lock()
-KEEP_IDLE = 2                    # idle workspaces kept (tens of MB each); more are dropped when a wave ends
+KEEP_IDLE = 2                    # idle workspaces a finished render leaves behind (``trim_idle``; tens of MB each)
 
 
 @contextmanager
@@ -165,8 +165,15 @@ def workspace():
     finally:
         _THREAD.workspace = previous
         with _IDLE_LOCK:
-            if len(_IDLE) < KEEP_IDLE:
-                _IDLE.append(held)
+            _IDLE.append(held)
+
+
+def trim_idle(keep=None):
+    """Drop idle workspaces beyond ``keep`` (KEEP_IDLE): a render keeps one per worker while it runs, then calls
+    this, so that a many-threaded render does not hold its workers' memory until the next one."""
+    keep = KEEP_IDLE if keep is None else keep
+    with _IDLE_LOCK:
+        del _IDLE[keep:]
 
 
 def _held():

@@ -130,11 +130,17 @@ def test_wave_results_outlive_the_next_wave():
         np.testing.assert_array_equal(now, value, err_msg=name)
 
 
-def test_idle_workspaces_are_bounded():
-    """However many waves ran at once, at most KEEP_IDLE workspaces stay behind."""
+def test_idle_workspaces_are_kept_per_worker_then_trimmed():
+    """Four waves at once leave four idle workspaces, taken again by the next four; a finished render leaves at most
+    KEEP_IDLE behind, however many threads it ran."""
     kpath._IDLE.clear()
-    with kpath.workspace(), kpath.workspace(), kpath.workspace(), kpath.workspace():
+    with kpath.workspace() as a, kpath.workspace() as b, kpath.workspace() as c, kpath.workspace() as d:
         pass
+    assert len(kpath._IDLE) == 4
+    with kpath.workspace() as e, kpath.workspace() as f, kpath.workspace() as g, kpath.workspace() as h:
+        assert {id(x) for x in (e, f, g, h)} == {id(x) for x in (a, b, c, d)} and not kpath._IDLE
+    scene, camera = _box()
+    render(scene, camera, RenderSettings(samples=8, threads=4, backend="COMPILED", wave_size=1 << 8))
     assert len(kpath._IDLE) == kpath.KEEP_IDLE
 
 
