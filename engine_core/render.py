@@ -262,11 +262,15 @@ def trace_wave(prepared, camera, settings, wave, stop=None):
     The NaN firewall: a sample whose radiance is not finite is dropped (its pixel does not count it) and counted.
     The compiled backend's per-path arrays live in a workspace held for the wave (kernels/path.workspace).
     """
+    began = time.perf_counter()
     if prepared.kernels is None:
-        return _trace_wave(prepared, camera, settings, wave, stop)
-    compiled, _ = kernels.load()
-    with compiled.workspace():
-        return _trace_wave(prepared, camera, settings, wave, stop)
+        result = _trace_wave(prepared, camera, settings, wave, stop)
+    else:
+        compiled, _ = kernels.load()
+        with compiled.workspace():
+            result = _trace_wave(prepared, camera, settings, wave, stop)
+    result.seconds = time.perf_counter() - began
+    return result
 
 
 def _trace_wave(prepared, camera, settings, wave, stop):
@@ -384,6 +388,7 @@ class WaveResult:
     n_bad: int               # non-finite samples dropped
     counters: tuple = None   # (rays, Embree seconds, bad rays) of a forked worker for this wave (workers.py)
     paths: int = 0           # camera paths traced (fewer than the wave's when a stop request cut it short)
+    seconds: float = 0.0     # wall seconds the wave took in its worker
 
 
 def _drop_rows(acc, bad):
@@ -478,6 +483,10 @@ def _render_prepared(prepared, camera, settings, backend, note, start, should_st
 
     def stopped():                   # polled by compiled waves before each refill: the limit, or the loop's halt
         return halt.is_set() or time.perf_counter() >= deadline
+    # NumPy waves cannot stop early (their camera paths all start at once): one starts only if it is due to end by
+    # the deadline, given the longest wave so far and the waves ahead of it
+    whole_waves = backend != "COMPILED" and deadline < float("inf")
+    wave_seconds = 0.0
     with workers.Pool(kind, max(1, settings.threads), functools.partial(trace_wave, stop=stopped), prepared,
                       camera, settings) as pool:
         exhausted = at_barrier = False
@@ -496,6 +505,8 @@ def _render_prepared(prepared, camera, settings, backend, note, start, should_st
                 pending = [(f, w) for f, w in pending if not f.cancelled()]
                 exhausted = True
             while not exhausted and not at_barrier and len(pending) < 2 * max(1, settings.threads):
+                if whole_waves and not _ends_in_time(len(pending), settings.threads, wave_seconds, deadline):
+                    break
                 w = next(work, None)
                 if w is None or w is BARRIER:
                     exhausted, at_barrier = w is None, w is BARRIER
@@ -517,6 +528,7 @@ def _render_prepared(prepared, camera, settings, backend, note, start, should_st
                     film.add(w.pixels, r.L_sum, r.L_sq_sum, r.count, r.passes, r.batch_sum, r.batch_count)
                 stats.paths += r.paths
                 stats.nan_samples += r.n_bad
+                wave_seconds = max(wave_seconds, r.seconds)
                 if r.counters is not None:
                     forked = [a + b for a, b in zip(forked, r.counters)]
             now = time.perf_counter()
@@ -605,6 +617,16 @@ def _plan(film, settings, wave_size, sample_range=None):
     planner = adaptive.Planner(film, settings.samples, settings.adaptive_threshold, settings.adaptive_min_samples,
                                settings.adaptive_radius, wave_size)
     return planner.waves(waves(n_pixels, planner.n0, wave_size, thin)), planner
+
+
+def _ends_in_time(n_pending, threads, wave_seconds, deadline):
+    """Whether a wave submitted now behind ``n_pending`` others, on ``threads`` workers, ends by ``deadline`` if
+    each takes ``wave_seconds`` (0: none has ended yet, so no estimate: it starts). Pessimistic: the waves running
+    now are taken to have just begun."""
+    if wave_seconds <= 0.0:
+        return True
+    rounds = n_pending // max(1, threads) + 1
+    return time.perf_counter() + rounds * wave_seconds <= deadline
 
 
 def _fraction(stats, settings, planner):

@@ -1,0 +1,51 @@
+"""A time limit against whole waves: the NumPy core's waves cannot stop early (their camera paths all start at once),
+so the render loop starts a wave only if it is due to end by the deadline. (The compiled backend's waves stop
+refilling at the deadline instead: test_render_loop.py and the speed benchmark's 10 s render.)"""
+import importlib
+import time
+
+import numpy as np
+import pytest
+
+from engine_core import RenderSettings, render
+
+from analytic_scenes import furnace_scene, look_at_camera
+
+render_module = importlib.import_module("engine_core.render")      # the module (the package exports the function)
+
+WAVE_SECONDS = 0.4
+
+
+def _slow_waves(monkeypatch):
+    """Every wave takes at least WAVE_SECONDS in its worker (a tiny image: the physics takes milliseconds), so the
+    timing below does not hang on this machine's speed."""
+    real = render_module.trace_wave
+
+    def slow(*args, **kwargs):
+        began = time.perf_counter()
+        result = real(*args, **kwargs)
+        time.sleep(max(0.0, WAVE_SECONDS - (time.perf_counter() - began)))
+        result.seconds = time.perf_counter() - began
+        return result
+    monkeypatch.setattr(render_module, "trace_wave", slow)
+
+
+def test_numpy_render_starts_no_wave_that_would_end_past_the_limit(monkeypatch):
+    """Two workers, 0.4 s waves, a 1.0 s limit: two rounds end at 0.8 s and a third would end at 1.2 s, so the
+    render ends at about 0.8 s. It used to start the third round and end at 1.2 s."""
+    _slow_waves(monkeypatch)
+    scene, camera = furnace_scene(), look_at_camera(eye=(0, -4, 0), target=(0, 0, 0), size=(8, 8))
+    film, stats = render(scene, camera, RenderSettings(samples=1 << 16, time_limit=1.0, threads=2,
+                                                        wave_size=64, backend="NUMPY"))
+    assert stats.backend == "NUMPY"
+    assert stats.seconds < 1.0 + 0.1, stats.seconds
+    assert stats.paths >= 4 * 64 and np.all(film.count >= 4)       # the first two rounds ran
+
+
+@pytest.mark.parametrize("pending, seconds, expect", [(0, 0.0, True), (0, 1.0, True), (3, 1.0, True),
+                                                      (4, 1.0, False), (0, 3.0, False)])
+def test_a_wave_starts_only_if_due_to_end_in_time(pending, seconds, expect):
+    """Two workers, 2.5 s left, 1 s waves: a wave behind three others runs in the second round and ends by 2 s, one
+    behind four would end by 3 s; a 3 s wave cannot end in time at all; with no estimate yet a wave starts."""
+    deadline = time.perf_counter() + 2.5
+    assert render_module._ends_in_time(pending, 2, seconds, deadline) is expect
