@@ -8,6 +8,7 @@ Waves are accumulated in submission order and a planner decides only at BARRIERs
 the film, so the image is the same bit for bit whatever the thread count. Memory stays bounded: at most
 ``2 * threads`` waves are in flight.
 """
+import contextlib
 import dataclasses
 import functools
 import os
@@ -310,17 +311,18 @@ def _trace_wave(prepared, camera, settings, wave, stop):
     counted = finite if started is None else finite & started      # the samples each pixel now has
 
     run = _tree_run(wave)
-    sums = compiled.run_sums if prepared.kernels is not None and run else None
+    compiled_sums = compiled.run_sums if prepared.kernels is not None and run else None
 
     def per_pixel(x, square=False):                                      # (N, C) -> (n_pix, C) run sums
         """The run sums of x (or x * x), new arrays: the compiled backend's Accumulator is reused by the next
         wave."""
-        if sums is not None and x.dtype == np.float64 and x.ndim == 2 and x.flags.c_contiguous:
-            return sums(x, run, square)          # the same additions in one compiled pass (kernels/sums.py)
+        if compiled_sums is not None and x.dtype == np.float64 and x.ndim == 2 and x.flags.c_contiguous:
+            return compiled_sums(x, run, square)     # the same additions in one compiled pass (kernels/sums.py)
         if square:
             x = x * x
         if run:                       # one node of the film's tree: the pairwise sum of its halves (film.py)
-            return np.array(_pairwise(x.reshape((n_pix, run) + x.shape[1:])))
+            node = _pairwise(x.reshape((n_pix, run) + x.shape[1:]))
+            return np.array(node) if run == 1 else node          # a run of one is a view of x itself
         return np.add.reduceat(x, start, axis=0)
     passes = {name: per_pixel(value) for name, value in acc.aov.items()}
     if request.bounces:
@@ -352,7 +354,7 @@ def _batch_sums(L, counted, sample, wave, b, tree_sum):
     if tree_sum is not None:
         one_hot = np.zeros((len(L), b, 3))
         one_hot[np.arange(len(L)), in_batch] = L
-        batch_sum = tree_sum(one_hot)
+        batch_sum = tree_sum(one_hot.reshape(len(L), 3 * b)).reshape(n_pix, b, 3)
     else:
         batch_sum = np.stack([np.bincount(slot, L[:, c], n_pix * b) for c in range(3)], axis=1)
         batch_sum = batch_sum.reshape(n_pix, b, 3)
@@ -487,8 +489,9 @@ def _render_prepared(prepared, camera, settings, backend, note, start, should_st
     # the deadline, given the longest wave so far and the waves ahead of it
     whole_waves = backend != "COMPILED" and deadline < float("inf")
     wave_seconds = 0.0
-    with workers.Pool(kind, max(1, settings.threads), functools.partial(trace_wave, stop=stopped), prepared,
-                      camera, settings) as pool:
+    with _idle_trimmed(backend), workers.Pool(kind, max(1, settings.threads),
+                                              functools.partial(trace_wave, stop=stopped), prepared, camera,
+                                              settings) as pool:
         exhausted = at_barrier = False
         while True:
             stop = should_stop is not None and should_stop()
@@ -537,8 +540,6 @@ def _render_prepared(prepared, camera, settings, backend, note, start, should_st
                 last_report, shown_any = now, True
                 _fill_sample_stats(stats, film, planner)
                 on_progress(film, _fraction(stats, settings, planner), stats)
-    if backend == "COMPILED":
-        kernels.load()[0].trim_idle()
     film.finish()
     _fill_sample_stats(stats, film, planner)
     if film.batches > 1 and film.samples_min >= film.batches:
@@ -617,6 +618,17 @@ def _plan(film, settings, wave_size, sample_range=None):
     planner = adaptive.Planner(film, settings.samples, settings.adaptive_threshold, settings.adaptive_min_samples,
                                settings.adaptive_radius, wave_size)
     return planner.waves(waves(n_pixels, planner.n0, wave_size, thin)), planner
+
+
+@contextlib.contextmanager
+def _idle_trimmed(backend):
+    """Trim the compiled backend's idle workspaces (kernels/path.trim_idle) when the render's pool has finished,
+    however it ends (a raised NonFiniteSample too)."""
+    try:
+        yield
+    finally:
+        if backend == "COMPILED":
+            kernels.load()[0].trim_idle()
 
 
 def _ends_in_time(n_pending, threads, wave_seconds, deadline):

@@ -54,11 +54,14 @@ class Accumulator:
         if "Depth" in self.aov:
             self.aov["Depth"][:] = BACKGROUND_DEPTH
 
-    def first_rows(self, n):
-        """An Accumulator of this one's first n rows (views of its arrays, n <= its rows), set to the values a new
-        one starts with: for a caller that reuses one Accumulator's memory wave after wave."""
+    def first_rows(self, n, request):
+        """An Accumulator for ``request`` (the same bounces and passes as this one's) in this one's first n rows
+        (views of its arrays, n <= its rows), set to the values a new one starts with: for a caller that reuses one
+        Accumulator's memory wave after wave."""
+        if request.bounces != self.request.bounces or tuple(request.aovs) != tuple(self.request.aovs):
+            raise ValueError("first_rows: another request's bounces or passes")
         acc = Accumulator.__new__(Accumulator)
-        acc.request = self.request
+        acc.request = request
         acc.L = self.L[:n]
         acc.L.fill(0.0)
         acc.alpha = self.alpha[:n]

@@ -139,8 +139,9 @@ def _paths(n):
 
 
 class _Workspace:
-    """One worker's wave memory, each part reused while its sizes fit: the slot records (``_buffers``), the
-    Accumulator (``_accumulator``), the rows' pixel and sample indices (``wave_rows``)."""
+    """One worker's wave memory: the slot records (``_buffers``, reused for the same capacity), the Accumulator
+    (``_accumulator``, for the same passes and as many rows or fewer), the rows' pixel and sample indices
+    (``wave_rows``, as many rows or fewer)."""
     buffers = accumulator = rows = None
 
 
@@ -212,7 +213,7 @@ def _accumulator(n, request):
     if ws.accumulator is None or ws.accumulator[0] != key or len(ws.accumulator[1].L) < n:
         whole = Accumulator(n, request)
         ws.accumulator = (key, whole, np.zeros((n, _first_width(whole))))
-    acc = ws.accumulator[1].first_rows(n)
+    acc = ws.accumulator[1].first_rows(n, request)
     return acc, _outputs(acc, n, ws.accumulator[2][:n])
 
 
@@ -232,6 +233,8 @@ def wave_rows(wave):
 def run_sums(x, run, square=False):
     """(N, C) float64 C-ordered -> (N / run, C): each consecutive run of ``run`` rows (a power of two) summed as
     render._pairwise sums it, of x or of x * x (``square``), in one compiled pass (kernels/sums.py)."""
+    if run < 1 or run & (run - 1) or len(x) % run:
+        raise ValueError(f"run_sums: a run of {run} rows is not a power of two dividing {len(x)}")
     out = np.empty((len(x) // run, x.shape[1]))
     sums.tree_sums(x, int(run), bool(square), out, np.empty(64))
     return out

@@ -1,6 +1,7 @@
 """The compiled backend's wave bookkeeping: the rows of a wave and their per-pixel sums against the NumPy layout and
 the film's pairwise tree bit for bit, and the workspace a wave's per-path arrays live in (reused wave after wave and
 render after render) leaving no trace in any image or result."""
+import contextlib
 import importlib
 
 import numpy as np
@@ -65,9 +66,16 @@ def test_wave_rows_match_the_numpy_layout():
 
 
 def _fresh_workspaces(monkeypatch):
-    """Every wave in memory of its own: no idle workspace is kept between waves."""
-    monkeypatch.setattr(kpath, "_IDLE", [])
-    monkeypatch.setattr(kpath, "KEEP_IDLE", 0)
+    """Every wave in memory of its own: each takes a new workspace and none is given back."""
+    @contextlib.contextmanager
+    def fresh():
+        previous = getattr(kpath._THREAD, "workspace", None)
+        kpath._THREAD.workspace = kpath._Workspace()
+        try:
+            yield kpath._THREAD.workspace
+        finally:
+            kpath._THREAD.workspace = previous
+    monkeypatch.setattr(kpath, "workspace", fresh)
 
 
 def _box():
@@ -111,22 +119,37 @@ def test_reused_workspaces_change_no_image(monkeypatch):
     assert sorted(reused[1][1]) == ["Bounce 0", "Bounce 1", "Bounce 2+", "Depth", "Emission", "Normal"]
 
 
-def test_wave_results_outlive_the_next_wave():
-    """A WaveResult holds no view of the workspace: the next wave, in the same workspace, leaves it as it was."""
+@pytest.mark.parametrize("case", ["one pass", "several passes", "batches", "transparent", "adaptive"])
+def test_wave_results_outlive_the_next_wave(case):
+    """A WaveResult holds no view of the workspace: the next wave, in the same workspace, leaves it as it was. Each
+    way a per-pixel sum is made: the compiled pass (one first-hit pass, a C-ordered column), NumPy's pairwise sums
+    of a run of one (several first-hit passes: strided columns), error batches, Alpha, and adaptive rounds' uneven
+    runs (reduceat)."""
     scene, camera = _box()
-    settings = RenderSettings(samples=1, backend="COMPILED", bounce_passes=2, aovs=("Normal",), seed=4)
+    options = dict(samples=1, backend="COMPILED", bounce_passes=2, seed=4, aovs=("Normal",))
+    if case == "several passes":
+        options["aovs"] = ("Depth", "Normal", "UV", "Position")
+    if case == "batches":
+        options["error_batches"] = 2
+    if case == "transparent":
+        options["transparent"] = True
+    settings = RenderSettings(**options)
     prepared = render_module.prepare(scene, camera)
     assert render_module._backend(prepared, settings)[0] == "COMPILED"
     n = camera.width * camera.height
+    count = np.where(np.arange(n) % 3 == 0, 3, 1) if case == "adaptive" else np.ones(n, np.int64)
+    waves = [Wave(np.arange(n, dtype=np.int64), np.full(n, 4 * s, np.int64), count.astype(np.int64)) for s in (0, 1)]
+    assert (render_module._tree_run(waves[0]) == 0) == (case == "adaptive")
     kpath._IDLE.clear()
-    waves = [Wave(np.arange(n, dtype=np.int64), np.full(n, s, np.int64), np.ones(n, np.int64)) for s in (0, 1)]
     first = render_module.trace_wave(prepared, camera, settings, waves[0])
-    kept = {name: np.array(getattr(first, name)) for name in ("L_sum", "L_sq_sum", "count", "batch_sum")}
+    fields = ("L_sum", "L_sq_sum", "count", "batch_sum", "batch_count")
+    kept = {name: np.array(getattr(first, name)) for name in fields}
     kept.update({name: np.array(v) for name, v in first.passes.items()})
+    assert len(kpath._IDLE) == 1                                     # the second wave takes the same workspace
     second = render_module.trace_wave(prepared, camera, settings, waves[1])
     assert not np.array_equal(second.L_sum, kept["L_sum"])          # another sample: the control
     for name, value in kept.items():
-        now = getattr(first, name) if name in ("L_sum", "L_sq_sum", "count", "batch_sum") else first.passes[name]
+        now = getattr(first, name) if name in fields else first.passes[name]
         np.testing.assert_array_equal(now, value, err_msg=name)
 
 
