@@ -126,4 +126,6 @@ def register():
 
 
 def unregister():
-    pass        # a compile in progress finishes on its daemon thread; registering again does not start another
+    # a compile in progress finishes on its daemon thread; registering again does not start another
+    from ..engine_core import release_kernel_memory
+    release_kernel_memory()     # the idle wave memory renders keep for the next render

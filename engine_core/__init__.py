@@ -16,8 +16,9 @@ The public API is ``__all__`` below: the only names the add-on imports (tests/co
     pass names               AOV_CHANNELS (first-hit passes and their channels), bounce_pass_names
     shader nodes             expr, compile_program, Image, TiledImage, LIGHT_PATH_OUTPUTS, hash_uint
     colour                   LUMINANCE (the Rec.709 weights every "how bright" in the core uses)
-    compiled backend         resolve_backend, warm_kernels, kernels_warm, set_kernel_cache_dir (kernels/: resolve,
-                             warm, is_warm, set_cache_dir; none of them imports numba until asked to load it)
+    compiled backend         resolve_backend, warm_kernels, kernels_warm, set_kernel_cache_dir,
+                             release_kernel_memory (kernels/: resolve, warm, is_warm, set_cache_dir, release; none
+                             of them imports numba until asked to load it)
 
 Everything a Scene holds is in world space; ``render.prepare`` rebases geometry and lights to the camera (the
 accelerator's origin) in float64 before any float32 cast. ``expr`` is a namespace, not one function: the node
@@ -29,7 +30,7 @@ from .camera import PANORAMAS
 from .film import Film
 from .integrators.passes import AOV_CHANNELS, bounce_pass_names
 from .kernels import is_warm as kernels_warm, resolve as resolve_backend, set_cache_dir as set_kernel_cache_dir
-from .kernels import warm as warm_kernels
+from .kernels import release as release_kernel_memory, warm as warm_kernels
 from .lights.light_set import KIND_NAMES as LIGHT_KINDS, LightSet, blender_light
 from .lights.world import build_world
 from .nodes import compile_program, expr
@@ -47,5 +48,5 @@ __all__ = [
     "LightSet",
     "Materials", "PANORAMAS", "Placements", "Prototype", "RenderSettings", "RenderStats", "Scene", "TiledImage", "blender_light",
     "bounce_pass_names", "build_world", "compile_program", "expr", "hash_uint", "kernels_warm", "place",
-    "render", "resolve_backend", "set_kernel_cache_dir", "warm_kernels",
+    "release_kernel_memory", "render", "resolve_backend", "set_kernel_cache_dir", "warm_kernels",
 ]

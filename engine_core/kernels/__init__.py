@@ -51,6 +51,14 @@ def load():
     return _STATE.get("module"), _STATE.get("reason")
 
 
+def release():
+    """Let go of the compiled backend's idle wave memory (path.trim_idle(0): the workspaces a finished render
+    keeps for the next); nothing when the kernels never loaded in this process."""
+    module = _STATE.get("module")
+    if module is not None:
+        module.trim_idle(0)
+
+
 def _source_key():
     """A digest of the core's sources and tables: numba's cache checks only the file of each cached function, not
     the functions and constants it compiled in, so every version of the core gets a cache folder of its own."""

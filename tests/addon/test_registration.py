@@ -1,4 +1,6 @@
 """Registering the add-on: the engine, its settings, its panels, and a clean unregister."""
+import importlib
+
 import bpy
 
 
@@ -55,11 +57,18 @@ def test_panels_opened_to_kajiya(kajiya):
 
 
 def test_unregister_then_register_again(kajiya):
+    kernels = importlib.import_module(kajiya.__name__ + ".engine_core.kernels")
+    compiled, _ = kernels.load()
+    if compiled is not None:                     # a render's idle wave memory, which unregistering lets go of
+        with compiled.workspace():
+            pass
+        assert compiled._IDLE
     kajiya.unregister()
     try:
         assert "KAJIYA" not in _engines()
         assert not hasattr(bpy.types.Scene, "kajiya")
         assert not _panels_with("KAJIYA")
+        assert compiled is None or compiled._IDLE == []
     finally:
         kajiya.register()
     assert "KAJIYA" in _engines() and hasattr(bpy.types.Scene, "kajiya")

@@ -175,3 +175,13 @@ def test_tree_sums_kernel_takes_a_scratch_per_call():
     sums.tree_sums(x, 8, False, b, np.zeros(64))
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(a, x.reshape(2, 8, 3).sum(axis=1))
+
+
+def test_release_lets_go_of_the_idle_workspaces():
+    """engine_core.release_kernel_memory (the add-on calls it when it is unregistered) empties the idle pool."""
+    from engine_core import release_kernel_memory
+    with kpath.workspace():
+        pass
+    assert kpath._IDLE
+    release_kernel_memory()
+    assert kpath._IDLE == []
