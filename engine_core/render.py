@@ -265,24 +265,24 @@ def trace_wave(prepared, camera, settings, wave, stop=None):
     """
     began = time.perf_counter()
     if prepared.kernels is None:
-        result = _trace_wave(prepared, camera, settings, wave, stop)
+        result = _trace_wave(prepared, camera, settings, wave, stop, None)
     else:
         compiled, _ = kernels.load()
         with compiled.workspace():
-            result = _trace_wave(prepared, camera, settings, wave, stop)
+            result = _trace_wave(prepared, camera, settings, wave, stop, compiled)
     result.seconds = time.perf_counter() - began
     return result
 
 
-def _trace_wave(prepared, camera, settings, wave, stop):
+def _trace_wave(prepared, camera, settings, wave, stop, compiled):
+    """trace_wave's work; ``compiled`` the loaded kernels/path module for the compiled backend, else None."""
     n_pix = len(wave.pixels)
     start = np.cumsum(wave.count) - wave.count                          # (n_pix,) row of each run's first path
     sampler = Sampler(stratified=settings.stratified, stratified_dims=STRATIFIED_DIMS,
                       batches=settings.error_batches)
     request = _pass_request(settings, camera, prepared.accel.origin)
-    started, compiled = None, None
-    if prepared.kernels is not None:                 # the compiled backend (kernels/): its own keys and camera rows
-        compiled, _ = kernels.load()
+    started = None
+    if compiled is not None:                         # the compiled backend (kernels/): its own keys and camera rows
         pixel, sample = compiled.wave_rows(wave)     # the same rows as below, in memory reused wave after wave
         acc, started, inside = compiled.trace(prepared, camera, settings, pixel, sample, sampler, request, stop)
         if started.all():
@@ -311,7 +311,7 @@ def _trace_wave(prepared, camera, settings, wave, stop):
     counted = finite if started is None else finite & started      # the samples each pixel now has
 
     run = _tree_run(wave)
-    compiled_sums = compiled.run_sums if prepared.kernels is not None and run else None
+    compiled_sums = compiled.run_sums if compiled is not None and run else None
 
     def per_pixel(x, square=False):                                      # (N, C) -> (n_pix, C) run sums
         """The run sums of x (or x * x), new arrays: the compiled backend's Accumulator is reused by the next
