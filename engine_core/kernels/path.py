@@ -31,6 +31,7 @@ from ..integrators.passes import AOV_CHANNELS, Accumulator
 from ..vec import finite_rows
 from . import bsdf, embree, lights, programs, stages, sums
 from . import camera as kcamera
+from . import sampler as ksampler
 
 WARM = False          # set once warm() has compiled (or loaded) every kernel in this process
 FUSED = True          # trace inside the compiled bounce where embree.py can (False: every bounce through embreex)
@@ -184,14 +185,15 @@ def _held():
 
 
 def _buffers(capacity, n_shadow):
-    """(cur, nxt, shadow, rec): the slot records of the held workspace, reused by the next waves of the same sizes.
+    """(cur, nxt, shadow, rec, samples): the slot records of the held workspace, reused by the next waves of the same sizes.
     Reuse cannot change an image: a slot's fields are written (camera rows, scatter, shadow rays) before anything
     reads them, and the fields only some programs read (cones, ray state) are written for every slot whenever a
     program reads them."""
     key = (capacity, n_shadow)
     ws = _held()
     if ws.buffers is None or ws.buffers[0] != key:
-        ws.buffers = (key, _paths(capacity), _paths(capacity), _shadows(n_shadow), np.zeros(bsdf.REC_SIZE))
+        ws.buffers = (key, _paths(capacity), _paths(capacity), _shadows(n_shadow), np.zeros(bsdf.REC_SIZE),
+                      np.zeros((ksampler.N_BOUNCE_SAMPLES, capacity)))
     return ws.buffers[1:]
 
 
@@ -338,7 +340,7 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
     packed = prepared.kernels
     cfg = config(prepared, settings, sampler, request)
     capacity = max(1, min(n, int(settings.wave_size)))
-    cur, nxt, shadow, rec = _buffers(capacity, capacity * max(1, cfg.n_light))
+    cur, nxt, shadow, rec, samples = _buffers(capacity, capacity * max(1, cfg.n_light))
     rows = _CameraRows(camera, settings.seed, pixel, sample, sampler, prepared.accel.origin, acc.L,
                        cones=prepared.uses_footprint, light_path=prepared.uses_light_path)
     live = rows.fill(cur, 0, capacity)
@@ -361,13 +363,14 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
             continue
         if handle is not None:
             n_next, n_hit, n_shadow = stages.bounce(cfg, packed.geometry, packed.materials, packed.lights, cur,
-                                                    live, no_values, handle, f32, u32, address, out, nxt, rec)
+                                                    live, no_values, handle, f32, u32, address, out, nxt, rec,
+                                                    samples)
             traced[0] += n_hit
             traced[1] += n_shadow
             traced[2] += 1
         else:
-            n_next = _bounce_through_embreex(prepared, packed, cfg, cur, live, nxt, shadow, rec, out, textured,
-                                             layered, no_values, emitters)
+            n_next = _bounce_through_embreex(prepared, packed, cfg, cur, live, nxt, shadow, rec, samples, out,
+                                             textured, layered, no_values, emitters)
         cur, nxt = nxt, cur
         live = n_next
         free = min(capacity - live, n - rows.next)
@@ -383,8 +386,8 @@ def trace(prepared, camera, settings, pixel, sample, sampler, request, stop=None
 _NO_OCCLUSION, _NO_TRANSMIT = np.zeros(0, bool), np.zeros((0, 3))
 
 
-def _bounce_through_embreex(prepared, packed, cfg, cur, live, nxt, shadow, rec, out, textured, layered, no_values,
-                            emitters=False):
+def _bounce_through_embreex(prepared, packed, cfg, cur, live, nxt, shadow, rec, samples, out, textured, layered,
+                            no_values, emitters=False):
     """One bounce with the rays handed to embreex in arrays: the closest hits, the shader programs at the textured
     ones (programs.py), the compiled ``shade``, the textured emitters' Li at their light points (``emitters``: the
     scene has textured emitters), the shadow rays (through transparent layers by the NumPy core's
@@ -399,7 +402,7 @@ def _bounce_through_embreex(prepared, packed, cfg, cur, live, nxt, shadow, rec, 
     else:
         hv = no_values
     n_next, n_shadow = stages.shade(cfg, packed.geometry, packed.materials, packed.lights, cur, live,
-                                    hits.prim, hits.t, hits.u, hits.v, hv, out, nxt, shadow, rec)
+                                    hits.prim, hits.t, hits.u, hits.v, hv, out, nxt, shadow, rec, samples)
     if n_shadow:
         if emitters:
             _apply_emitter_radiance(prepared.lights, shadow, n_shadow)

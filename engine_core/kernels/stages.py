@@ -26,8 +26,7 @@ from .jit import kernel, step
 # the integrator's sample-dimension layout (integrators/path.py)
 from ..nodes.context import (RAY_DIFFUSE, RAY_GLOSSY, RAY_REFLECT, RAY_SINGULAR, RAY_TRANSMIT,
                              RAY_TRANSPARENT)
-from ..integrators.path import (DIM_BOUNCE, DIMS_PER_BOUNCE, DIM_BSDF, DIM_RR, DIM_LIGHT_SELECT, DIM_LIGHT_POINT,
-                                DIM_LOBE, DIM_SPLIT_BASE)
+from ..integrators.path import DIM_BOUNCE, DIMS_PER_BOUNCE, DIM_LIGHT_SELECT, DIM_LIGHT_POINT, DIM_SPLIT_BASE
 
 _FAR = 3.0e38
 DIFFUSE_LOBE, TRANSPARENT, SHEEN_LOBE = 0, 4, 6     # principled.DIFFUSE, TRANSPARENT, SHEEN
@@ -181,14 +180,23 @@ def _record_first_hit(cfg, out, rec, row, m, pass_index, object_index, uvs, uv_r
 
 
 @step
-def _light_sample(cfg, mt, la, rec, keys, base, p, offset, ng, n, side):
-    """One of next-event estimation's light samples at a vertex (path._one_light_sample before its visibility):
-    (valid, shadow-ray origin, direction (float32 3-tuples), t_max, casts a shadow, f |cos| Li w / pdf, emitter,
-    wi). On a textured emitter (emitter = (primitive, b1, b2), lights.sample) Li is 1 here: the estimate waits
-    for the program's Le at that point, seen from -wi (kernels/path.py)."""
+def _light_numbers(cfg, samples, i, keys, dim, j):
+    """(u_select, u0, u1) of light sample j at vertex i: the bounce's own (ks.bounce_samples) for j = 0, the
+    split dimensions past every path's own (path.direct_light) drawn here for the others."""
+    if j == 0:
+        return samples[ks.U_LIGHT_SELECT, i], samples[ks.U_LIGHT_0, i], samples[ks.U_LIGHT_1, i]
     pk, idx, path_key = keys
-    u_select = ks.get1d(pk, idx, path_key, cfg.stratified_dims, base + DIM_LIGHT_SELECT)
+    base = _light_base(dim, j)
     u0, u1 = ks.get2d(pk, idx, path_key, cfg.stratified_dims, base + DIM_LIGHT_POINT)
+    return ks.get1d(pk, idx, path_key, cfg.stratified_dims, base + DIM_LIGHT_SELECT), u0, u1
+
+
+@step
+def _light_sample(cfg, mt, la, rec, u_select, u0, u1, p, offset, ng, n, side):
+    """One of next-event estimation's light samples at a vertex (path._one_light_sample before its visibility),
+    from its numbers u_select, (u0, u1): (valid, shadow-ray origin, direction (float32 3-tuples), t_max, casts a
+    shadow, f |cos| Li w / pdf, emitter, wi). On a textured emitter (emitter = (primitive, b1, b2), lights.sample)
+    Li is 1 here: the estimate waits for the program's Le at that point, seen from -wi (kernels/path.py)."""
     wi, dist, target, Li, pdf, is_delta, source, emitter = lights.sample(la, p, u_select, u0, u1)
     o = kg.spawn_origin(p, offset, ng, wi)
     if not (consistent_side(wi, ng, side) and pdf > 0.0 and vec3.max3(Li) > 0.0):
@@ -216,15 +224,16 @@ def _light_base(dim, j):
 
 
 @step
-def _next_event(cfg, mt, la, rec, i, keys, dim, p, offset, ng, shadow, n_shadow):
+def _next_event(cfg, mt, la, rec, i, keys, dim, samples, p, offset, ng, shadow, n_shadow):
     """Next-event estimation's light samples at vertex i (path.direct_light): each valid one becomes a shadow ray
     with its pending contribution f |cos| Li w / pdf (on a textured emitter f |cos| w / pdf, and the point in
     shadow.emitter_prim / emitter_at for the wave loop to apply Li); returns the new shadow-ray count."""
     n = bsdf.shading_normal(rec)
     side = bsdf.side_normal(rec)
     for j in range(cfg.n_light):
-        valid, o, d, t_max, casts, contrib, emitter, wi = _light_sample(cfg, mt, la, rec, keys, _light_base(dim, j),
-                                                                        p, offset, ng, n, side)
+        u_select, u0, u1 = _light_numbers(cfg, samples, i, keys, dim, j)
+        valid, o, d, t_max, casts, contrib, emitter, wi = _light_sample(cfg, mt, la, rec, u_select, u0, u1, p,
+                                                                        offset, ng, n, side)
         if not valid:
             continue
         k = n_shadow
@@ -243,7 +252,8 @@ def _next_event(cfg, mt, la, rec, i, keys, dim, p, offset, ng, shadow, n_shadow)
 
 
 @step
-def _next_event_traced(cfg, mt, la, rec, cur, i, keys, dim, p, offset, ng, scene, f32, u32, address, out):
+def _next_event_traced(cfg, mt, la, rec, cur, i, keys, dim, samples, p, offset, ng, scene, f32, u32, address,
+                       out):
     """_next_event with each shadow ray traced at once (embree.occluded) and the estimate beta (1/M) sum_j
     f |cos| Li V w / p added under term depth + 1, as ``shadows`` adds it; returns the shadow rays traced. Not for
     scenes with textured emitters, whose Li only NumPy evaluates (kernels/path.trace takes the array route)."""
@@ -252,8 +262,9 @@ def _next_event_traced(cfg, mt, la, rec, cur, i, keys, dim, p, offset, ng, scene
     total = (0.0, 0.0, 0.0)
     traced = 0
     for j in range(cfg.n_light):
-        valid, o, d, t_max, casts, contrib, _, _ = _light_sample(cfg, mt, la, rec, keys, _light_base(dim, j), p,
-                                                                 offset, ng, n, side)
+        u_select, u0, u1 = _light_numbers(cfg, samples, i, keys, dim, j)
+        valid, o, d, t_max, casts, contrib, _, _ = _light_sample(cfg, mt, la, rec, u_select, u0, u1, p, offset, ng,
+                                                                 n, side)
         if not valid:
             continue
         traced += 1
@@ -329,11 +340,13 @@ def _vertex(cfg, geo, mt, la, hv, cur, i, o, d, prim, copy, t, u, v, out, rec):
 
 
 @kernel
-def shade(cfg, geo, mt, la, cur, n_live, hit_prim, hit_t, hit_u, hit_v, hv, out, nxt, shadow, rec):
+def shade(cfg, geo, mt, la, cur, n_live, hit_prim, hit_t, hit_u, hit_v, hv, out, nxt, shadow, rec, samples):
     """One bounce of every live path (the NumPy core's stages from 'escaped' to 'scatter'); returns
     (paths alive, shadow rays). ``cur`` holds the live paths and the rays just traced (hit_*: Embree's answers),
     ``hv`` the shader programs' values at the textured hits (programs.HitValues), ``nxt`` receives the survivors
-    compacted with their next rays, ``shadow`` the shadow rays of each vertex, in vertex order."""
+    compacted with their next rays, ``shadow`` the shadow rays of each vertex, in vertex order; ``samples``
+    (ks.N_BOUNCE_SAMPLES, >= n_live) float64 scratch for the bounce's numbers (ks.bounce_samples)."""
+    _draw(cfg, cur, n_live, samples)
     n_next = 0
     n_shadow = 0
     for i in range(n_live):
@@ -346,18 +359,19 @@ def shade(cfg, geo, mt, la, cur, n_live, hit_prim, hit_t, hit_u, hit_v, hv, out,
         if not shaded:
             continue
         if cfg.use_nee and bsdf.has_rough(rec):
-            n_shadow = _next_event(cfg, mt, la, rec, i, keys, dim, p, offset, ng, shadow, n_shadow)
-        if _scatter(cfg, mt, rec, cur, i, nxt, n_next, keys, dim, cur.depth[i], p, offset, ng, hit_t[i], out,
+            n_shadow = _next_event(cfg, mt, la, rec, i, keys, dim, samples, p, offset, ng, shadow, n_shadow)
+        if _scatter(cfg, mt, rec, cur, i, nxt, n_next, samples, cur.depth[i], p, offset, ng, hit_t[i], out,
                     cur.row[i]):
             n_next += 1
     return n_next, n_shadow
 
 
 @kernel
-def bounce(cfg, geo, mt, la, cur, n_live, hv, scene, f32, u32, address, out, nxt, rec):
+def bounce(cfg, geo, mt, la, cur, n_live, hv, scene, f32, u32, address, out, nxt, rec, samples):
     """``shade`` with the rays traced here, one at a time (kernels/embree.py): the closest hit of each live path,
     then its vertex, its shadow rays traced and their estimates added at once, its next ray; the whole bounce
     without Python or the GIL. Returns (paths alive, closest-hit rays traced, shadow rays traced)."""
+    _draw(cfg, cur, n_live, samples)
     n_next = 0
     n_hit = 0
     n_shadow = 0
@@ -375,19 +389,25 @@ def bounce(cfg, geo, mt, la, cur, n_live, hv, scene, f32, u32, address, out, nxt
         if not shaded:
             continue
         if cfg.use_nee and bsdf.has_rough(rec):
-            n_shadow += _next_event_traced(cfg, mt, la, rec, cur, i, keys, dim, p, offset, ng, scene, f32, u32,
-                                           address, out)
-        if _scatter(cfg, mt, rec, cur, i, nxt, n_next, keys, dim, cur.depth[i], p, offset, ng, t, out, cur.row[i]):
+            n_shadow += _next_event_traced(cfg, mt, la, rec, cur, i, keys, dim, samples, p, offset, ng, scene, f32,
+                                           u32, address, out)
+        if _scatter(cfg, mt, rec, cur, i, nxt, n_next, samples, cur.depth[i], p, offset, ng, t, out, cur.row[i]):
             n_next += 1
     return n_next, n_hit, n_shadow
 
 
 @step
-def _scatter(cfg, mt, rec, cur, i, nxt, j, keys, dim, depth, p, offset, ng, t_hit, out, row):
+def _draw(cfg, cur, n_live, samples):
+    """The bounce's numbers for every live path at once (ks.bounce_samples: light, lobe, BSDF, roulette)."""
+    ks.bounce_samples(cur.pixel_key, cur.index, cur.path_key, cur.depth, n_live, cfg.stratified_dims, DIM_BOUNCE,
+                      DIMS_PER_BOUNCE, samples)
+
+
+@step
+def _scatter(cfg, mt, rec, cur, i, nxt, j, samples, depth, p, offset, ng, t_hit, out, row):
     """Sample omega_{i+1}, beta *= f |cos| / pdf, roulette; writes a survivor to nxt[j] (path._scatter)."""
-    pk, idx, path_key = keys
-    u_lobe = ks.get1d(pk, idx, path_key, cfg.stratified_dims, dim + DIM_LOBE) if cfg.lobe_choice else 0.0
-    u0, u1 = ks.get2d(pk, idx, path_key, cfg.stratified_dims, dim + DIM_BSDF)
+    u_lobe = samples[ks.U_LOBE, i] if cfg.lobe_choice else 0.0
+    u0, u1 = samples[ks.U_BSDF_0, i], samples[ks.U_BSDF_1, i]
     wi, weight, pdf, is_delta, lobe = bsdf.sample(mt, rec, u_lobe, u0, u1)
     beta = vec3.mul(vec3.row(cur.beta, i), weight)
     if not kg.is_finite3(beta):                   # a non-finite BSDF sample poisons its camera sample
@@ -400,7 +420,7 @@ def _scatter(cfg, mt, rec, cur, i, nxt, j, keys, dim, depth, p, offset, ng, t_hi
         pdf, is_delta = cur.pdf_prev[i], cur.delta_prev[i]
     alive = vec3.max3(beta) > 0.0 and consistent_side(wi, ng, bsdf.side_normal(rec))
     if depth + 1 >= cfg.rr_depth:                 # Russian roulette: survive with q, beta / q
-        u_rr = ks.get1d(pk, idx, path_key, cfg.stratified_dims, dim + DIM_RR)
+        u_rr = samples[ks.U_RR, i]
         q = min(math.sqrt(max(vec3.max3(beta) * eta_scale, 0.0)), 1.0)
         if u_rr < q:
             beta = (beta[0] / q, beta[1] / q, beta[2] / q)
@@ -416,7 +436,7 @@ def _scatter(cfg, mt, rec, cur, i, nxt, j, keys, dim, depth, p, offset, ng, t_hi
     nxt.final[j] = cur.final[i] or not is_delta
     nxt.mis_t[j] = mis_t
     nxt.eta_scale[j] = eta_scale
-    nxt.pixel_key[j], nxt.index[j], nxt.path_key[j] = pk, idx, path_key
+    nxt.pixel_key[j], nxt.index[j], nxt.path_key[j] = cur.pixel_key[i], cur.index[i], cur.path_key[i]
     nxt.width[j] = cur.width[i] + cur.spread[i] * np.float64(t_hit)     # the ray cone at this vertex (path._surface)
     nxt.spread[j] = cur.spread[i]
     _next_ray_state(cur, i, nxt, j, lobe, is_delta, wi, ng)

@@ -49,6 +49,57 @@ def test_sampler_control_differs():
     assert not np.array_equal(u, sampler.get1d(keys, 5).astype(np.float64))
 
 
+@pytest.mark.parametrize("stratified", [True, False])
+def test_bounce_samples_match_numpy_bit_for_bit(stratified):
+    """A bounce's numbers for a whole wave (the SIMD loop, both draws made and one kept) are the NumPy sampler's at
+    each path's own depth, across the stratified boundary (23: vertex 3 straddles it)."""
+    from engine_core.integrators.path import (DIM_BOUNCE, DIMS_PER_BOUNCE, DIM_BSDF, DIM_LIGHT_POINT,
+                                              DIM_LIGHT_SELECT, DIM_LOBE, DIM_RR)
+    sampler = Sampler(stratified=stratified, stratified_dims=23)
+    rng = np.random.default_rng(11)
+    n = 3001                                       # not a multiple of any SIMD width: the loop's tail too
+    keys = sampler.keys(99, rng.integers(0, 1 << 22, n), rng.integers(0, 1 << 40, n))
+    depth = rng.integers(0, 9, n).astype(np.int64)
+    out = np.full((ks.N_BOUNCE_SAMPLES, n + 5), -1.0)
+    ks.bounce_samples(keys.pixel_key, keys.index, keys.path_key, depth, n, sampler.stratified_dims, DIM_BOUNCE,
+                      DIMS_PER_BOUNCE, out)
+    assert (out[:, n:] == -1.0).all()              # nothing written past the live paths
+    for d in np.unique(depth):
+        rows = np.flatnonzero(depth == d)
+        k = keys.take(rows)
+        dim = DIM_BOUNCE + DIMS_PER_BOUNCE * int(d)
+        for row, offset in ((ks.U_LIGHT_SELECT, DIM_LIGHT_SELECT), (ks.U_LOBE, DIM_LOBE), (ks.U_RR, DIM_RR)):
+            np.testing.assert_array_equal(out[row, rows], sampler.get1d(k, dim + offset).astype(np.float64),
+                                          err_msg=f"depth {d} row {row}")
+        for row, offset in ((ks.U_LIGHT_0, DIM_LIGHT_POINT), (ks.U_BSDF_0, DIM_BSDF)):
+            np.testing.assert_array_equal(out[row:row + 2, rows].T, sampler.get2d(k, dim + offset).astype(np.float64),
+                                          err_msg=f"depth {d} row {row}")
+
+
+def test_sobol_dim1_in_shifts_is_the_byte_tables():
+    """Sobol's second dimension as a superset sum over bit positions (five shifts) is the byte tables' XOR of
+    generator columns, reversed, for every bit alone and random indices; a control with one mask wrong is not."""
+    from engine_core.sampling.sobol import _V1_TABLES, reverse_bits
+
+    @loop
+    def reversed_points(index):
+        out = np.empty(len(index), np.uint32)
+        for i in range(len(index)):
+            out[i] = ks._sobol_dim1_reversed32(index[i])
+        return out
+
+    rng = np.random.default_rng(5)
+    index = np.concatenate([np.uint32(1) << np.arange(32, dtype=np.uint32), np.array([0, 0xFFFFFFFF], np.uint32),
+                            rng.integers(0, 1 << 32, 100000, dtype=np.uint64).astype(np.uint32)])
+    tables = (_V1_TABLES[0, index & 255] ^ _V1_TABLES[1, (index >> 8) & 255] ^ _V1_TABLES[2, (index >> 16) & 255]
+              ^ _V1_TABLES[3, index >> 24])
+    np.testing.assert_array_equal(reverse_bits(reversed_points(index)), tables)
+    z = index.copy()
+    for shift, mask in ((1, 0x55555555), (2, 0x33333333), (4, 0x0F0F0F0F), (8, 0x00FF0FFF), (16, 0x0000FFFF)):
+        z ^= (z >> np.uint32(shift)) & np.uint32(mask)
+    assert not np.array_equal(reverse_bits(z), tables)
+
+
 @loop
 def _surfaces(vertices, normals, corner, smooth, prim, b1, b2, wo, w):
     n = len(prim)
