@@ -24,8 +24,8 @@ from .bsdf_record import (ACTIVE, BUMP_CORRECTION, COAT, COAT_ALPHA, COAT_ETA, C
                           M_GLASS_TINT, M_LAMBERTIAN, M_METAL_ALPHA, M_METAL_F0, M_METAL_F90, M_METAL_MS, M_SHEEN,
                           M_SHEEN_LAYER, M_SHEEN_ROUGHNESS, M_SPEC_ALPHA, M_SPEC_ETA, M_SPEC_MS, M_SPEC_TINT,
                           M_TRANSPARENT, N, NC, ND, P, S, SHEEN, SHEEN_A, SHEEN_B, SHEEN_W, SMOOTH, SPEC, SPECULAR,
-                          SPEC_ALPHA, SPEC_ETA, SPEC_SCALE, T, TRANSPARENT, TRANSPARENT_W, WO, coat_split, get3,
-                          is_active, luminance, put3, row3, to_local)
+                          SPEC_ALPHA, SPEC_ETA, SPEC_SCALE, T, TRANSPARENT, TRANSPARENT_W, WO, coat_split,
+                          diffuse_only, get3, is_active, luminance, put3, row3, to_local)
 from .bsdf_tables import dielectric_albedo, fresnel_avg, glass_albedo, multiscatter_scale, sheen_lookup
 from .jit import kernel
 from .vec3 import add, length, max3, mul, scale, sub
@@ -188,6 +188,17 @@ def setup_row(params, m, ns, interp, nc, ng, wo, front, smooth_shading, rec):
     for k in range(DIFFUSE_W, ND):
         rec[k] = 0.0
     put3(rec, DIFFUSE_W, row3(params, m, M_ALBEDO))
+    for j in (SPEC_SCALE, METAL_SCALE, COAT_SCALE):
+        put3(rec, j, (1.0, 1.0, 1.0))
+    rec[GLASS_SCALE] = 1.0
+    rec[SHEEN_A] = 1.0
+    if diffuse_only(rec):
+        # what the layers and _probabilities leave when the scene keeps the diffuse lobe alone: p_D = w / w (1, or
+        # NaN for an infinite weight, as the general sum gives it), every other p_j 0 (zeroed above)
+        w = luminance(get3(rec, DIFFUSE_W))
+        total = 0.0 + w
+        rec[P + DIFFUSE] = w / total if total > 0.0 else 0.0
+        return
     if is_active(rec, SPECULAR):
         put3(rec, SPEC, row3(params, m, M_SPEC_TINT))
         rec[SPEC_ALPHA], rec[SPEC_ETA] = params[m, M_SPEC_ALPHA], params[m, M_SPEC_ETA]
@@ -203,10 +214,6 @@ def setup_row(params, m, ns, interp, nc, ng, wo, front, smooth_shading, rec):
     if is_active(rec, COAT):
         put3(rec, COAT_W, row3(params, m, M_COAT))
         rec[COAT_ALPHA], rec[COAT_ETA] = params[m, M_COAT_ALPHA], params[m, M_COAT_ETA]
-    for j in (SPEC_SCALE, METAL_SCALE, COAT_SCALE):
-        put3(rec, j, (1.0, 1.0, 1.0))
-    rec[GLASS_SCALE] = 1.0
-    rec[SHEEN_A] = 1.0
     # the layers: sheen, specular, metal, glass and coat energies seen from wo, then the lobe probabilities p_j
     cos_o = min(max(rec[WO + 2], 0.0), 1.0)
     cos_coat = min(max(ndot(get3(rec, WO), get3(rec, NC)), 0.0), 1.0) if coat_split(rec) else cos_o
