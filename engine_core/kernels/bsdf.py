@@ -60,6 +60,21 @@ def _reflection_F(rec, j, c):
 
 
 @kernel
+def _weightless(rec, j):
+    """Reflection lobe j has no weight on this row (its tint, or F0 and F90, all exactly 0: a Lambertian floor in a
+    scene with metals): its f = 0 x a finite shape adds exactly +0 and its pdf term is 0 (p_j = 0), so
+    ``_eval_local`` skips it and sums the same bits as NumPy's evaluation of every lobe."""
+    if j == METAL:
+        return _zero3(rec, METAL_F0) and _zero3(rec, METAL_F90)
+    return _zero3(rec, SPEC if j == SPECULAR else COAT_W)
+
+
+@kernel
+def _zero3(rec, k):
+    return rec[k] == 0.0 and rec[k + 1] == 0.0 and rec[k + 2] == 0.0
+
+
+@kernel
 def _chiang(wi, n, ns):
     """Cycles 4.2's bump shadowing term (principled._chiang)."""
     cos_ni = ndot(n, wi)
@@ -121,7 +136,7 @@ def _eval_local(rec, wo, wi):
         f_d, pdf_d = _diffuse_local(rec, wi, wo[2] > 0.0 and wi[2] > 0.0)
         f, pdf = add(f, f_d), pdf + rec[P + DIFFUSE] * pdf_d
     for j in (SPECULAR, METAL, COAT):
-        if is_active(rec, j):
+        if is_active(rec, j) and not _weightless(rec, j):
             alpha = _reflection_alpha(rec, j)
             wo_j, wi_j = wo, wi
             if j == COAT and coat_split(rec):         # the coat's own normal: its shape in its frame

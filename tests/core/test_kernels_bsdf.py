@@ -348,3 +348,20 @@ def test_packed_layout_round_trips():
         offset, *shape = (int(v) for v in tab[4 * t:4 * t + 4])
         a = arrays[name]
         np.testing.assert_array_equal(tab[offset:offset + a.size].reshape(shape), a.reshape(shape))
+
+
+def test_weightless_reflection_lobes_are_exactly_zero_weight():
+    """_eval_local skips a reflection lobe only where its weight is exactly zero (every channel of the specular or
+    coat tint, or of metal's F0 and F90): a metal with F0 = 0 but F90 > 0 still reflects at grazing angles, and a
+    NaN weight must reach the sum (the NaN firewall sees it)."""
+    from engine_core.kernels import bsdf_record as br
+    rec = np.zeros(bsdf.REC_SIZE)
+    assert bsdf._weightless(rec, br.METAL) and bsdf._weightless(rec, br.SPECULAR) and bsdf._weightless(rec, br.COAT)
+    rec[br.METAL_F90 + 2] = 1.0
+    assert not bsdf._weightless(rec, br.METAL)
+    rec[br.SPEC + 1] = -0.0
+    assert bsdf._weightless(rec, br.SPECULAR)
+    rec[br.COAT_W] = np.nan
+    assert not bsdf._weightless(rec, br.COAT)
+    rec[br.SPEC] = 1e-300
+    assert not bsdf._weightless(rec, br.SPECULAR)
