@@ -27,7 +27,7 @@ from .bsdf_record import (ACTIVE, BUMP_CORRECTION, COAT, COAT_ALPHA, COAT_ETA, C
                           SPEC_ALPHA, SPEC_ETA, SPEC_SCALE, T, TRANSPARENT, TRANSPARENT_W, WO, coat_split,
                           diffuse_only, get3, is_active, luminance, put3, row3, to_local)
 from .bsdf_tables import dielectric_albedo, fresnel_avg, glass_albedo, multiscatter_scale, sheen_lookup
-from .jit import kernel
+from .jit import kernel, step
 from .vec3 import add, length, max3, mul, scale, sub
 
 
@@ -135,24 +135,10 @@ def _probabilities(rec, cos_o, spec_albedo, coat_albedo):
         rec[P + j] = w[j] / total if total > 0.0 else 0.0
 
 
-@kernel
-def setup(mt, m, ns, ng, wo, front, smooth_shading, rec):
-    """Fill ``rec`` (REC_SIZE float64) with one row of shading.prepare_bsdf for material row m (int), world ns, ng
-    (on wo's side), wo, ``front`` (wo on the winding's side), ``smooth_shading`` (the mesh has corner normals)."""
-    setup_row(mt.params, m, ns, ns, NO_NORMAL, ng, wo, front, smooth_shading, rec)
-
-
-NO_NORMAL = (0.0, 0.0, 0.0)     # setup_row's ``nc`` when the coat has no normal of its own
-
-
-@kernel
-def setup_row(params, m, ns, interp, nc, ng, wo, front, smooth_shading, rec):
-    """``setup`` from row m of ``params`` (MaterialTable.params, or a shader program's per-hit rows of the same
-    columns, kernels/programs.py). ``interp`` is the interpolated normal before a normal map: where the map moved
-    ns off it, the diffuse lobe gets the bump shadowing term (principled.prepare's ``smooth``); a mapped normal is
-    shaded as a smooth one (``smooth_shading`` True, shading.prepare_bsdf). ``nc`` is the coat lobe's own normal
-    (Coat Normal; NO_NORMAL: none), made valid for reflection as ns is; the coat's layer is then seen at wo's
-    cosine about it."""
+@step
+def _frame(params, m, ns, interp, nc, ng, wo, front, smooth_shading, rec):
+    """The record's frame and normals (setup_row's first half): s, t, n, flip, the active flags, local wo, the
+    diffuse lobe's own normal, the bump shadowing normal and the coat's normal."""
     unbent = ns
     has_nc = nc[0] != 0.0 or nc[1] != 0.0 or nc[2] != 0.0
     if smooth_shading:
@@ -183,22 +169,44 @@ def setup_row(params, m, ns, interp, nc, ng, wo, front, smooth_shading, rec):
     if rec[ACTIVE + DIFFUSE] != 0.0 and (interp[0] != unbent[0] or interp[1] != unbent[1] or interp[2] != unbent[2]):
         put3(rec, SMOOTH, to_local(rec, interp))
         rec[BUMP_CORRECTION] = params[m, M_BUMP_CORRECTION]
-    # the material row's lobe weights and parameters; pruned lobes stay 0 (gather and layers are in line here: a
-    # call that receives arrays counts a reference on each, kernels/jit.py)
+
+
+@kernel
+def setup(mt, m, ns, ng, wo, front, smooth_shading, rec):
+    """Fill ``rec`` (REC_SIZE float64) with one row of shading.prepare_bsdf for material row m (int), world ns, ng
+    (on wo's side), wo, ``front`` (wo on the winding's side), ``smooth_shading`` (the mesh has corner normals).
+    A Lambertian row (its only weight the diffuse one) takes ``_setup_lambertian``."""
+    params = mt.params
+    if params[m, M_LAMBERTIAN] != 0.0:
+        _setup_lambertian(params, m, ns, ng, wo, front, smooth_shading, rec)
+    else:
+        setup_row(params, m, ns, ns, NO_NORMAL, ng, wo, front, smooth_shading, rec)
+
+
+@kernel
+def _setup_lambertian(params, m, ns, ng, wo, front, smooth_shading, rec):
+    """setup_row for a Lambertian material row (shading.lambertian_materials: every lobe weight but the diffuse one
+    is 0), without the layers: what they leave there is the diffuse weight unscaled (each layer above it has
+    albedo 0), p_D = w / w and every other p_j 0. The other lobes keep their row's parameters with weight 0 and
+    energy scales 1 (the layers' scales multiply only those zero weights, so sample, evaluate and lobe_colors give
+    the general path's bits: tests/core/test_kernels_bsdf.py)."""
+    _frame(params, m, ns, ns, NO_NORMAL, ng, wo, front, smooth_shading, rec)
     for k in range(DIFFUSE_W, ND):
         rec[k] = 0.0
+    _copy_parameters(params, m, rec)
+    w = luminance(get3(rec, DIFFUSE_W)) if is_active(rec, DIFFUSE) else 0.0
+    total = 0.0 + w
+    rec[P + DIFFUSE] = w / total if total > 0.0 else 0.0
+
+
+@step
+def _copy_parameters(params, m, rec):
+    """The row's lobe weights and parameters into a zeroed record, the energy scales 1 (setup_row's gather)."""
     put3(rec, DIFFUSE_W, row3(params, m, M_ALBEDO))
     for j in (SPEC_SCALE, METAL_SCALE, COAT_SCALE):
         put3(rec, j, (1.0, 1.0, 1.0))
     rec[GLASS_SCALE] = 1.0
     rec[SHEEN_A] = 1.0
-    if diffuse_only(rec):
-        # what the layers and _probabilities leave when the scene keeps the diffuse lobe alone: p_D = w / w (1, or
-        # NaN for an infinite weight, as the general sum gives it), every other p_j 0 (zeroed above)
-        w = luminance(get3(rec, DIFFUSE_W))
-        total = 0.0 + w
-        rec[P + DIFFUSE] = w / total if total > 0.0 else 0.0
-        return
     if is_active(rec, SPECULAR):
         put3(rec, SPEC, row3(params, m, M_SPEC_TINT))
         rec[SPEC_ALPHA], rec[SPEC_ETA] = params[m, M_SPEC_ALPHA], params[m, M_SPEC_ETA]
@@ -214,6 +222,32 @@ def setup_row(params, m, ns, interp, nc, ng, wo, front, smooth_shading, rec):
     if is_active(rec, COAT):
         put3(rec, COAT_W, row3(params, m, M_COAT))
         rec[COAT_ALPHA], rec[COAT_ETA] = params[m, M_COAT_ALPHA], params[m, M_COAT_ETA]
+
+
+NO_NORMAL = (0.0, 0.0, 0.0)     # setup_row's ``nc`` when the coat has no normal of its own
+
+
+@kernel
+def setup_row(params, m, ns, interp, nc, ng, wo, front, smooth_shading, rec):
+    """``setup`` from row m of ``params`` (MaterialTable.params, or a shader program's per-hit rows of the same
+    columns, kernels/programs.py). ``interp`` is the interpolated normal before a normal map: where the map moved
+    ns off it, the diffuse lobe gets the bump shadowing term (principled.prepare's ``smooth``); a mapped normal is
+    shaded as a smooth one (``smooth_shading`` True, shading.prepare_bsdf). ``nc`` is the coat lobe's own normal
+    (Coat Normal; NO_NORMAL: none), made valid for reflection as ns is; the coat's layer is then seen at wo's
+    cosine about it."""
+    _frame(params, m, ns, interp, nc, ng, wo, front, smooth_shading, rec)
+    # the material row's lobe weights and parameters; pruned lobes stay 0 (gather and layers are in line here: a
+    # call that receives arrays counts a reference on each, kernels/jit.py)
+    for k in range(DIFFUSE_W, ND):
+        rec[k] = 0.0
+    _copy_parameters(params, m, rec)
+    if diffuse_only(rec):
+        # what the layers and _probabilities leave when the scene keeps the diffuse lobe alone: p_D = w / w (1, or
+        # NaN for an infinite weight, as the general sum gives it), every other p_j 0 (zeroed above)
+        w = luminance(get3(rec, DIFFUSE_W))
+        total = 0.0 + w
+        rec[P + DIFFUSE] = w / total if total > 0.0 else 0.0
+        return
     # the layers: sheen, specular, metal, glass and coat energies seen from wo, then the lobe probabilities p_j
     cos_o = min(max(rec[WO + 2], 0.0), 1.0)
     cos_coat = min(max(ndot(get3(rec, WO), get3(rec, NC)), 0.0), 1.0) if coat_split(rec) else cos_o

@@ -365,3 +365,61 @@ def test_weightless_reflection_lobes_are_exactly_zero_weight():
     assert not bsdf._weightless(rec, br.COAT)
     rec[br.SPEC] = 1e-300
     assert not bsdf._weightless(rec, br.SPECULAR)
+
+
+@loop
+def _lambertian_both_ways(mt, rows, ns, ng, wo, front, smooth, u, wi_eval, out_fast, out_general):
+    """The contract outputs of each row through setup (a Lambertian row's own path) and through setup_row (the
+    general layers), on the same geometry and numbers."""
+    rec = np.empty(bsdf.REC_SIZE)
+    for i in range(len(rows)):
+        for k in range(2):
+            if k == 0:
+                bsdf.setup(mt, rows[i], row(ns, i), row(ng, i), row(wo, i), front[i], smooth, rec)
+            else:
+                bsdf.setup_row(mt.params, rows[i], row(ns, i), row(ns, i), (0.0, 0.0, 0.0), row(ng, i), row(wo, i),
+                               front[i], smooth, rec)
+            out = out_fast if k == 0 else out_general
+            wi, weight, pdf, delta, lobe = bsdf.sample(mt, rec, u[i, 0], u[i, 1], u[i, 2])
+            f, pdf_e = bsdf.evaluate(mt, rec, row(wi_eval, i))
+            d, g, t = bsdf.lobe_colors(rec)
+            vals = (wi[0], wi[1], wi[2], weight[0], weight[1], weight[2], pdf, np.float64(delta), np.float64(lobe),
+                    f[0], f[1], f[2], pdf_e, d[0], d[1], d[2], g[0], g[1], g[2], t[0], t[1], t[2],
+                    np.float64(bsdf.eta_scale(rec, wi)), np.float64(bsdf.has_rough(rec)))
+            for c in range(len(vals)):
+                out[i, c] = vals[c]
+
+
+@pytest.mark.parametrize("smooth", [False, True], ids=["flat", "smooth"])
+def test_lambertian_rows_skip_the_layers_bit_for_bit(smooth):
+    """A Lambertian row's own setup (no layers) gives sample, evaluate, lobe_colors, eta_scale and has_rough the
+    general path's bits in a scene with every lobe kind, on rows whose unused lobes have rough, multiscatter
+    parameters (their energy scales are not 1 through the layers) and on a black row; a control row that is not
+    Lambertian, forced through the same path, differs."""
+    rng = np.random.default_rng(21)
+    mats = _random_materials(rng)
+    n_mat = len(mats.albedo)
+    for name in ("specular", "metal", "glass", "coat"):
+        getattr(mats, f"{name}_alpha")[:] = 0.3
+        getattr(mats, f"{name}_multiscatter")[:] = 1.0
+    lambertian = shading.lambertian_materials(mats)
+    assert lambertian[0] and lambertian[1] and lambertian.sum() < n_mat - 5
+    mt = bsdf.pack_materials(mats, ALL, lambertian)
+    n = 4000
+    rows = rng.choice(np.flatnonzero(lambertian), n)
+    ns, ng, wo, front = _geometry(rng, n, smooth)
+    u = rng.uniform(size=(n, 3))
+    wi_eval = _unit(rng.normal(size=(n, 3)))
+    fast, general = np.zeros((n, 24)), np.zeros((n, 24))
+    _lambertian_both_ways(mt, rows, ns, ng, wo, front, smooth, u, wi_eval, fast, general)
+    np.testing.assert_array_equal(fast, general)
+    assert (fast[:, 3:6] > 0).any() and (fast[:, 12] > 0).any()     # the rows sample and evaluate something
+
+    glossy = int(np.flatnonzero(~lambertian & (mats.metal_f0.max(axis=1) > 0))[0])
+    forced = mt.params.copy()
+    forced[glossy, 40] = 1.0                                           # M_LAMBERTIAN on a metal row
+    from engine_core.kernels.bsdf_record import M_LAMBERTIAN, MaterialTable
+    assert M_LAMBERTIAN == 40
+    rows[:] = glossy
+    _lambertian_both_ways(MaterialTable(forced), rows, ns, ng, wo, front, smooth, u, wi_eval, fast, general)
+    assert not np.array_equal(fast, general)
