@@ -34,7 +34,7 @@ from .bsdf_record import (BUMP_CORRECTION, COAT, COAT_ALPHA, COAT_ETA, COAT_SCAL
                           SPEC, SPECULAR, SPEC_ALPHA, SPEC_ETA, SPEC_SCALE, TRANSPARENT, TRANSPARENT_W, WO,
                           MaterialTable, coat_split, diffuse_only, get3, is_active, luminance, mapped,
                           pack_materials, split, to_local, to_world)
-from .jit import kernel
+from .jit import kernel, step
 from .vec3 import add, mul, normalize, scale
 
 __all__ = ["MaterialTable", "pack_materials", "REC_SIZE", "setup", "setup_row", "sample", "evaluate", "has_rough",
@@ -59,7 +59,7 @@ def _reflection_F(rec, j, c):
     return mul(scale(get3(rec, COAT_W), fresnel_dielectric(c, rec[COAT_ETA])), get3(rec, COAT_SCALE))
 
 
-@kernel
+@step
 def _weightless(rec, j):
     """Reflection lobe j has no weight on this row (its tint, or F0 and F90, all exactly 0: a Lambertian floor in a
     scene with metals): its f = 0 x a finite shape adds exactly +0 and its pdf term is 0 (p_j = 0), so
@@ -69,7 +69,7 @@ def _weightless(rec, j):
     return _zero3(rec, SPEC if j == SPECULAR else COAT_W)
 
 
-@kernel
+@step
 def _zero3(rec, k):
     return rec[k] == 0.0 and rec[k + 1] == 0.0 and rec[k + 2] == 0.0
 

@@ -16,7 +16,6 @@ from ..integrators.path import DIM_BSDF, DIM_LIGHT_POINT, DIM_LIGHT_SELECT, DIM_
 from ..sampling.sampler import DIM_LENS
 from .jit import kernel, step
 
-_M32 = 0xFFFFFFFF
 _U24 = 1.0 / (1 << 24)
 u32 = np.uint32
 
