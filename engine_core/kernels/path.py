@@ -185,10 +185,10 @@ def _held():
 
 
 def _buffers(capacity, n_shadow):
-    """(cur, nxt, shadow, rec, samples): the slot records of the held workspace, reused by the next waves of the same sizes.
-    Reuse cannot change an image: a slot's fields are written (camera rows, scatter, shadow rays) before anything
-    reads them, and the fields only some programs read (cones, ray state) are written for every slot whenever a
-    program reads them."""
+    """(cur, nxt, shadow, rec, samples): the slot records of the held workspace (``samples``: the bounce's numbers,
+    stages._draw), reused by the next waves of the same sizes. Reuse cannot change an image: a slot's fields are
+    written (camera rows, scatter, shadow rays) before anything reads them, and the fields only some programs read
+    (cones, ray state) are written for every slot whenever a program reads them."""
     key = (capacity, n_shadow)
     ws = _held()
     if ws.buffers is None or ws.buffers[0] != key:

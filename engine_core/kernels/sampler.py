@@ -7,8 +7,8 @@ dimensions below it draw Owen-scrambled Sobol points, the rest the independent h
 The arithmetic is written once, in uint32 steps (``_pcg32`` ... ``_sobol_2d32``: every product and sum cast back to
 uint32, because numba widens integer arithmetic to 64 bits), inlined both into the per-row functions (``get1d``,
 ``get2d``) and into ``bounce_samples``, which draws the numbers one bounce of a wave's live paths reads, for all of
-them at once. That loop has no branch and no table (Sobol's second dimension in five shifts, ``_sobol_dim1_reversed32``), so
-LLVM runs it on several paths per instruction (SIMD).
+them at once. That loop has no branch and no table (Sobol's second dimension in five shifts,
+``_sobol_dim1_reversed32``), so LLVM runs it on several paths per instruction (SIMD).
 """
 import numpy as np
 
