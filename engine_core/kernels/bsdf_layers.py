@@ -194,6 +194,14 @@ def _setup_lambertian(params, m, ns, ng, wo, front, smooth_shading, rec):
     for k in range(DIFFUSE_W, ND):
         rec[k] = 0.0
     _copy_parameters(params, m, rec)
+    _diffuse_alone(rec)
+
+
+@step
+def _diffuse_alone(rec):
+    """The lobe probabilities where the diffuse lobe is the only one with weight: what _probabilities gives then,
+    p_D = w / (0 + w) (1, or NaN for an infinite weight; 0 for none or an inactive lobe) and every other p_j 0 (the
+    record's P zeroed before)."""
     w = luminance(get3(rec, DIFFUSE_W)) if is_active(rec, DIFFUSE) else 0.0
     total = 0.0 + w
     rec[P + DIFFUSE] = w / total if total > 0.0 else 0.0
@@ -241,12 +249,8 @@ def setup_row(params, m, ns, interp, nc, ng, wo, front, smooth_shading, rec):
     for k in range(DIFFUSE_W, ND):
         rec[k] = 0.0
     _copy_parameters(params, m, rec)
-    if diffuse_only(rec):
-        # what the layers and _probabilities leave when the scene keeps the diffuse lobe alone: p_D = w / w (1, or
-        # NaN for an infinite weight, as the general sum gives it), every other p_j 0 (zeroed above)
-        w = luminance(get3(rec, DIFFUSE_W))
-        total = 0.0 + w
-        rec[P + DIFFUSE] = w / total if total > 0.0 else 0.0
+    if diffuse_only(rec):            # the scene keeps the diffuse lobe alone: no layers above it
+        _diffuse_alone(rec)
         return
     # the layers: sheen, specular, metal, glass and coat energies seen from wo, then the lobe probabilities p_j
     cos_o = min(max(rec[WO + 2], 0.0), 1.0)

@@ -110,11 +110,23 @@ def _sobol_2d32(pixel_key, index, dim):
 
 
 @step
+def _stratified_1d(dim, stratified_dims):
+    """Sampler.get1d's choice: a Sobol draw below the stratified dimensions, the hash beyond."""
+    return dim < stratified_dims
+
+
+@step
+def _stratified_2d(dim, stratified_dims):
+    """Sampler.get2d's choice: both dimensions stratified, or the lens pair whenever anything is."""
+    return dim + 1 < stratified_dims or (dim == DIM_LENS and stratified_dims > 0)
+
+
+@step
 def _get1d(pixel_key, index, path_key, stratified_dims, dim):
     """Sampler.get1d, both draws made and one kept (no branch: the SIMD loop's form)."""
     s = _sobol_1d32(pixel_key, index, dim)
     h = _uniform32(path_key, dim)
-    return s if dim < stratified_dims else h
+    return s if _stratified_1d(dim, stratified_dims) else h
 
 
 @step
@@ -122,7 +134,7 @@ def _get2d(pixel_key, index, path_key, stratified_dims, dim):
     """Sampler.get2d, both draws made and one kept."""
     s0, s1 = _sobol_2d32(pixel_key, index, dim)
     h0, h1 = _uniform32(path_key, dim), _uniform32(path_key, dim + 1)
-    stratified = dim + 1 < stratified_dims or (dim == DIM_LENS and stratified_dims > 0)
+    stratified = _stratified_2d(dim, stratified_dims)
     return (s0 if stratified else h0), (s1 if stratified else h1)
 
 
@@ -133,35 +145,17 @@ def pcg(v):
 
 
 @kernel
-def uniform(path_key, dim):
-    """rng.uniform: u in [0, 1 - 2^-24] for dimension ``dim`` of a path key."""
-    return _uniform32(path_key, dim)
-
-
-@kernel
-def sobol_1d(pixel_key, index, dim):
-    """sobol.sample_1d: a scrambled van der Corput value in [0, 1)."""
-    return _sobol_1d32(pixel_key, index, dim)
-
-
-@kernel
-def sobol_2d(pixel_key, index, dim):
-    """sobol.sample_2d: a stratified point for dimensions (dim, dim + 1)."""
-    return _sobol_2d32(pixel_key, index, dim)
-
-
-@kernel
 def get1d(pixel_key, index, path_key, stratified_dims, dim):
-    """Sampler.get1d for one path."""
-    if dim < stratified_dims:
+    """Sampler.get1d for one path (only the draw kept is made)."""
+    if _stratified_1d(dim, stratified_dims):
         return _sobol_1d32(pixel_key, index, dim)
     return _uniform32(path_key, dim)
 
 
 @kernel
 def get2d(pixel_key, index, path_key, stratified_dims, dim):
-    """Sampler.get2d for one path."""
-    if dim + 1 < stratified_dims or (dim == DIM_LENS and stratified_dims > 0):
+    """Sampler.get2d for one path (only the draws kept are made)."""
+    if _stratified_2d(dim, stratified_dims):
         return _sobol_2d32(pixel_key, index, dim)
     return _uniform32(path_key, dim), _uniform32(path_key, dim + 1)
 

@@ -416,10 +416,9 @@ def test_lambertian_rows_skip_the_layers_bit_for_bit(smooth):
     assert (fast[:, 3:6] > 0).any() and (fast[:, 12] > 0).any()     # the rows sample and evaluate something
 
     glossy = int(np.flatnonzero(~lambertian & (mats.metal_f0.max(axis=1) > 0))[0])
-    forced = mt.params.copy()
-    forced[glossy, 40] = 1.0                                           # M_LAMBERTIAN on a metal row
     from engine_core.kernels.bsdf_record import M_LAMBERTIAN, MaterialTable
-    assert M_LAMBERTIAN == 40
+    forced = mt.params.copy()
+    forced[glossy, M_LAMBERTIAN] = 1.0                                 # a metal row sent down the short path
     rows[:] = glossy
     _lambertian_both_ways(MaterialTable(forced), rows, ns, ng, wo, front, smooth, u, wi_eval, fast, general)
     assert not np.array_equal(fast, general)
