@@ -4,14 +4,29 @@ import os
 import pathlib
 import sys
 
-# Compiled kernels (engine_core/kernels/) are cached in the venv, shared by every test process and its subprocesses
-# (they inherit the variable), and set before anything imports numba, which reads it once. A value already set wins.
-os.environ.setdefault("NUMBA_CACHE_DIR", str(pathlib.Path(sys.prefix) / "numba-cache"))
+REPO = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _kernel_cache_dir():
+    """.venv/numba-cache/<Python, numpy, numba, llvmlite>: the compiled kernels depend on nothing else, so the
+    Blender lines whose locks pin the same four (4.2, 4.5 and 5.0; 5.2 and 5.3) share one cache and compile once.
+    Numba's index also checks its own version, each kernel's source and the CPU, and misses when they differ."""
+    from importlib import metadata
+    key = [f"py{sys.version_info[0]}.{sys.version_info[1]}"]
+    for name in ("numpy", "numba", "llvmlite"):
+        try:
+            key.append(f"{name}{metadata.version(name)}")
+        except metadata.PackageNotFoundError:
+            key.append(f"no-{name}")
+    return str(REPO / ".venv" / "numba-cache" / "-".join(key))
+
+
+# The cache is shared by every test process and its subprocesses (they inherit the variable), and set before
+# anything imports numba, which reads it once. A value already set wins.
+os.environ.setdefault("NUMBA_CACHE_DIR", _kernel_cache_dir())
 
 import numpy as np  # noqa: E402
 import pytest
-
-REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "tools"))
 sys.path.insert(0, str(REPO / "tests"))
@@ -33,6 +48,43 @@ def open_scene(kajiya):
 
     import addon_loader
     return addon_loader.open_scene
+
+
+# --- Kernels compiled before the tests --------------------------------------------------------------------------
+# Each test process loads the core twice: as engine_core (the core's tests) and as kajiya.engine_core (the add-on's),
+# and numba caches them apart (engine_core/kernels/__init__.py: _configure_cache). Left to the tests, every worker
+# would compile both on a cold cache, the workers the same kernels at the same time: 4 compiles of about 2 minutes on
+# 2 cores. So the first process (xdist's controller, or the only one) has two processes compile or load one package
+# each, side by side, before any test starts; a warm cache makes that about 2 s. KAJIYA_TEST_WARM=0 skips it.
+_WARM = """
+import importlib, importlib.machinery, importlib.util, sys
+root, name = sys.argv[1], sys.argv[2]
+if name != "engine_core":    # the add-on's copy, under its package name, without running the add-on (no bpy)
+    spec = importlib.machinery.ModuleSpec(name, None, is_package=True)
+    spec.submodule_search_locations = [root]
+    sys.modules[name] = importlib.util.module_from_spec(spec)
+    name += ".engine_core"
+sys.path.insert(0, root)
+reason = importlib.import_module(name + ".kernels").warm()
+print(f"kajiya: kernels of {name}: " + ("ready" if reason is None else f"unavailable ({reason})"), file=sys.stderr)
+"""
+
+
+def pytest_configure(config):
+    if os.environ.get("PYTEST_XDIST_WORKER") or os.environ.get("KAJIYA_TEST_WARM", "1") == "0" or \
+            config.getoption("collectonly", False) or config.getoption("help", False):
+        return
+    import subprocess
+    import time
+    t0 = time.perf_counter()
+    procs = [subprocess.Popen([sys.executable, "-c", _WARM, str(REPO), name], cwd=str(REPO))
+             for name in ("engine_core", "kajiya")]
+    if any(p.wait() for p in procs):
+        print("kajiya: compiling the kernels before the tests failed (above); the tests will show why",
+              file=sys.stderr)
+    if time.perf_counter() - t0 > 10:
+        print(f"kajiya: kernels compiled in {time.perf_counter() - t0:.0f} s (once per cache: $NUMBA_CACHE_DIR)",
+              file=sys.stderr)
 
 
 # --- Exit ---------------------------------------------------------------------------------------------------------
@@ -57,7 +109,15 @@ def pytest_unconfigure(config):
 
 
 # --- Backends -----------------------------------------------------------------------------------------------------
-@pytest.fixture(params=["NUMPY", "COMPILED"])
+# The backends the fixtures below run a test on: both, unless $KAJIYA_TEST_BACKENDS names fewer. `./kajiya test
+# --blender all` runs the add-on's tests on COMPILED alone on a line whose core is the same as an earlier line's
+# (the same Python and packages but bpy): there the backends would only replay that line's core bits.
+BACKENDS = [b for b in os.environ.get("KAJIYA_TEST_BACKENDS", "NUMPY,COMPILED").replace(" ", "").split(",") if b]
+if not BACKENDS or set(BACKENDS) - {"NUMPY", "COMPILED"}:
+    raise pytest.UsageError(f"KAJIYA_TEST_BACKENDS: NUMPY, COMPILED or both, comma-separated, not {BACKENDS}")
+
+
+@pytest.fixture(params=BACKENDS)
 def backend(request, monkeypatch):
     """Run a test on both backends: the NumPy core and the compiled kernels (engine_core/kernels/), through
     $KAJIYA_BACKEND, which every RenderSettings(backend="AUTO") and the add-on's AUTO follow. A COMPILED run whose
@@ -83,7 +143,7 @@ def _renders():
     return total
 
 
-@pytest.fixture(scope="module", params=["NUMPY", "COMPILED"])
+@pytest.fixture(scope="module", params=BACKENDS)
 def backend_module(request):
     """``backend`` for a module whose renders are module-scoped fixtures: its tests run once per backend, the
     fixtures rendered anew for each (they take this fixture, so they render after it has set the backend)."""

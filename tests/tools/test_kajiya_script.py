@@ -58,3 +58,30 @@ def test_all_is_for_tests_only(tmp_path):
     _fake_checkout(tmp_path, {"5.3": "3.13"})
     proc = _run(tmp_path, "render", "--blender", "all", "a.blend", "out")
     assert proc.returncode == 2 and "--blender all is for 'test' only" in proc.stderr
+
+
+def test_all_runs_the_core_once_per_core_environment(tmp_path):
+    """--blender all: the first line of each set of locks that pin the same Python and packages but bpy runs the
+    whole suite on both backends; the others run the bpy tests on COMPILED, with the caller's pytest arguments."""
+    pins = {"4.2": ("3.11", "numpy==1.26.4"), "4.5": ("3.11", "numpy==1.26.4  # a comment is not a pin"),
+            "5.0": ("3.11", "numpy==2.0.0"), "5.3": ("3.13", "numpy==2.0.0")}
+    _fake_checkout(tmp_path, {})
+    log = tmp_path / "log"
+    for version, (python, numpy) in pins.items():
+        lock = tmp_path / "locks" / f"blender-{version}.lock"
+        lock.write_text(f"# python {python}\n# Blender {version}\nbpy=={version}.1\n{numpy}\n")
+        venv = tmp_path / ".venv" / f"blender-{version}"
+        (venv / "bin").mkdir(parents=True)
+        fake = venv / "bin" / "python"
+        fake.write_text(f'#!/bin/sh\necho "{version} ${{KAJIYA_TEST_BACKENDS:-both}} $*" >> {log}\n')
+        fake.chmod(0o755)
+        digest = subprocess.run(["sha256sum", str(lock)], capture_output=True, text=True).stdout.split()[0]
+        (venv / ".lock.sha256").write_text(digest + "\n")
+    proc = _run(tmp_path, "test", "--blender", "all", "-k", "x")
+    assert proc.returncode == 0, proc.stderr
+    assert log.read_text().splitlines() == [
+        "4.2 both -m pytest -k x",
+        "4.5 COMPILED -m pytest --ignore=tests/core -k x",
+        "5.0 both -m pytest -k x",                        # another numpy
+        "5.3 both -m pytest -k x"]                        # another Python
+    assert "Blender 4.5   passed" in proc.stderr and "the core as on an earlier line" in proc.stderr
