@@ -50,43 +50,6 @@ def open_scene(kajiya):
     return addon_loader.open_scene
 
 
-# --- Kernels compiled before the tests --------------------------------------------------------------------------
-# Each test process loads the core twice: as engine_core (the core's tests) and as kajiya.engine_core (the add-on's),
-# and numba caches them apart (engine_core/kernels/__init__.py: _configure_cache). Left to the tests, every worker
-# would compile both on a cold cache, the workers the same kernels at the same time: 4 compiles of about 2 minutes on
-# 2 cores. So the first process (xdist's controller, or the only one) has two processes compile or load one package
-# each, side by side, before any test starts; a warm cache makes that about 2 s. KAJIYA_TEST_WARM=0 skips it.
-_WARM = """
-import importlib, importlib.machinery, importlib.util, sys
-root, name = sys.argv[1], sys.argv[2]
-if name != "engine_core":    # the add-on's copy, under its package name, without running the add-on (no bpy)
-    spec = importlib.machinery.ModuleSpec(name, None, is_package=True)
-    spec.submodule_search_locations = [root]
-    sys.modules[name] = importlib.util.module_from_spec(spec)
-    name += ".engine_core"
-sys.path.insert(0, root)
-reason = importlib.import_module(name + ".kernels").warm()
-print(f"kajiya: kernels of {name}: " + ("ready" if reason is None else f"unavailable ({reason})"), file=sys.stderr)
-"""
-
-
-def pytest_configure(config):
-    if os.environ.get("PYTEST_XDIST_WORKER") or os.environ.get("KAJIYA_TEST_WARM", "1") == "0" or \
-            config.getoption("collectonly", False) or config.getoption("help", False):
-        return
-    import subprocess
-    import time
-    t0 = time.perf_counter()
-    procs = [subprocess.Popen([sys.executable, "-c", _WARM, str(REPO), name], cwd=str(REPO))
-             for name in ("engine_core", "kajiya")]
-    if any(p.wait() for p in procs):
-        print("kajiya: compiling the kernels before the tests failed (above); the tests will show why",
-              file=sys.stderr)
-    if time.perf_counter() - t0 > 10:
-        print(f"kajiya: kernels compiled in {time.perf_counter() - t0:.0f} s (once per cache: $NUMBA_CACHE_DIR)",
-              file=sys.stderr)
-
-
 # --- Exit ---------------------------------------------------------------------------------------------------------
 # bpy 4.2 segfaults at interpreter exit once a class is registered (Blender frees the Python classes after the
 # interpreter is finalised) and bpy 4.5 deadlocked there after the full suite: a passing run would exit 139 or hang.

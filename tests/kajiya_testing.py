@@ -34,8 +34,25 @@ def render_to_exr(scene, path):
     return read_exr(path)
 
 
-def render_cycles(scene, path, samples, seed=0, max_bounces=None):
-    """Render ``scene`` with Cycles as a plain path tracer (references.CYCLES_MATCHED)."""
+_CYCLES_ONCE = {}
+
+
+def render_cycles(scene, path, samples, seed=0, max_bounces=None, once=None):
+    """Render ``scene`` with Cycles as a plain path tracer (references.CYCLES_MATCHED).
+
+    ``once``: a key that names the scene (e.g. (__name__, case)) for fixtures that build the same scene once per
+    Kajiya backend: Cycles renders it with these samples, seed and bounces the first time in this process and the
+    later calls get a copy of that image (the backends' renders differ; Cycles' would be the same). A call whose
+    scene differs from the first one's in its size or its objects' names is an error, not a stale image."""
+    if once is not None:
+        key = (once, samples, seed, max_bounces)
+        names = (scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage,
+                 sorted(o.name for o in scene.objects))
+        if key not in _CYCLES_ONCE:
+            _CYCLES_ONCE[key] = names, render_cycles(scene, path, samples, seed, max_bounces)
+        first, image = _CYCLES_ONCE[key]
+        assert first == names, f"render_cycles(once={once!r}) was given another scene: {first} then {names}"
+        return image.copy()
     old = scene.render.engine
     scene.render.engine = 'CYCLES'
     for key, value in CYCLES_MATCHED.items():

@@ -90,8 +90,8 @@ def renders(backend_module, kajiya, request, tmp_path_factory):
     from kajiya.engine_core import render
     tmp = tmp_path_factory.mktemp(request.param)
     scene = _scene(CASES[request.param])
-    ref = render_cycles(scene, tmp / "ref.exr", samples=N_REF, seed=1)[..., :3]
-    cycles = render_cycles(scene, tmp / "cycles.exr", samples=N, seed=2)[..., :3]
+    ref = render_cycles(scene, tmp / "ref.exr", samples=N_REF, seed=1, once=(__name__, request.param))[..., :3]
+    cycles = render_cycles(scene, tmp / "cycles.exr", samples=N, seed=2, once=(__name__, request.param))[..., :3]
     scene.render.engine = 'KAJIYA'
     kaj = render_to_exr(scene, tmp / "kajiya.exr")[..., :3]
     core_scene, camera, _ = export_scene(bpy.context.evaluated_depsgraph_get(), W, H)

@@ -40,9 +40,10 @@ def _sphere_mean(img, channel=None):
     return img[seen][:, :3].mean() if channel is None else img[seen][:, channel].mean()
 
 
-def _compare(scene, mat, cases, tmp_path, cycles_spp):
+def _compare(scene, mat, cases, tmp_path, cycles_spp, once=None):
     """Rows (roughness, metallic, level, Kajiya / Cycles, noise of that ratio). The noise is measured: each engine
-    renders twice with other seeds, and the spread of the two means gives its standard error."""
+    renders twice with other seeds, and the spread of the two means gives its standard error. ``once``: a name for
+    the scene, so that the second backend reuses Cycles' images of each case (render_cycles)."""
     rows = []
     for case in cases:
         _set(mat, *case)
@@ -51,7 +52,9 @@ def _compare(scene, mat, cases, tmp_path, cycles_spp):
         for seed in (3, 4):
             scene.render.engine, scene.kajiya.seed = 'KAJIYA', seed
             k.append(_sphere_mean(render_to_exr(scene, tmp_path / "k.exr")))
-        c = [_sphere_mean(render_cycles(scene, tmp_path / "c.exr", samples=cycles_spp, seed=s)) for s in (1, 2)]
+        key = None if once is None else (__name__, once, tuple(case))
+        c = [_sphere_mean(render_cycles(scene, tmp_path / "c.exr", samples=cycles_spp, seed=s, once=key))
+             for s in (1, 2)]
         ratio = np.mean(k) / np.mean(c)
         noise = ratio * math.hypot(abs(k[0] - k[1]) / (2 * np.mean(k)), abs(c[0] - c[1]) / (2 * np.mean(c)))
         rows.append((roughness, metallic, level, ratio, noise))
@@ -66,7 +69,7 @@ def _report(rows):
 def furnace(backend_module, kajiya, tmp_path_factory):
     scene, mat = _scene(furnace=True)
     cases = [(r, 0.0, lv) for lv in (0.0, 0.5, 1.0) for r in ROUGHNESS] + [(r, 1.0, 0.5) for r in ROUGHNESS]
-    return _compare(scene, mat, cases, tmp_path_factory.mktemp("furnace"), cycles_spp=64)
+    return _compare(scene, mat, cases, tmp_path_factory.mktemp("furnace"), cycles_spp=64, once="furnace")
 
 
 def test_principled_albedo_matches_cycles_in_a_furnace(furnace):
@@ -83,7 +86,8 @@ def test_rough_white_metal_is_not_dark_in_a_furnace(furnace):
 
 def test_default_material_matches_cycles_under_an_area_light(kajiya, tmp_path):
     scene, mat = _scene(furnace=False)
-    rows = _compare(scene, mat, [(r, 0.0, 0.5) for r in ROUGHNESS] + [(0.5, 1.0, 0.5)], tmp_path, cycles_spp=128)
+    rows = _compare(scene, mat, [(r, 0.0, 0.5) for r in ROUGHNESS] + [(0.5, 1.0, 0.5)], tmp_path, cycles_spp=128,
+                    once="area light")
     bad = [row for row in rows if abs(row[3] - 1.0) > 0.01 + 3 * row[4]]
     assert not bad, _report(bad)
     assert max(row[4] for row in rows) < 0.01, _report(rows)          # the test can see a 1 % bias
@@ -110,7 +114,7 @@ def test_coat_matches_cycles(kajiya, tmp_path, furnace):
     Kajiya's coat conserves energy, as 5.x's does): 3 % there. The blue-tinted coat was 1.36x too bright in blue
     when the coat was dropped."""
     scene, mat = _scene(furnace=furnace)
-    rows = _compare(scene, mat, COATED, tmp_path, cycles_spp=64 if furnace else 128)
+    rows = _compare(scene, mat, COATED, tmp_path, cycles_spp=64 if furnace else 128, once=("coat", furnace))
     bound = 0.03 if bpy.app.version < (4, 3) else 0.02
     bad = [row for row in rows if abs(row[3] - 1.0) > bound + 3 * row[4]]
     assert not bad, _report(bad)
@@ -118,5 +122,6 @@ def test_coat_matches_cycles(kajiya, tmp_path, furnace):
     _set(mat, *COATED[-1])                                                  # the tinted coat, blue channel alone
     scene.render.engine = 'KAJIYA'
     blue_k = _sphere_mean(render_to_exr(scene, tmp_path / "k.exr"), 2)
-    blue_c = _sphere_mean(render_cycles(scene, tmp_path / "c.exr", samples=64, seed=1), 2)
+    blue_c = _sphere_mean(render_cycles(scene, tmp_path / "c.exr", samples=64, seed=1,
+                                        once=(__name__, "blue coat", furnace)), 2)
     assert abs(blue_k / blue_c - 1.0) < 0.02, (blue_k, blue_c)

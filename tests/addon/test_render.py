@@ -130,3 +130,26 @@ def test_same_seed_same_image_through_blender(open_scene, tmp_path):
     assert a.shape == (64, 64, 4)
     assert np.array_equal(a, b)
     assert not np.array_equal(a, c)
+
+
+def test_render_cycles_once_renders_a_scene_once_and_refuses_another(kajiya, tmp_path):
+    """The tests' memo of Cycles images for fixtures that run per backend: the second call is a copy of the first
+    image (Cycles is not run again: its output file is not written), and another scene under the same key fails."""
+    from kajiya_testing import background_world, empty_scene, render_cycles
+    scene = empty_scene(4)
+    background_world(scene, 0.5)
+    camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+    scene.collection.objects.link(camera)
+    scene.camera = camera                               # it sees the world alone
+    key = (__name__, "memo", tmp_path.name)
+    first = render_cycles(scene, tmp_path / "a.exr", samples=1, once=key)
+    assert np.array_equal(first, read_exr(tmp_path / "a.exr")) and first[..., :3].min() > 0
+    first[:] = -1.0                                     # the memo hands out copies
+    again = render_cycles(scene, tmp_path / "b.exr", samples=1, once=key)
+    assert not (tmp_path / "b.exr").exists()
+    assert np.array_equal(again, read_exr(tmp_path / "a.exr"))
+    assert render_cycles(scene, tmp_path / "c.exr", samples=1, seed=7, once=key) is not None   # another seed runs
+    assert (tmp_path / "c.exr").exists()
+    bpy.ops.mesh.primitive_plane_add()
+    with pytest.raises(AssertionError, match="was given another scene"):
+        render_cycles(scene, tmp_path / "d.exr", samples=1, once=key)

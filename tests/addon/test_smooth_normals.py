@@ -106,9 +106,9 @@ def _kajiya(scene, path, seeds=SEEDS):
     return np.mean(images, axis=0), images
 
 
-def _cycles(scene, path, seeds=SEEDS):
-    images = [render_cycles(scene, path / f"cycles_{seed}.exr", CYCLES_SPP, seed=seed, max_bounces=BOUNCES)[..., :3]
-              for seed in seeds]
+def _cycles(scene, path, seeds=SEEDS, once=None):
+    images = [render_cycles(scene, path / f"cycles_{seed}.exr", CYCLES_SPP, seed=seed, max_bounces=BOUNCES,
+                            once=once)[..., :3] for seed in seeds]
     return np.mean(images, axis=0), images
 
 
@@ -130,7 +130,7 @@ def renders(backend_module, kajiya, tmp_path_factory):
     for winding in ("against", "along"):
         scene = _scene(winding)
         path = tmp_path_factory.mktemp(winding)
-        out[winding] = (_crease_rows(scene), *_kajiya(scene, path), *_cycles(scene, path))
+        out[winding] = (_crease_rows(scene), *_kajiya(scene, path), *_cycles(scene, path, once=(__name__, winding)))
     return out
 
 
@@ -150,7 +150,8 @@ def principled_renders(backend_module, kajiya, tmp_path_factory):
     for winding in ("against", "along"):
         scene = _scene(winding, principled=True)
         path = tmp_path_factory.mktemp(f"principled_{winding}")
-        out[winding] = (_crease_rows(scene), *_kajiya(scene, path), *_cycles(scene, path))
+        out[winding] = (_crease_rows(scene), *_kajiya(scene, path),
+                        *_cycles(scene, path, once=(__name__, "principled", winding)))
     return out
 
 
@@ -193,7 +194,7 @@ def test_flat_crease_matches_cycles_and_is_unchanged(kajiya, tmp_path, monkeypat
     from kajiya.engine_core.integrators import shading
     scene = _scene("against", smooth=False)
     kajiya, _ = _kajiya(scene, tmp_path, SEEDS[:1])
-    cycles, _ = _cycles(scene, tmp_path, SEEDS[:1])
+    cycles, _ = _cycles(scene, tmp_path, SEEDS[:1], once=(__name__, "flat"))
     mean, band = _ratios(kajiya, cycles, _crease_rows(scene))
     assert abs(mean - 1.0) < MEAN_TOL and abs(band - 1.0) < BAND_TOL, (mean, band)
     if backend_module == "NUMPY":         # the old treatment is the NumPy core's (its patch below)

@@ -32,7 +32,7 @@ def renders(backend_module, kajiya, tmp_path_factory):
         scene.kajiya.seed = seed
         out["kajiya"].append(render_to_exr(scene, tmp / f"k{seed}.exr")[..., :3])
         out["cycles"].append(render_cycles(scene, tmp / f"c{seed}.exr", 64, seed=100 + seed,
-                                           max_bounces=scene.kajiya.max_bounces)[..., :3])
+                                           max_bounces=scene.kajiya.max_bounces, once=__name__)[..., :3])
     return out
 
 
