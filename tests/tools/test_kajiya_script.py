@@ -10,6 +10,7 @@ REPO = pathlib.Path(__file__).resolve().parents[2]
 def _run(tmp_path, *args):
     env = dict(os.environ, PYENV_ROOT=str(tmp_path / "no-pyenv"))
     env.pop("KAJIYA_BLENDER", None)
+    env.pop("KAJIYA_TEST_BACKENDS", None)          # set by --blender all itself on some lines
     return subprocess.run(["bash", str(tmp_path / "kajiya"), *args], capture_output=True, text=True, env=env,
                           timeout=60)
 
