@@ -287,10 +287,18 @@ PROGRESS = re.compile(r"Kajiya \| Sample (\d+)/4096 \| (\d+\.\d) % \| elapsed (\
 LINES_BEFORE_CTRL_C = 3
 
 
+def _progress_has_advanced(stdout):
+    """Three progress lines or more, and a later one counts more samples than the first: on a loaded machine the
+    first samples can take longer than three lines (CI saw 'Sample 0/4096' three times on Blender 5.0's line)."""
+    samples = [int(m.group(1)) for m in map(PROGRESS.fullmatch, stdout) if m]
+    return len(samples) >= LINES_BEFORE_CTRL_C and max(samples) > samples[0]
+
+
 @pytest.fixture(scope="module")
 def cancelled_render(tmp_path_factory):
-    """The Cornell box at 4096 spp (minutes), sent Ctrl-C once it has printed three progress lines. SIGINT goes to
-    its whole process group, as a terminal sends it (forked render workers get it too)."""
+    """The Cornell box at 4096 spp (minutes), sent Ctrl-C once it has printed three progress lines and its sample
+    count has moved (within two minutes). SIGINT goes to its whole process group, as a terminal sends it (forked
+    render workers get it too)."""
     tmp_path = tmp_path_factory.mktemp("cancel")
     stem = tmp_path / "cornell"
     proc = subprocess.Popen([sys.executable, str(RENDER), str(CORNELL), str(stem), "--samples", "4096"],
@@ -301,7 +309,7 @@ def cancelled_render(tmp_path_factory):
     def read(pipe, lines):
         for line in pipe:
             lines.append((time.monotonic(), line.rstrip("\n")))
-            if sum(text.startswith("Kajiya |") for _, text in stdout) >= LINES_BEFORE_CTRL_C:
+            if _progress_has_advanced([text for _, text in stdout]):
                 enough.set()
     readers = [threading.Thread(target=read, args=(proc.stdout, stdout), daemon=True),
                threading.Thread(target=read, args=(proc.stderr, stderr), daemon=True)]
@@ -323,6 +331,13 @@ def cancelled_render(tmp_path_factory):
         r.join(timeout=10)
     return SimpleNamespace(returncode=proc.returncode, stdout=stdout, stderr=stderr, stem=stem,
                            seconds_to_stop=ended - sent)
+
+
+def test_ctrl_c_waits_for_the_sample_count_to_move():
+    line = "Kajiya | Sample {}/4096 | 0.0 % | elapsed 00:0{} | ETA --:--"
+    assert not _progress_has_advanced([line.format(0, t) for t in (1, 2, 3)])     # CI's loaded 5.0 line
+    assert not _progress_has_advanced([line.format(0, 1), line.format(4, 2)])     # two lines are not enough
+    assert _progress_has_advanced(["Fra:1 Mem:20M", line.format(0, 1), line.format(0, 2), line.format(4, 3)])
 
 
 def test_ctrl_c_exits_130_with_nothing_under_the_final_names(cancelled_render):
