@@ -227,12 +227,14 @@ class BatchProgress:
 
 def _eta(fraction, elapsed, settings, stats):
     """Seconds left: the tracing time so far scaled by the work left, capped by the time limit and by the noise
-    target's prediction; None before any work is done."""
+    target's prediction; None before any work is done. Past the time limit the render still finishes the pass of
+    every pixel's first sample (engine_core.render), so the limit caps it at what that pass has left."""
     if fraction <= 0:
         return None
     eta = elapsed * (1.0 - min(fraction, 1.0)) / fraction
     if settings.time_limit > 0:
-        eta = min(eta, settings.time_limit - elapsed)
+        first_pass_left = elapsed * max(1.0 / max(settings.samples, 1) - fraction, 0.0) / fraction
+        eta = min(eta, max(settings.time_limit - elapsed, first_pass_left))
     if stats.predicted_seconds > 0:
         eta = min(eta, stats.predicted_seconds - elapsed)
     return max(eta, 0.0)

@@ -67,7 +67,7 @@ class RenderSettings:
     adaptive_min_samples: int = 0     # pilot spp (rounded up to a power of two, >= 4); 0 = about sqrt(samples)
     adaptive_radius: int = 1   # half width of the window the error is measured over (0 = the pixel alone)
     seed: int = 0
-    time_limit: float = 0.0    # seconds, 0 = none
+    time_limit: float = 0.0    # seconds, 0 = none; the first sample of every pixel is rendered whatever it is
     threads: int = 2           # workers tracing waves at once
     workers: str = "AUTO"      # THREADS, PROCESSES (forked, Linux) or AUTO (processes on Linux): workers.py
     wave_size: int = 1 << 16   # paths per wave
@@ -429,7 +429,9 @@ def render(scene, camera, settings, should_stop=None, on_progress=None, progress
     pixel normalised by its own sample count. on_progress(film, fraction, stats): called from this thread about
     every ``progress_interval`` seconds, as soon as the first wave is in the film, and once at the end. With ``noise_threshold`` the render also stops once
     the film's relative error is below it, and stats carries the pilot's prediction of the time that takes.
-    With ``use_adaptive`` each pixel stops at ``adaptive_threshold`` or at ``samples`` (adaptive.py).
+    With ``use_adaptive`` each pixel stops at ``adaptive_threshold`` or at ``samples`` (adaptive.py). A
+    ``time_limit`` stops the render once it has passed and every pixel has its first sample: a limit shorter than
+    one pass of samples renders one pass, never a partly black image.
     """
     start = time.perf_counter()
     settings = normalized(settings)
@@ -482,20 +484,25 @@ def _render_prepared(prepared, camera, settings, backend, note, start, should_st
     forked = [0, 0.0, 0]             # Embree counters reported by forked workers
     kind = "THREADS" if backend == "COMPILED" else settings.workers      # nogil kernels: threads scale
     deadline = start + settings.time_limit if settings.time_limit > 0 else float("inf")
+    # The time limit leaves no pixel black: it applies once every pixel's first sample is in the film (the
+    # opening waves, which hold them, have all landed), as Cycles checks its limit only after a pass of samples
+    opening = _Opening(sample_range[0] if sample_range else 0)
 
     def stopped():                   # polled by compiled waves before each refill: the limit, or the loop's halt
-        return halt.is_set() or time.perf_counter() >= deadline
-    # NumPy waves cannot stop early (their camera paths all start at once): one starts only if it is due to end by
-    # the deadline, given the longest wave so far and the waves ahead of it
+        return halt.is_set() or (time.perf_counter() >= deadline and opening.done.is_set())
+    # NumPy waves cannot stop early (their camera paths all start at once): one after the opening waves starts only
+    # if it is due to end by the deadline, given the longest wave so far and the waves ahead of it
     whole_waves = backend != "COMPILED" and deadline < float("inf")
     wave_seconds = 0.0
+    held = None                      # the next wave, drawn but not yet submitted (the deadline held it back)
     with _idle_trimmed(backend), workers.Pool(kind, max(1, settings.threads),
                                               functools.partial(trace_wave, stop=stopped), prepared, camera,
                                               settings) as pool:
         exhausted = at_barrier = False
         while True:
             stop = should_stop is not None and should_stop()
-            out_of_time = settings.time_limit > 0 and time.perf_counter() - start >= settings.time_limit
+            out_of_time = (settings.time_limit > 0 and time.perf_counter() - start >= settings.time_limit
+                           and opening.done.is_set())
             state = (film.samples_min, planner.rounds if planner else 0)
             if settings.noise_threshold > 0 and state != checked and film.samples_min >= 2:
                 checked = state
@@ -506,14 +513,19 @@ def _render_prepared(prepared, camera, settings, backend, note, start, should_st
                 for f, _ in pending:
                     f.cancel()
                 pending = [(f, w) for f, w in pending if not f.cancelled()]
-                exhausted = True
+                exhausted, held = True, None
             while not exhausted and not at_barrier and len(pending) < 2 * max(1, settings.threads):
-                if whole_waves and not _ends_in_time(len(pending), settings.threads, wave_seconds, deadline):
-                    break
-                w = next(work, None)
+                w = next(work, None) if held is None else held
                 if w is None or w is BARRIER:
-                    exhausted, at_barrier = w is None, w is BARRIER
+                    exhausted, at_barrier, held = w is None, w is BARRIER, None
+                    opening.drawn_past(w)
                     break
+                opens = opening.drawn(w)
+                if whole_waves and not opens and not _ends_in_time(len(pending), settings.threads, wave_seconds,
+                                                                   deadline):
+                    held = w
+                    break
+                held = None
                 pending.append((pool.submit(w), w))
             if not pending:
                 if at_barrier:               # the film now holds every wave so far: the planner may decide
@@ -524,6 +536,7 @@ def _render_prepared(prepared, camera, settings, backend, note, start, should_st
             while pending and pending[0][0].done():   # accumulate strictly in submission order
                 f, w = pending.pop(0)
                 r = f.result()
+                opening.landed(w)
                 if planner is None:      # uniform: along the summation tree (film.py), any split gives the same
                     film.add_node(_as_slice(w.pixels), int(w.count[0]).bit_length() - 1, r.L_sum, r.L_sq_sum,
                                   r.count, r.passes, r.batch_sum, r.batch_count)
@@ -551,6 +564,40 @@ def _render_prepared(prepared, camera, settings, backend, note, start, should_st
     if on_progress is not None:
         on_progress(film, _fraction(stats, settings, planner), stats)
     return film, stats
+
+
+class _Opening:
+    """The render's opening waves, those holding some pixel's first sample (sample index ``first``): ``done`` is
+    set once every one of them has landed in the film, so that no pixel is still without a sample. Waves are drawn
+    sample-major (waves(), the adaptive planner's pilot before its first barrier), so the opening waves come first
+    and end at the first wave that opens no pixel, at a barrier, or at the end of the work."""
+
+    def __init__(self, first):
+        self.first, self.in_flight, self.past = first, set(), False
+        self.done = threading.Event()
+
+    def drawn(self, wave):
+        """Note ``wave``, about to be submitted; returns whether it opens a pixel."""
+        opens = not self.past and bool(np.any(wave.first == self.first))
+        if opens:
+            self.in_flight.add(id(wave))
+        else:
+            self.drawn_past(wave)
+        return opens
+
+    def drawn_past(self, _wave):
+        """No opening wave comes after this one: a wave that opens no pixel, a barrier, or None (no more work)."""
+        self.past = True
+        self._check()
+
+    def landed(self, wave):
+        """``wave`` is in the film."""
+        self.in_flight.discard(id(wave))
+        self._check()
+
+    def _check(self):
+        if self.past and not self.in_flight:
+            self.done.set()
 
 
 def _wave_paths(settings, camera, backend):

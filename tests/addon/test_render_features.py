@@ -1,6 +1,9 @@
 """Blender's render features with Kajiya: transparent film, border, percentage, view layers, animation."""
+from types import SimpleNamespace
+
 import bpy
 import numpy as np
+import pytest
 
 from kajiya_testing import open_with_kajiya, read_exr, render_to_exr
 
@@ -79,3 +82,16 @@ def test_animation_renders_each_frame_with_the_camera_moving(kajiya, tmp_path):
     centers = [np.argmin(f[..., 0].min(axis=0)) for f in frames]    # column where the sphere is darkest
     sphere_cols = [np.flatnonzero(np.abs(f[..., 0] - 0.8).min(axis=0) < 1e-4).mean() for f in frames]
     assert sphere_cols[0] > sphere_cols[1] > sphere_cols[2], (sphere_cols, centers)
+
+
+def test_eta_past_the_time_limit_is_what_the_first_pass_has_left(kajiya):
+    """The core renders every pixel's first sample whatever the time limit: past the limit the ETA is what that pass
+    has left, not 0:00; before it, the limit caps the ETA; past both, 0."""
+    from kajiya.addon.engine import _eta
+    limited, unlimited = SimpleNamespace(time_limit=1.0, samples=64), SimpleNamespace(time_limit=0.0, samples=64)
+    stats = SimpleNamespace(predicted_seconds=0.0)
+    assert _eta(1 / 256, 2.0, limited, stats) == pytest.approx(6.0)     # a quarter of the pass in 2 s: 6 s left
+    assert _eta(1 / 256, 0.1, limited, stats) == pytest.approx(0.9)     # the limit comes first
+    assert _eta(2 / 64, 2.0, limited, stats) == 0.0
+    assert _eta(0.5, 0.5, unlimited, stats) == pytest.approx(0.5)
+    assert _eta(0.0, 0.5, limited, stats) is None

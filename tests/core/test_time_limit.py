@@ -52,3 +52,26 @@ def test_a_wave_starts_only_if_due_to_end_in_time(pending, seconds, expect):
     behind four would end by 3 s; a 3 s wave cannot end in time at all; with no estimate yet a wave starts."""
     deadline = time.perf_counter() + 2.5
     assert render_module._ends_in_time(pending, 2, seconds, deadline) is expect
+
+
+@pytest.mark.parametrize("limit, threads, adaptive", [(1e-9, 2, False), (0.5, 1, False), (1e-9, 2, True)])
+def test_a_limit_shorter_than_one_pass_renders_the_pass(backend, monkeypatch, limit, threads, adaptive):
+    """A limit that runs out before every pixel has a sample still renders every pixel's first sample: a 64x64 pass
+    is four 0.4 s waves of 1024 paths, 0.8 s on two workers and 1.6 s on one, past a 1e-9 s or a 0.5 s limit (Cycles
+    checks its limit after a pass of samples too). It used to stop there: no path at all at 1e-9 s, and at 0.5 s on
+    one worker the waves not yet started, their pixels black."""
+    _slow_waves(monkeypatch)
+    scene, camera = furnace_scene(), look_at_camera(eye=(0, -4, 0), target=(0, 0, 0), size=(64, 64))
+    settings = RenderSettings(samples=1 << 16, time_limit=limit, threads=threads, wave_size=256,
+                              use_adaptive=adaptive)
+    film, stats = render(scene, camera, settings)
+    n_pixels = camera.width * camera.height
+    pass_waves = list(render_module.waves(n_pixels, 1, render_module._wave_paths(settings, camera, stats.backend)))
+    assert len(pass_waves) == 4                                    # the premise: a pass of four waves
+    assert film.count.min() >= 1, np.bincount(film.count)
+    assert np.isfinite(film.mean()).all() and film.mean().min() > 0
+    # then the limit holds: NumPy starts no wave past the pass (none is due to end in time); the compiled waves
+    # that started meanwhile stop refilling once the pass is in
+    if stats.backend == "NUMPY" and not adaptive:
+        assert stats.paths == n_pixels and np.all(film.count == 1)
+    assert stats.paths <= 3 * n_pixels, stats.paths
