@@ -104,7 +104,12 @@ def test_a_render_waits_for_the_compile_and_says_so(kajiya, monkeypatch, tmp_pat
     # through a render: the engine waits when its backend resolves to COMPILED (faked here: the core decides
     # again itself and renders with what it can load)
     monkeypatch.setattr(core, "resolve_backend", lambda chosen: ("COMPILED", None))
-    threading.Timer(0.5, release.set).start()
+    real_wait = backend.wait_warm
+
+    def wait_then_release(*args, **kwargs):       # the compile "ends" 0.5 s into the wait, however slow the export
+        threading.Timer(0.5, release.set).start()
+        return real_wait(*args, **kwargs)
+    monkeypatch.setattr(backend, "wait_warm", wait_then_release)
     scene = open_with_kajiya("furnace", samples=1)
     capfd.readouterr()
     t0 = time.perf_counter()

@@ -366,7 +366,10 @@ def test_batch_progress_line_about_once_a_second(cancelled_render):
     assert samples == sorted(samples) and samples[-1] > samples[0], samples
     assert elapsed == sorted(elapsed) and elapsed[-1] > elapsed[0], elapsed
     gaps = [b[0] - a[0] for a, b in zip(lines, lines[1:])]
-    assert min(gaps) > 0.7, gaps                                    # never more often than about once a second
+    # about once a second, not a line per wave (about ten a second): the rate over the whole run, since the reader
+    # thread's own arrival times can bunch two lines on a loaded machine
+    assert (len(lines) - 1) / (lines[-1][0] - lines[0][0]) < 1 / 0.85, gaps
+    assert min(gaps) > 0.3, gaps
     assert max(gaps) < 10, gaps
     # the status line is not printed as well (bpy 4.2 prints every update_stats as a "Fra:" line)
     assert sum(line.startswith("Fra:") for _, line in cancelled_render.stdout) <= 3

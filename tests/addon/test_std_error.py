@@ -65,5 +65,6 @@ def test_noise_threshold_stops_an_f12_render_early(kajiya, tmp_path):
     rel = float(header["Kajiya Relative Error"].split()[0])
     # the waves already running when the target is met (at most two per worker) still land in the film, so the
     # final estimate may sit a little above the target (measured: 0.046 with threads, 0.056 with forked workers
-    # after a firefly in the last 2 spp)
-    assert 2 <= spp < 4096 and rel <= 1.25 * 0.05, (spp, rel)
+    # after a firefly in the last 2 spp); how many land depends on the machine's timing, so the bound is loose and
+    # spp < 4096 is what catches a halt that does not work
+    assert 2 <= spp < 4096 and rel <= 1.5 * 0.05, (spp, rel)

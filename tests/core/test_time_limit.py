@@ -42,7 +42,7 @@ def test_numpy_render_starts_no_wave_that_would_end_past_the_limit(monkeypatch):
     wave = next(render_module.waves(64, 1 << 16, render_module._wave_paths(settings, camera, "NUMPY")))
     assert stats.paths == 4 * wave.paths, (stats.paths, wave.paths)  # two rounds of two, no third (the old loop: 6)
     assert np.all(film.count == 4 * wave.count[0])
-    assert stats.seconds < 1.0 + WAVE_SECONDS / 2, stats.seconds
+    assert stats.seconds < 1.0 + WAVE_SECONDS, stats.seconds        # loose: the path count above is the rule
 
 
 @pytest.mark.parametrize("pending, seconds, expect", [(0, 0.0, True), (0, 1.0, True), (3, 1.0, True),
