@@ -43,6 +43,8 @@ def export_frames(b_scene, job_dir, frames, samples=None, seed=None, say=print):
     job_dir = pathlib.Path(job_dir)
     blobs = job_dir / "scene"
     manifest = {"blend": bpy.data.filepath, "frames": {}, "written_bytes": 0, "export_seconds": 0.0}
+    for message in farm_differences(b_scene.kajiya):       # settings the farm cannot honour, said once a job
+        say(message)
     for frame in frames:
         t0 = time.perf_counter()
         b_scene.frame_set(frame)
@@ -75,6 +77,20 @@ def export_frames(b_scene, job_dir, frames, samples=None, seed=None, say=print):
     tmp.write_text(json.dumps(manifest, indent=1))
     os.replace(tmp, job_dir / "manifest.json")
     return manifest
+
+
+def farm_differences(kajiya_settings):
+    """What the farm renders differently from F12 for these scene.kajiya settings, one message each: a time limit
+    (the splits run on other machines, each to its samples) and per-pixel adaptive sampling (its plan needs the whole
+    film, which the farm splits) do not apply there."""
+    out = []
+    if kajiya_settings.time_limit > 0:
+        out.append(f"the time limit ({kajiya_settings.time_limit:g} s) does not apply on the farm: every frame "
+                   f"renders its samples, or stops at the noise threshold if one is set")
+    if kajiya_settings.use_adaptive_sampling:
+        out.append("adaptive sampling plans from the whole film, which the farm splits: every frame renders its "
+                   "samples uniformly")
+    return out
 
 
 def write_pngs(b_scene, pairs):

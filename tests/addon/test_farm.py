@@ -172,3 +172,19 @@ def test_noise_threshold_halts_a_frame(exported, client, tmp_path):
         assert np.array_equal(film.mean(), ref.mean()) and np.array_equal(film.count, ref.count)
     full = farm_driver.run_job(manifest, job, tmp_path / "full", client, splits)
     assert all(samples == SAMPLES for _, samples, _ in full.values())       # the control: no threshold, no halt
+
+
+def test_export_says_what_the_farm_does_not_honour(kajiya, tmp_path):
+    """A time limit and adaptive sampling do not apply on the farm: the export says so once a job, not silently."""
+    b_scene, _ = addon_loader.open_scene("cornell_box", engine="KAJIYA")
+    b_scene.render.resolution_x, b_scene.render.resolution_y, b_scene.render.resolution_percentage = 8, 8, 100
+    said = []
+    farm_blender.export_frames(b_scene, tmp_path / "plain", (1, 2), samples=2, say=said.append)
+    assert not [m for m in said if "farm" in m], said                # the defaults: nothing to say
+    b_scene.kajiya.time_limit, b_scene.kajiya.use_adaptive_sampling = 30.0, True
+    said = []
+    manifest = farm_blender.export_frames(b_scene, tmp_path / "limited", (1, 2), samples=2, say=said.append)
+    notes = [m for m in said if "on the farm" in m or "farm splits" in m]
+    assert len(notes) == 2, said                                      # once a job, not once a frame
+    assert "time limit (30 s) does not apply on the farm" in notes[0] and "adaptive sampling" in notes[1], notes
+    assert all(info["samples"] == 2 for info in manifest["frames"].values())
