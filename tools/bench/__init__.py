@@ -9,6 +9,8 @@ Parts, one module each in this package (each writes into docs/benchmarks/, or ou
     speed        Kajiya (engine.measure_threads, the engine part's measurement) against Cycles   -> speed.md
     convergence  error against time and spp, both engines, equal-time ratios, slopes; image strips
                  (references: tools/make_bench_refs.py)                           -> convergence.md/.png, strip_*.png
+    equal_spp    equal-spp relMSE per object region over K seeds, Kajiya / Cycles with a bootstrap
+                 95 % interval (which engine is noisier at the same samples, and where)         -> equal_spp.md
     engine       engine rays/s against raw embreex, memory, time to first pixel, profile          -> engine.md
     knobs        bias and variance per setting over K seeds                                       -> knobs.md
     presets      measured time and error of the Preview / Production / Reference presets          -> presets.md/.png
@@ -33,7 +35,7 @@ for _path in (pathlib.Path(__file__).resolve().parents[1], pathlib.Path(__file__
     if str(_path) not in sys.path:
         sys.path.insert(0, str(_path))
 
-PARTS = ("speed", "convergence", "engine", "knobs", "presets", "farm")    # each a module of this package with main(argv)
+PARTS = ("speed", "convergence", "equal_spp", "engine", "knobs", "presets", "farm")    # each a module of this package with main(argv)
 
 
 def run_part(name, argv):
