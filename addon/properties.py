@@ -54,7 +54,8 @@ class KajiyaRenderSettings(bpy.types.PropertyGroup):
     time_limit: FloatProperty(
         name="Time Limit", default=0.0, min=0.0, subtype='TIME_ABSOLUTE',
         description="Stop rendering after this many seconds, the scene's export included (0 means no limit); "
-                    "each pixel is normalised by its own sample count, and has at least its first sample")
+                    "each pixel is normalised by its own sample count and gets at least its first sample (a limit "
+                    "that runs out during the export renders nothing, with an error)")
 
     noise_threshold: FloatProperty(
         name="Halt at Image Noise", default=0.0, min=0.0, max=1.0, precision=4, step=0.1,

@@ -212,11 +212,12 @@ def _scene_radius(accel):
     return max(float(np.sqrt(np.max(np.einsum("ij,ij->i", offset, offset)))), 1e-6)
 
 
-def waves(n_pixels, n_samples, wave_size, max_samples_per_wave=None, first_sample=0):
+def waves(n_pixels, n_samples, wave_size, max_samples_per_wave=None, first_sample=0, single_first=False):
     """Yield Waves covering samples [first_sample, n_samples) of every pixel once, sample-major: a range of pixels
     for one sample, or (small images) a block of samples over all pixels. A block is an aligned power-of-two run
     of sample indices (tree_blocks): one node of the film's summation tree (film.py), its sum the same whatever
-    else the wave holds."""
+    else the wave holds. ``single_first``: the first block of a small image is the first sample alone (a time
+    limit waits for every pixel's first sample, and no longer)."""
     def block(p0, p1, s0, s1):
         n = p1 - p0
         return Wave(np.arange(p0, p1, dtype=np.int64), np.full(n, s0, np.int64), np.full(n, s1 - s0, np.int64))
@@ -228,7 +229,9 @@ def waves(n_pixels, n_samples, wave_size, max_samples_per_wave=None, first_sampl
         per = max(1, wave_size // max(n_pixels, 1))
         if max_samples_per_wave:
             per = min(per, max_samples_per_wave)
-        for s0, s1 in tree_blocks(first_sample, n_samples, 1 << (per.bit_length() - 1)):
+        first_end = min(first_sample + 1, n_samples) if single_first else first_sample
+        for s0, s1 in tree_blocks(first_sample, first_end) + tree_blocks(first_end, n_samples,
+                                                                          1 << (per.bit_length() - 1)):
             yield block(0, n_pixels, s0, s1)
 
 
@@ -494,7 +497,7 @@ def _render_prepared(prepared, camera, settings, backend, note, start, should_st
     # if it is due to end by the deadline, given the longest wave so far and the waves ahead of it
     whole_waves = backend != "COMPILED" and deadline < float("inf")
     wave_seconds = 0.0
-    held = None                      # the next wave, drawn but not yet submitted (the deadline held it back)
+    held = None                      # the wave that ended the opening, drawn but held back by the deadline
     with _idle_trimmed(backend), workers.Pool(kind, max(1, settings.threads),
                                               functools.partial(trace_wave, stop=stopped), prepared, camera,
                                               settings) as pool:
@@ -515,6 +518,9 @@ def _render_prepared(prepared, camera, settings, backend, note, start, should_st
                 pending = [(f, w) for f, w in pending if not f.cancelled()]
                 exhausted, held = True, None
             while not exhausted and not at_barrier and len(pending) < 2 * max(1, settings.threads):
+                if (whole_waves and held is None and opening.past
+                        and not _ends_in_time(len(pending), settings.threads, wave_seconds, deadline)):
+                    break                    # decided before drawing: an adaptive round is planned only to run
                 w = next(work, None) if held is None else held
                 if w is None or w is BARRIER:
                     exhausted, at_barrier, held = w is None, w is BARRIER, None
@@ -659,12 +665,13 @@ def _plan(film, settings, wave_size, sample_range=None):
     n_pixels = film.width * film.height
     # a halting rule looks at the film after every couple of samples, so small images get thin waves
     thin = 2 if settings.noise_threshold > 0 else None
+    single_first = settings.time_limit > 0          # the limit waits for the first pass: one sample, no more
     if not settings.use_adaptive:
         first, end = sample_range or (0, settings.samples)
-        return waves(n_pixels, end, wave_size, thin, first_sample=first), None
+        return waves(n_pixels, end, wave_size, thin, first_sample=first, single_first=single_first), None
     planner = adaptive.Planner(film, settings.samples, settings.adaptive_threshold, settings.adaptive_min_samples,
                                settings.adaptive_radius, wave_size)
-    return planner.waves(waves(n_pixels, planner.n0, wave_size, thin)), planner
+    return planner.waves(waves(n_pixels, planner.n0, wave_size, thin, single_first=single_first)), planner
 
 
 @contextlib.contextmanager
@@ -680,10 +687,10 @@ def _idle_trimmed(backend):
 
 def _ends_in_time(n_pending, threads, wave_seconds, deadline):
     """Whether a wave submitted now behind ``n_pending`` others, on ``threads`` workers, ends by ``deadline`` if
-    each takes ``wave_seconds`` (0: none has ended yet, so no estimate: it starts). Pessimistic: the waves running
-    now are taken to have just begun."""
+    each takes ``wave_seconds`` (0: none has ended yet, so no estimate: it starts if the deadline has not passed).
+    Pessimistic: the waves running now are taken to have just begun."""
     if wave_seconds <= 0.0:
-        return True
+        return time.perf_counter() < deadline
     rounds = n_pending // max(1, threads) + 1
     return time.perf_counter() + rounds * wave_seconds <= deadline
 

@@ -88,7 +88,7 @@ def test_a_render_waits_for_the_compile_and_says_so(kajiya, monkeypatch, tmp_pat
     from kajiya.addon import backend
     from kajiya_testing import open_with_kajiya, render_to_exr
     release = threading.Event()
-    slow = threading.Thread(target=release.wait, args=(10,), daemon=True)
+    slow = threading.Thread(target=release.wait, args=(60,), daemon=True)      # the fake compile: released below
     slow.start()
     monkeypatch.setitem(backend._WARM, "thread", slow)
     said = []

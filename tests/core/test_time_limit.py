@@ -1,6 +1,7 @@
 """A time limit against whole waves: the NumPy core's waves cannot stop early (their camera paths all start at once),
 so the render loop starts a wave only if it is due to end by the deadline. (The compiled backend's waves stop
-refilling at the deadline instead: test_render_loop.py and the speed benchmark's 10 s render.)"""
+refilling at the deadline instead: test_render_loop.py and the speed benchmark's 10 s render.) Either way the limit
+applies only once every pixel has its first sample: the opening waves always run."""
 import importlib
 import time
 
@@ -9,7 +10,7 @@ import pytest
 
 from engine_core import RenderSettings, render
 
-from analytic_scenes import furnace_scene, look_at_camera
+from analytic_scenes import closed_box_scene, furnace_scene, look_at_camera
 
 render_module = importlib.import_module("engine_core.render")      # the module (the package exports the function)
 
@@ -39,9 +40,12 @@ def test_numpy_render_starts_no_wave_that_would_end_past_the_limit(monkeypatch):
                                                         wave_size=64, backend="NUMPY"))
     assert stats.backend == "NUMPY"
     settings = RenderSettings(samples=1 << 16, wave_size=64, threads=2)
-    wave = next(render_module.waves(64, 1 << 16, render_module._wave_paths(settings, camera, "NUMPY")))
-    assert stats.paths == 4 * wave.paths, (stats.paths, wave.paths)  # two rounds of two, no third (the old loop: 6)
-    assert np.all(film.count == 4 * wave.count[0])
+    planned = render_module.waves(64, 1 << 16, render_module._wave_paths(settings, camera, "NUMPY"),
+                                  single_first=True)               # a limit's plan: the first sample alone first
+    first_four = [next(planned) for _ in range(4)]
+    spp = sum(int(w.count[0]) for w in first_four)
+    assert stats.paths == 64 * spp, (stats.paths, spp)      # two rounds of two, no third (the old loop: 6 waves)
+    assert np.all(film.count == spp)
     assert stats.seconds < 1.0 + WAVE_SECONDS, stats.seconds        # loose: the path count above is the rule
 
 
@@ -52,6 +56,46 @@ def test_a_wave_starts_only_if_due_to_end_in_time(pending, seconds, expect):
     behind four would end by 3 s; a 3 s wave cannot end in time at all; with no estimate yet a wave starts."""
     deadline = time.perf_counter() + 2.5
     assert render_module._ends_in_time(pending, 2, seconds, deadline) is expect
+
+
+def test_without_an_estimate_no_wave_starts_past_the_deadline():
+    """Before any wave has ended there is no estimate: a wave starts while the deadline is ahead, not after it."""
+    assert render_module._ends_in_time(3, 2, 0.0, time.perf_counter() + 1.0)
+    assert not render_module._ends_in_time(0, 2, 0.0, time.perf_counter() - 1e-3)
+
+
+@pytest.mark.parametrize("n_pixels", [64, 4096, 5000])
+def test_the_opening_pass_is_one_sample(n_pixels):
+    """Under a time limit a small image's first wave is its first sample alone (the limit waits for that wave,
+    not for the block of samples a wave of that image would otherwise hold), and the waves still cover every
+    sample of every pixel once."""
+    plain = list(render_module.waves(n_pixels, 64, 4096))
+    timed = list(render_module.waves(n_pixels, 64, 4096, single_first=True))
+    opening = [w for w in timed if np.any(w.first == 0)]
+    assert all(int(w.count.max()) == 1 for w in opening)
+    assert sum(len(w.pixels) for w in opening) == n_pixels
+    if n_pixels < 4096:
+        assert int(plain[0].count.max()) > 1                     # the premise: a block of samples otherwise
+    for ws in (plain, timed):
+        covered = np.zeros((n_pixels, 64), int)
+        for w in ws:                                             # a handful of waves, each a block of samples
+            for k in range(int(w.count.max())):
+                covered[w.pixels, w.first + k] += 1
+        assert np.all(covered == 1)
+
+
+def test_a_limit_that_does_not_run_out_changes_no_bit(backend):
+    """The opening wave split off by a time limit (waves(single_first)) leaves the film's sums bit for bit as
+    without a limit: they follow the summation tree (film.py), whatever the waves."""
+    scene = closed_box_scene(0.7, 0.3)                          # every sample noisy: a changed sum order shows
+    camera = look_at_camera(eye=(0.2, -0.3, 0.1), target=(0, 1, 0), half_width=0.9, size=(16, 16))
+    base = dict(samples=32, seed=4, wave_size=1 << 14, threads=2)
+    free, _ = render(scene, camera, RenderSettings(**base))
+    timed, stats = render(scene, camera, RenderSettings(time_limit=1e6, **base))
+    assert stats.paths == 32 * 256
+    np.testing.assert_array_equal(timed.sum, free.sum)
+    np.testing.assert_array_equal(timed.sum_sq, free.sum_sq)
+    np.testing.assert_array_equal(timed.count, free.count)
 
 
 @pytest.mark.parametrize("limit, threads, adaptive", [(1e-9, 2, False), (0.5, 1, False), (1e-9, 2, True)])

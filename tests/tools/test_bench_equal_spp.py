@@ -37,3 +37,19 @@ def test_ratio_interval_covers_the_true_ratio_and_narrows_with_seeds():
             widths.setdefault(n, []).append(hi - lo)
     assert covered >= 85                          # a 95 % interval (the bootstrap runs a little narrow)
     assert np.median(widths[128]) < 0.4 * np.median(widths[8])
+
+
+def test_ratio_interval_is_nan_without_a_positive_denominator_and_widens_with_the_level():
+    rng = np.random.default_rng(3)
+    assert all(np.isnan(x) for x in ratio_interval([1.0, 2.0], [0.0, -1e-9], rng))
+    a, b = rng.exponential(1.0, 32), rng.exponential(1.0, 32)
+    _, lo, hi = ratio_interval(a, b, np.random.default_rng(4), resamples=2000)
+    _, wlo, whi = ratio_interval(a, b, np.random.default_rng(4), resamples=2000, level=1 - 0.05 / 6)
+    assert wlo < lo and whi > hi
+
+
+def test_cycles_seeds_stay_apart_from_the_references():
+    from bench import equal_spp
+    with pytest.raises(SystemExit):
+        equal_spp.main(["--seeds", str(equal_spp._reference_seed0() + 1)])
+    assert equal_spp._reference_seed0() >= 1000

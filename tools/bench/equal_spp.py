@@ -5,10 +5,13 @@
 Per scene, ``--seeds`` renders of ``--spp`` samples on each engine (Kajiya per backend of ``--backend``; Cycles at
 matched settings, common.py), each against the scene's converged reference (docs/benchmarks/refs/, its own noise
 subtracted): relMSE per pixel e = ((x - r)^2 - v) / max(r^2 - v + 0.01, 0.005), as common.rel_mse. It is split by
-the object each pixel's centre sees (Cycles' Object Index pass at 1 spp, every mesh given its own index; 0 = the
-world), as each region's share of the image's relMSE (the shares sum to it). The ratio Kajiya / Cycles of the mean
-share over the seeds comes with a bootstrap 95 % interval (the seeds of each engine resampled on their own): an
-interval that contains 1 is a difference this many seeds cannot resolve.
+the object a pixel shows (Cycles' Object Index pass at 1 spp, every mesh given its own index, 0 = the world: one
+jittered sample per pixel, so a pixel on an object's edge goes to either side), as each region's share of the
+image's relMSE (the shares sum to it). The ratio Kajiya / Cycles of the mean share over the seeds comes with a
+bootstrap 95 % interval (the seeds of each engine resampled on their own), and a wider one at 1 - 0.05 / m for the m
+rows of the table (Bonferroni): with no difference anywhere, one of m 95 % intervals excludes 1 with probability up
+to 1 - 0.95^m, so only the wider interval makes one region's difference a finding. Cycles' seeds (0 ..) stay apart
+from its reference's (tools/make_bench_refs.SEED0 on).
 
 Writes equal_spp.md into docs/benchmarks/ (out/bench_quick/ with --quick: 4 seeds of 16 spp).
 """
@@ -45,14 +48,19 @@ def region_shares(e, index, labels):
     return {label: float(e[finite & (index == k)].sum()) / n for k, label in enumerate(labels)}
 
 
-def ratio_interval(a, b, rng, resamples=BOOTSTRAP):
-    """(mean(a) / mean(b), 2.5th and 97.5th percentiles of that ratio over bootstrap resamples of a and of b, each
-    on its own): a, b the per-seed values of two independent engines."""
+def ratio_interval(a, b, rng, resamples=BOOTSTRAP, level=0.95):
+    """(mean(a) / mean(b), the (1 - level) / 2 and (1 + level) / 2 quantiles of that ratio over bootstrap
+    resamples of a and of b, each on its own): a, b the per-seed values of two independent engines. NaNs when
+    mean(b) is not positive (a region whose error the reference's noise correction took to 0 or below)."""
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    if not b.mean() > 0.0:
+        return float("nan"), float("nan"), float("nan")
     ia = rng.integers(0, len(a), (resamples, len(a)))
     ib = rng.integers(0, len(b), (resamples, len(b)))
-    boot = a[ia].mean(axis=1) / b[ib].mean(axis=1)
-    return float(a.mean() / b.mean()), float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        boot = a[ia].mean(axis=1) / b[ib].mean(axis=1)
+    lo, hi = np.nanpercentile(boot, [50 * (1 - level), 50 * (1 + level)])
+    return float(a.mean() / b.mean()), float(lo), float(hi)
 
 
 # --- renders ------------------------------------------------------------------------------------------------------
@@ -98,6 +106,8 @@ def measure(name, seeds, spp, backends):
     engines, seconds = {}, {}
 
     def row(image):
+        if not np.all(np.isfinite(image)):
+            raise RuntimeError(f"{name}: a render with non-finite pixels")
         e = pixel_rel_mse(image, reference.mean, reference.var)
         shares = region_shares(e, index, labels)
         return [shares[label] for label in labels] + [float(np.nanmean(e))]
@@ -110,7 +120,7 @@ def measure(name, seeds, spp, backends):
         seconds[f"Kajiya {backend}"] = time.perf_counter() - t0
         print(f"  {name} Kajiya {backend}: {seeds} x {spp} spp in {seconds[f'Kajiya {backend}']:.1f} s", flush=True)
     t0 = time.perf_counter()
-    engines["Cycles"] = np.array([row(bc.render_cycles(name, samples=spp, seed=1000 + s, reopen=False).image)
+    engines["Cycles"] = np.array([row(bc.render_cycles(name, samples=spp, seed=s, reopen=False).image)
                                   for s in range(seeds)])
     seconds["Cycles"] = time.perf_counter() - t0
     print(f"  {name} Cycles: {seeds} x {spp} spp in {seconds['Cycles']:.1f} s", flush=True)
@@ -122,23 +132,33 @@ def section(name, engines, labels, index, seconds, seeds, spp, rng):
     rows = []
     cycles = engines["Cycles"]
     kajiyas = [e for e in engines if e != "Cycles"]
-    for k, label in enumerate(labels + ["whole image"]):
+    shown = [k for k in range(len(labels) + 1) if k == len(labels) or (index == k).any()]
+    wide = 1 - 0.05 / len(shown)
+    for k in shown:
+        label = "whole image" if k == len(labels) else labels[k]
         pixels = int(index.size if k == len(labels) else (index == k).sum())
-        if pixels == 0:
-            continue
         cells = [f"**{label}**" if k == len(labels) else label, pixels, bc.fmt(cycles[:, k].mean(), 4)]
         for e in kajiyas:
             ratio, lo, hi = ratio_interval(engines[e][:, k], cycles[:, k], rng)
-            cells += [bc.fmt(engines[e][:, k].mean(), 4), f"**{ratio:.3f}** [{lo:.3f}, {hi:.3f}]"]
+            _, wlo, whi = ratio_interval(engines[e][:, k], cycles[:, k], rng, level=wide)
+            cells += [bc.fmt(engines[e][:, k].mean(), 4), f"**{ratio:.3f}** [{lo:.3f}, {hi:.3f}]",
+                      f"[{wlo:.3f}, {whi:.3f}]"]
         rows.append(cells)
-    headers = ["region (what the pixel centre sees)", "pixels", "Cycles relMSE share"]
+    headers = ["region (the object a pixel shows)", "pixels", "Cycles relMSE share"]
     for e in kajiyas:
-        headers += [f"{e} share", f"{e} / Cycles [95 %]"]
+        headers += [f"{e} share", f"{e} / Cycles [95 %]", f"[{100 * wide:.1f} %, Bonferroni]"]
     whole = {e: engines[e][:, -1] for e in engines}
     spread = "; ".join(f"{e} {v.min():.3g}-{v.max():.3g}" for e, v in whole.items())
     times = ", ".join(f"{e} {s:.0f} s" for e, s in seconds.items())
     return (f"## {name}\n\n{seeds} seeds x {spp} spp per engine (render time: {times}). One render's relMSE ranges "
             f"over the seeds: {spread}.\n\n" + bc.md_table(headers, rows) + "\n")
+
+
+def _reference_seed0():
+    """The first seed of the converged references (tools/make_bench_refs.SEED0), which Cycles' seeds here stay
+    below."""
+    import make_bench_refs
+    return make_bench_refs.SEED0
 
 
 def main(argv=None):
@@ -152,8 +172,9 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.quick:
         args.seeds, args.spp = QUICK["seeds"], QUICK["spp"]
-    if args.seeds < 2:
-        ap.error("--seeds: at least 2 (the interval resamples the seeds)")
+    if not 2 <= args.seeds <= _reference_seed0():
+        ap.error(f"--seeds: from 2 (the interval resamples the seeds) to {_reference_seed0()} (Cycles' seeds 0.. "
+                 f"stay apart from its references')")
     backends = bc.parse_backends(args.backend)
     bc.register_addon()
     rng = np.random.default_rng(0)
