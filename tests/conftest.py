@@ -84,8 +84,8 @@ if not BACKENDS or set(BACKENDS) - {"NUMPY", "COMPILED"}:
 def backend(request, monkeypatch):
     """Run a test on each of BACKENDS (both by default): the NumPy core and the compiled kernels
     (engine_core/kernels/), through $KAJIYA_BACKEND, which every RenderSettings(backend="AUTO") and the add-on's AUTO
-    follow. A COMPILED run whose
-    renders all fell back to NumPy (a scene feature the kernels do not model) fails: it would test nothing new.
+    follow. A COMPILED run whose renders all fell back to NumPy (a scene feature the kernels do not model) fails: it
+    would test nothing new.
     Renders that ask for NUMPY themselves (negative controls that patch the NumPy core) are not fallbacks."""
     if request.param == "COMPILED":
         pytest.importorskip("numba")

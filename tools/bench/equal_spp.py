@@ -99,7 +99,8 @@ def object_regions(b_scene):
 
 
 def measure(name, seeds, spp, backends):
-    """{engine: (seeds, regions + 1) per-seed shares, the image's relMSE last}, labels, seconds per engine."""
+    """({engine: (seeds, regions + 1) per-seed shares, the image's relMSE last}, labels, the (H, W) region index,
+    {engine: render seconds})."""
     reference = bc.load_reference(name)
     scene, camera, export_s, b_scene = bc.open_and_export(name)
     index, labels = object_regions(b_scene)
@@ -109,8 +110,8 @@ def measure(name, seeds, spp, backends):
         if not np.all(np.isfinite(image)):
             raise RuntimeError(f"{name}: a render with non-finite pixels")
         e = pixel_rel_mse(image, reference.mean, reference.var)
-        shares = region_shares(e, index, labels)
-        return [shares[label] for label in labels] + [float(np.nanmean(e))]
+        shares = list(region_shares(e, index, labels).values())     # in the order of labels
+        return shares + [sum(shares)]                     # the shares sum to the image's relMSE
 
     for backend in backends:
         t0 = time.perf_counter()
@@ -172,9 +173,10 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.quick:
         args.seeds, args.spp = QUICK["seeds"], QUICK["spp"]
-    if not 2 <= args.seeds <= _reference_seed0():
-        ap.error(f"--seeds: from 2 (the interval resamples the seeds) to {_reference_seed0()} (Cycles' seeds 0.. "
-                 f"stay apart from its references')")
+    seed0 = _reference_seed0()
+    if not 2 <= args.seeds <= seed0:
+        ap.error(f"--seeds: from 2 (the interval resamples the seeds) to {seed0} (Cycles' seeds 0.. stay apart "
+                 f"from its references')")
     backends = bc.parse_backends(args.backend)
     bc.register_addon()
     rng = np.random.default_rng(0)
